@@ -1,0 +1,15 @@
+"""Angle arithmetic shared by every module (radians, counter-clockwise)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+def wrap(angle):
+    """Wrap angles to [-pi, pi); a float for a float, an array for an array."""
+    wrapped = np.remainder(np.asarray(angle, dtype=float) + np.pi, TWO_PI) - np.pi
+    # remainder of a tiny negative number rounds up to exactly 2*pi; fold it back.
+    wrapped = np.where(wrapped >= np.pi, wrapped - TWO_PI, wrapped)
+    return float(wrapped) if wrapped.ndim == 0 else wrapped

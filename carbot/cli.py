@@ -1,0 +1,52 @@
+"""The `carbot` command: one entry point, a subcommand per job.
+
+Each subcommand lives with its subsystem and registers itself here. User
+errors (bad config, bad file, bad formation) end in one clear line on stderr
+and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from carbot import __version__
+from carbot.config import ConfigError
+from carbot.formation import FormationError
+
+EXIT_USAGE = 2
+
+
+class UserError(Exception):
+    """A mistake in what the user asked for; its message is all the user needs."""
+
+
+def _subcommands():
+    from carbot.sim import cli as sim_cli
+
+    return [sim_cli]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="carbot", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"carbot {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for module in _subcommands():
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except (ConfigError, FormationError, UserError) as exc:
+        print(f"carbot {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"carbot {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

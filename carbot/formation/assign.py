@@ -1,0 +1,58 @@
+"""Which place of the formation an agent takes (paper eq. 5 and DESIGN.md 2 `joint`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from carbot.formation.params import Params
+from carbot.formation.shape import Targets
+from carbot.formation.view import CollisionError, cost_matrix, view
+
+
+@dataclass(frozen=True)
+class Assignment:
+    target: int            # index of the chosen place (an index into the targets, not an agent id)
+    costs: np.ndarray      # D from this agent's view to every target
+    method: str            # what decided it: "greedy" or "joint"
+
+
+def assign(relative_positions, targets: Targets, params: Params) -> Assignment:
+    """The place this agent takes, given the neighbours it sees and the formation's targets.
+
+    `joint` needs the agent to see every other agent (one fewer than there are
+    places), none of them within r_d of another; otherwise it falls back to the
+    paper's greedy choice. The agent's own neighbours must be beyond r_d.
+    """
+    rel = np.asarray(relative_positions, dtype=float).reshape(-1, 2)
+    own_costs = cost_matrix(view(rel, params), targets.views, params)[0]
+    if params.assignment == "joint" and len(rel) + 1 == len(targets):
+        try:
+            return Assignment(_joint_target(rel, targets, params), own_costs, "joint")
+        except CollisionError:
+            pass  # two neighbours within r_d of each other: their views do not exist
+    return Assignment(int(np.argmin(own_costs)), own_costs, "greedy")
+
+
+def _joint_target(rel: np.ndarray, targets: Targets, params: Params) -> int:
+    """Solve the whole assignment from this agent's measurements and return its own place.
+
+    Every agent that sees all others sees the same point set up to translation, so
+    they all solve the same problem; ordering the points by their position about
+    the centroid (not by how they were sensed) makes ties break alike everywhere.
+    """
+    points = np.vstack([np.zeros(2), rel])
+    centred = points - points.mean(axis=0)
+    order = np.lexsort((centred[:, 1], centred[:, 0]))
+    points = points[order]
+    self_row = int(np.flatnonzero(order == 0)[0])
+    views = []
+    for k in range(len(points)):
+        others = np.delete(points, k, axis=0) - points[k]
+        if targets.sensing_radius is not None:
+            others = others[np.hypot(others[:, 0], others[:, 1]) <= targets.sensing_radius]
+        views.append(view(others, params))
+    rows, cols = linear_sum_assignment(cost_matrix(np.stack(views), targets.views, params))
+    return int(cols[rows == self_row][0])

@@ -1,0 +1,96 @@
+"""The view psi of an agent (paper eqs. 3 and 6) and the cost D between views (eq. 4).
+
+psi(theta) = sum_j alpha_j exp(-kappa(r_j) wrap(theta - theta_j)^2), sampled at
+theta_b = b 2 pi / B. Views only exist while every neighbour is farther than
+r_d: callers check feasibility first, so no inf or NaN ever enters the sums.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from carbot.angles import TWO_PI
+from carbot.formation.params import Params
+
+# Work on at most this many (configuration, neighbour, bin) samples at once:
+# large enough to amortise numpy's call overhead, small enough to stay in cache.
+_CHUNK_SAMPLES = 1 << 17
+
+
+class CollisionError(ValueError):
+    """A neighbour is at or inside the danger distance r_d, where the view is infinite."""
+
+
+def kappa(r, params: Params):
+    """Peak sharpness for neighbours at distance r (DESIGN.md 2: `paper` or `convolved`)."""
+    r2 = np.square(r)
+    if params.kernel == "paper":
+        return params.beta * r2 + params.tau
+    return params.beta * r2 / (1.0 + params.tau * params.beta * r2)
+
+
+def collision_weights(r, params: Params):
+    """alpha_j of eq. (6); r must be greater than r_d everywhere."""
+    r = np.asarray(r, dtype=float)
+    if np.any(r <= params.r_d):
+        raise CollisionError(f"a neighbour is within r_d = {params.r_d} m (closest at {r.min():.3f} m)")
+    # r_d < r means the denominator is positive; np.maximum keeps it so under rounding.
+    near = r / np.maximum(r - params.r_d, np.finfo(float).tiny)
+    return np.where(r > params.r_s, params.alpha, near)
+
+
+def bin_angles(params: Params) -> np.ndarray:
+    return np.arange(params.bins) * params.bin_width
+
+
+def view(relative_positions, params: Params) -> np.ndarray:
+    """psi on B bins for neighbours at `relative_positions` (M x 2, global frame, metres)."""
+    rel = np.asarray(relative_positions, dtype=float).reshape(-1, 2)
+    return _views(rel[None], params)[0]
+
+
+def cost(psi, target, params: Params) -> float:
+    """D(psi, psi*) = sum_b (psi[b] - psi*[b])^2 2 pi / B."""
+    diff = np.asarray(psi) - np.asarray(target)
+    return float(np.dot(diff, diff) * params.bin_width)
+
+
+def costs_of_configurations(relative_positions, target, params: Params) -> np.ndarray:
+    """D to `target` for each of C neighbour configurations (C x M x 2); all must be feasible."""
+    rel = np.asarray(relative_positions, dtype=float)
+    count, neighbours = rel.shape[:2]
+    out = np.empty(count)
+    per_chunk = max(1, _CHUNK_SAMPLES // max(1, neighbours * params.bins))
+    for start in range(0, count, per_chunk):
+        psi = _views(rel[start:start + per_chunk], params)
+        psi -= target
+        out[start:start + per_chunk] = np.einsum("cb,cb->c", psi, psi) * params.bin_width
+    return out
+
+
+def _views(rel: np.ndarray, params: Params) -> np.ndarray:
+    """Views of C configurations of M neighbours each (C x M x 2 -> C x B)."""
+    count, neighbours = rel.shape[:2]
+    if neighbours == 0:
+        return np.zeros((count, params.bins))
+    r = np.hypot(rel[..., 0], rel[..., 1])
+    weights = collision_weights(r, params)
+    sharpness = kappa(r, params)
+    bearing = np.mod(np.arctan2(rel[..., 1], rel[..., 0]), TWO_PI)
+    # |wrap(theta - theta_j)| = min(|d|, 2 pi - |d|) for d in (-2 pi, 2 pi): cheaper than a modulo.
+    d = np.abs(bin_angles(params)[None, None, :] - bearing[..., None])
+    np.minimum(d, TWO_PI - d, out=d)
+    np.square(d, out=d)
+    d *= -sharpness[..., None]
+    np.exp(d, out=d)
+    d *= weights[..., None]
+    return d.sum(axis=1)
+
+
+def cost_matrix(views, targets, params: Params) -> np.ndarray:
+    """D between every view (rows) and every target (columns), never negative."""
+    views = np.atleast_2d(views)
+    targets = np.atleast_2d(targets)
+    sq = (np.einsum("ib,ib->i", views, views)[:, None] + np.einsum("jb,jb->j", targets, targets)[None, :]
+          - 2.0 * views @ targets.T)
+    return np.maximum(sq, 0.0) * params.bin_width

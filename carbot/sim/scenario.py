@@ -1,0 +1,79 @@
+"""A simulation scenario: formation, dynamics, start and parameters, from YAML."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+
+from carbot.config import ConfigError, load, read_yaml, setting
+from carbot.formation import Formation, Params
+from carbot.sim.points import random_start
+
+FORMATIONS_DIR = Path(__file__).resolve().parents[2] / "config" / "formations"
+
+
+@dataclass(frozen=True)
+class Start:
+    seed: int = setting(1, minimum=0, doc="seed of the random start")
+    side: float = setting(4.0, above=0.0, doc="side of the square (m) the agents start in")
+    min_spacing: float = setting(0.6, above=0.0, doc="smallest distance (m) between two starting agents")
+    positions: list[tuple[float, float]] | None = setting(None, doc="explicit start positions instead")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    formation: str = setting("wedge7", doc="a formation name in config/formations, or a path to a YAML file")
+    dynamics: Literal["single", "double"] = setting("single", doc="single or double integrator agents")
+    iterations: int = setting(300, minimum=1, maximum=100000, doc="most iterations to run")
+    sensing_radius: float | None = setting(None, above=0.0, doc="agents see only neighbours this close (m)")
+    start: Start = setting(default_factory=Start, doc="where the agents start")
+    params: Params = setting(default_factory=Params, doc="the algorithm's parameters")
+
+
+def formation_path(name: str, base: Path | None = None) -> Path:
+    """A formation given as a path (relative to `base` or the working folder) or by name."""
+    for candidate in ([base / name] if base else []) + [Path(name), FORMATIONS_DIR / f"{name}.yaml"]:
+        if candidate.is_file():
+            return candidate
+    known = ", ".join(sorted(p.stem for p in FORMATIONS_DIR.glob("*.yaml")))
+    raise ConfigError(str(name), "", f"no such formation file or name (known names: {known})")
+
+
+def load_scenario(path: str | Path | None) -> tuple[Scenario, Path | None]:
+    if path is None:
+        return Scenario(), None
+    data = read_yaml(path)
+    return load(Scenario, {} if data is None else data, source=str(path)), Path(path).parent
+
+
+def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
+    """`--set key=value` for algorithm parameters, validated like the file."""
+    if not overrides:
+        return scenario
+    values: dict[str, Any] = {}
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ConfigError("--set", item, "expected key=value, e.g. --set tau=0.2")
+        values[key.strip()] = yaml.safe_load(text)
+    current = {f: getattr(scenario.params, f) for f in scenario.params.__dataclass_fields__}
+    return replace(scenario, params=load(Params, {**current, **values}, source="--set"))
+
+
+def build(scenario: Scenario, base: Path | None) -> tuple[Formation, np.ndarray]:
+    """The formation and the start positions the scenario describes."""
+    formation = Formation.load(formation_path(scenario.formation, base), sensing_radius=scenario.sensing_radius)
+    formation.check(scenario.params)
+    if scenario.start.positions is not None:
+        start = np.array(scenario.start.positions, dtype=float)
+        if len(start) != len(formation):
+            raise ConfigError("scenario", "start.positions",
+                              f"{len(start)} start positions for a formation of {len(formation)}")
+    else:
+        start = random_start(len(formation), scenario.start.side, scenario.start.min_spacing,
+                             np.random.default_rng(scenario.start.seed))
+    return formation, start

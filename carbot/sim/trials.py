@@ -1,0 +1,86 @@
+"""Monte Carlo over random starts: how often, how fast and how safely the algorithm converges."""
+
+from __future__ import annotations
+
+import itertools
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from carbot.formation import Params
+from carbot.sim.points import random_start, simulate
+from carbot.sim.scenario import FORMATIONS_DIR, Scenario, build
+
+
+@dataclass(frozen=True)
+class Cell:
+    formation: str
+    dynamics: str
+    assignment: str
+    kernel: str
+
+
+@dataclass(frozen=True)
+class Trial:
+    cell: Cell
+    seed: int
+    scenario: Scenario
+
+
+def run_trial(trial: Trial) -> dict:
+    scenario = replace(trial.scenario, formation=trial.cell.formation, dynamics=trial.cell.dynamics,
+                       params=replace(trial.scenario.params, assignment=trial.cell.assignment,
+                                      kernel=trial.cell.kernel))
+    formation, _ = build(replace(scenario, start=replace(scenario.start, positions=None)), None)
+    start = random_start(len(formation), scenario.start.side, scenario.start.min_spacing,
+                         np.random.default_rng([scenario.start.seed, trial.seed]))
+    result = simulate(formation, scenario.params, start, scenario.dynamics, scenario.iterations)
+    return {"cell": trial.cell, "converged": result.converged, "iterations": result.success_iteration,
+            "min_distance": result.min_distance, "collisions": result.collisions,
+            "shape_error": result.shape_error}
+
+
+def run_trials(scenario: Scenario, trials: int, formations: list[str], dynamics: list[str],
+               assignments: list[str], kernels: list[str], jobs: int | None = None) -> list[dict]:
+    """Every cell of formation x dynamics x assignment x kernel, `trials` random starts each."""
+    cells = [Cell(*c) for c in itertools.product(formations, dynamics, assignments, kernels)]
+    work = [Trial(cell, seed, scenario) for cell in cells for seed in range(trials)]
+    jobs = jobs or os.cpu_count() or 1
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        results = list(pool.map(run_trial, work, chunksize=4))
+    return [_summarise(cell, [r for r in results if r["cell"] == cell], scenario) for cell in cells]
+
+
+def _summarise(cell: Cell, results: list[dict], scenario: Scenario) -> dict:
+    its = np.array([r["iterations"] for r in results if r["converged"]], dtype=float)
+    return {
+        "formation": cell.formation, "dynamics": cell.dynamics, "assignment": cell.assignment,
+        "kernel": cell.kernel, "trials": len(results),
+        "success_rate": sum(r["converged"] for r in results) / len(results),
+        "median_iterations": float(np.median(its)) if its.size else None,
+        "p95_iterations": float(np.percentile(its, 95)) if its.size else None,
+        "worst_min_distance": min(r["min_distance"] for r in results),
+        "trials_with_collision": sum(r["collisions"] > 0 for r in results),
+        "max_iterations": scenario.iterations,
+    }
+
+
+def format_table(rows: list[dict], params: Params) -> str:
+    head = (f"{'formation':<10} {'dynamics':<8} {'assign':<7} {'kernel':<10} {'success':>8} "
+            f"{'med it':>7} {'p95 it':>7} {'min dist':>9} {'collide':>8}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        med = "-" if r["median_iterations"] is None else f"{r['median_iterations']:.0f}"
+        p95 = "-" if r["p95_iterations"] is None else f"{r['p95_iterations']:.0f}"
+        lines.append(f"{r['formation']:<10} {r['dynamics']:<8} {r['assignment']:<7} {r['kernel']:<10} "
+                     f"{100 * r['success_rate']:7.1f}% {med:>7} {p95:>7} {r['worst_min_distance']:9.3f} "
+                     f"{r['trials_with_collision']:>8}")
+    lines.append(f"(r_d = {params.r_d} m: a collision is a pair closer than r_d; "
+                 f"success = D < delta for all under one permutation and shape error <= 0.10 m)")
+    return "\n".join(lines)
+
+
+def known_formations() -> list[str]:
+    return sorted(p.stem for p in FORMATIONS_DIR.glob("*.yaml"))
