@@ -74,12 +74,14 @@ def radial_speed(cost: float, params: Params) -> float:
 
 
 def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dynamics = "single",
-              motion: Motion = Motion()) -> Plan:
+              motion: Motion = Motion(), sensing_radius: float | None = None) -> Plan:
     """Choose this step's target, direction and speed.
 
     `relative_positions`: the neighbours seen (M x 2, global frame, metres).
     `targets`: from `Formation.targets(params)`. `motion`: the agent's current
     velocity, which limits the double integrator's turn and acceleration.
+    `sensing_radius`: how far the agent sees, if limited (unseen agents are at
+    least that far away, which bounds the safe step).
     """
     rel = np.asarray(relative_positions, dtype=float).reshape(-1, 2)
     dist = np.hypot(rel[:, 0], rel[:, 1])
@@ -91,7 +93,7 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     now = float(chosen.costs[chosen.target])
 
     # Unseen agents are at least the sensing radius away.
-    nearest = min(dist.min() if dist.size else np.inf, targets.sensing_radius or np.inf)
+    nearest = min(dist.min() if dist.size else np.inf, sensing_radius or np.inf)
     hi = min(radial_speed(now, params), (nearest - params.r_d) / 2.0 * _SAFETY_MARGIN / params.step_time)
     lo = 0.0
     directions = np.arange(params.candidates) * (TWO_PI / params.candidates)

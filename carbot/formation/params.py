@@ -14,7 +14,7 @@ class Params:
     kernel: Literal["paper", "convolved"] = setting(
         "convolved", doc="peak width law: paper kappa = beta r^2 + tau; convolved 1/kappa = 1/(beta r^2) + tau")
     alpha: float = setting(2.0, above=0.0, doc="peak height of a neighbour beyond r_s")
-    beta: float = setting(1.0, above=0.0, doc="how fast peaks narrow with distance (1/m^2)")
+    beta: float = setting(0.1, above=0.0, doc="how fast peaks narrow with distance (1/m^2)")
     tau: float = setting(0.1, above=0.0, doc="minimum peak width term")
     r_s: float = setting(0.5, above=0.0, doc="safe distance (m): closer neighbours weigh r/(r - r_d)")
     r_d: float = setting(0.25, above=0.0, doc="danger distance (m): no move may bring a neighbour this close")

@@ -57,8 +57,8 @@ def _run_one(scenario, base, args) -> int:
     from carbot.sim.points import simulate
     from carbot.sim.scenario import build
 
-    formation, start = build(scenario, base)
-    result = simulate(formation, scenario.params, start, scenario.dynamics, scenario.iterations)
+    formation, start, sensing = build(scenario, base)
+    result = simulate(formation, scenario.params, start, scenario.dynamics, scenario.iterations, sensing)
     summary = {"formation": formation.name, "dynamics": scenario.dynamics, "agents": len(formation),
                **result.summary()}
     if args.plot:

@@ -7,7 +7,7 @@ positions, to measure what happened.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -30,7 +30,10 @@ class SimResult:
     final_assignment: list[int]    # the permutation of Definition 2.3 at the end
     shape_error: float             # final RMS distance to the formation, metres
     collisions: int                # iterations in which some pair was within r_d
-    modes: dict[str, int] = field(default_factory=dict)
+    modes: dict[str, int]          # how often plans were "move", "hold", "escape"
+    definition_iteration: int | None       # first iteration at which Definition 2.3 alone held
+    shape_error_at_definition: float | None  # the shape error then: how much delta alone says
+    stalled: bool                  # ended early because no agent moved any more
 
     @property
     def converged(self) -> bool:
@@ -47,6 +50,10 @@ class SimResult:
             "shape_error": round(self.shape_error, 4),
             "collisions": self.collisions,
             "modes": self.modes,
+            "definition_2_3_iteration": self.definition_iteration,
+            "shape_error_at_definition_2_3": (None if self.shape_error_at_definition is None
+                                              else round(self.shape_error_at_definition, 4)),
+            "stalled": self.stalled,
         }
 
 
@@ -63,28 +70,45 @@ def random_start(count: int, side: float, min_spacing: float, rng: np.random.Gen
     raise ValueError(f"cannot place {count} agents {min_spacing} m apart in a {side} m square")
 
 
-def neighbours_of(positions: np.ndarray, i: int, sensing_radius: float | None) -> np.ndarray:
-    """What agent i senses: the others' positions relative to its own, within its range."""
-    rel = np.delete(positions, i, axis=0) - positions[i]
-    if sensing_radius is not None:
-        rel = rel[np.hypot(rel[:, 0], rel[:, 1]) <= sensing_radius]
-    return rel
+@dataclass(frozen=True)
+class Sensing:
+    """Who sees whom: a range limit, and pairs of agents that never see each other.
+
+    The pairs reproduce the paper's T experiment, where visibility between
+    certain agents was imposed; the agents are not told their index.
+    """
+
+    radius: float | None = None
+    hidden_pairs: tuple[tuple[int, int], ...] = ()
+
+    def neighbours(self, positions: np.ndarray, i: int) -> np.ndarray:
+        """What agent i senses: the others' positions relative to its own."""
+        seen = np.ones(len(positions), dtype=bool)
+        seen[i] = False
+        for a, b in self.hidden_pairs:
+            if i in (a, b):
+                seen[b if i == a else a] = False
+        rel = positions[seen] - positions[i]
+        if self.radius is not None:
+            rel = rel[np.hypot(rel[:, 0], rel[:, 1]) <= self.radius]
+        return rel
 
 
 def simulate(formation: Formation, params: Params, start, dynamics: Dynamics = "single",
-             iterations: int = 300, stop_on_success: bool = True) -> SimResult:
+             iterations: int = 300, sensing: Sensing = Sensing(), stop_on_success: bool = True) -> SimResult:
     targets = formation.targets(params)
-    radius = targets.sensing_radius
     pos = np.array(start, dtype=float)
     count = len(pos)
     motions = [Motion() for _ in range(count)]
     history, speeds, costs, chosen = [pos.copy()], [], [], []
     modes: dict[str, int] = {}
-    success = None
+    success = first_definition = None
+    shape_at_definition = None
+    stalled = False
     collisions = 0
     min_distance = _min_pair_distance(pos)
     for k in range(iterations):
-        plans = [plan_step(neighbours_of(pos, i, radius), targets, params, dynamics, motions[i])
+        plans = [plan_step(sensing.neighbours(pos, i), targets, params, dynamics, motions[i], sensing.radius)
                  for i in range(count)]
         for p in plans:
             modes[p.mode] = modes.get(p.mode, 0) + 1
@@ -96,33 +120,33 @@ def simulate(formation: Formation, params: Params, start, dynamics: Dynamics = "
         history.append(pos.copy())
         gap = _min_pair_distance(pos)
         min_distance = min(min_distance, gap)
-        collisions += int(gap <= params.r_d)
-        if success is None and _holds(pos, formation, targets, params):
-            success = k + 1
-            if stop_on_success:
-                break
-    final = _true_costs(pos, targets, params)
+        if gap <= params.r_d:
+            collisions += 1
+        elif converged(_true_costs(pos, targets, params, sensing), params.delta):
+            shape = shape_error(pos, formation.positions)
+            if first_definition is None:
+                first_definition, shape_at_definition = k + 1, shape
+            if success is None and shape <= SHAPE_TOLERANCE:
+                success = k + 1
+        if success is not None and stop_on_success:
+            break
+        if all(p.speed == 0.0 for p in plans):
+            stalled = True  # nobody moves, so nothing will ever change: a deadlock
+            break
+    final = _true_costs(pos, targets, params, sensing)
     rows, cols = _best_assignment(final)
     return SimResult(
         positions=np.array(history), speeds=np.array(speeds), costs=np.array(costs),
         targets=np.array(chosen), success_iteration=success, min_distance=float(min_distance),
         final_costs=final[rows, cols], final_assignment=[int(c) for c in cols],
-        shape_error=shape_error(pos, formation.positions), collisions=collisions, modes=modes)
+        shape_error=shape_error(pos, formation.positions), collisions=collisions, modes=modes,
+        definition_iteration=first_definition, shape_error_at_definition=shape_at_definition, stalled=stalled)
 
 
-def _holds(pos, formation, targets, params) -> bool:
-    """Success: Definition 2.3 with the true views, and the shape within SHAPE_TOLERANCE."""
-    if shape_error(pos, formation.positions) > SHAPE_TOLERANCE:
-        return False
-    if _min_pair_distance(pos) <= params.r_d:
-        return False
-    return converged(_true_costs(pos, targets, params), params.delta)
-
-
-def _true_costs(pos, targets: Targets, params) -> np.ndarray:
+def _true_costs(pos, targets: Targets, params, sensing: Sensing) -> np.ndarray:
     if _min_pair_distance(pos) <= params.r_d:
         return np.full((len(pos), len(targets)), np.inf)
-    views = np.stack([view(neighbours_of(pos, i, targets.sensing_radius), params) for i in range(len(pos))])
+    views = np.stack([view(sensing.neighbours(pos, i), params) for i in range(len(pos))])
     return cost_matrix(views, targets.views, params)
 
 

@@ -11,7 +11,7 @@ import yaml
 
 from carbot.config import ConfigError, load, read_yaml, setting
 from carbot.formation import Formation, Params
-from carbot.sim.points import random_start
+from carbot.sim.points import Sensing, random_start
 
 FORMATIONS_DIR = Path(__file__).resolve().parents[2] / "config" / "formations"
 
@@ -29,7 +29,11 @@ class Scenario:
     formation: str = setting("wedge7", doc="a formation name in config/formations, or a path to a YAML file")
     dynamics: Literal["single", "double"] = setting("single", doc="single or double integrator agents")
     iterations: int = setting(300, minimum=1, maximum=100000, doc="most iterations to run")
+    target_radius: float | None = setting(
+        None, above=0.0, doc="each place's target view holds only the places this close (m)")
     sensing_radius: float | None = setting(None, above=0.0, doc="agents see only neighbours this close (m)")
+    hidden_pairs: list[tuple[int, int]] = setting(
+        default_factory=list, doc="pairs of agents (by start index) that never see each other")
     start: Start = setting(default_factory=Start, doc="where the agents start")
     params: Params = setting(default_factory=Params, doc="the algorithm's parameters")
 
@@ -64,9 +68,9 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
     return replace(scenario, params=load(Params, {**current, **values}, source="--set"))
 
 
-def build(scenario: Scenario, base: Path | None) -> tuple[Formation, np.ndarray]:
-    """The formation and the start positions the scenario describes."""
-    formation = Formation.load(formation_path(scenario.formation, base), sensing_radius=scenario.sensing_radius)
+def build(scenario: Scenario, base: Path | None) -> tuple[Formation, np.ndarray, Sensing]:
+    """The formation, the start positions and the sensing the scenario describes."""
+    formation = Formation.load(formation_path(scenario.formation, base), sensing_radius=scenario.target_radius)
     formation.check(scenario.params)
     if scenario.start.positions is not None:
         start = np.array(scenario.start.positions, dtype=float)
@@ -76,4 +80,7 @@ def build(scenario: Scenario, base: Path | None) -> tuple[Formation, np.ndarray]
     else:
         start = random_start(len(formation), scenario.start.side, scenario.start.min_spacing,
                              np.random.default_rng(scenario.start.seed))
-    return formation, start
+    for pair in scenario.hidden_pairs:
+        if not all(0 <= i < len(formation) for i in pair) or pair[0] == pair[1]:
+            raise ConfigError("scenario", "hidden_pairs", f"{list(pair)} is not a pair of agents 0..{len(formation) - 1}")
+    return formation, start, Sensing(scenario.sensing_radius, tuple(scenario.hidden_pairs))

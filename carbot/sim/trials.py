@@ -33,13 +33,14 @@ def run_trial(trial: Trial) -> dict:
     scenario = replace(trial.scenario, formation=trial.cell.formation, dynamics=trial.cell.dynamics,
                        params=replace(trial.scenario.params, assignment=trial.cell.assignment,
                                       kernel=trial.cell.kernel))
-    formation, _ = build(replace(scenario, start=replace(scenario.start, positions=None)), None)
+    formation, _, sensing = build(replace(scenario, start=replace(scenario.start, positions=None)), None)
     start = random_start(len(formation), scenario.start.side, scenario.start.min_spacing,
                          np.random.default_rng([scenario.start.seed, trial.seed]))
-    result = simulate(formation, scenario.params, start, scenario.dynamics, scenario.iterations)
+    result = simulate(formation, scenario.params, start, scenario.dynamics, scenario.iterations, sensing)
     return {"cell": trial.cell, "converged": result.converged, "iterations": result.success_iteration,
             "min_distance": result.min_distance, "collisions": result.collisions,
-            "shape_error": result.shape_error}
+            "shape_error": result.shape_error, "definition_iteration": result.definition_iteration,
+            "shape_error_at_definition": result.shape_error_at_definition}
 
 
 def run_trials(scenario: Scenario, trials: int, formations: list[str], dynamics: list[str],
@@ -55,6 +56,7 @@ def run_trials(scenario: Scenario, trials: int, formations: list[str], dynamics:
 
 def _summarise(cell: Cell, results: list[dict], scenario: Scenario) -> dict:
     its = np.array([r["iterations"] for r in results if r["converged"]], dtype=float)
+    at_def = [r["shape_error_at_definition"] for r in results if r["shape_error_at_definition"] is not None]
     return {
         "formation": cell.formation, "dynamics": cell.dynamics, "assignment": cell.assignment,
         "kernel": cell.kernel, "trials": len(results),
@@ -63,6 +65,9 @@ def _summarise(cell: Cell, results: list[dict], scenario: Scenario) -> dict:
         "p95_iterations": float(np.percentile(its, 95)) if its.size else None,
         "worst_min_distance": min(r["min_distance"] for r in results),
         "trials_with_collision": sum(r["collisions"] > 0 for r in results),
+        # How much Definition 2.3 (D < delta) says on its own: the shape error when it first held.
+        "definition_2_3_rate": sum(r["definition_iteration"] is not None for r in results) / len(results),
+        "median_shape_error_at_definition_2_3": (float(np.median(at_def)) if at_def else None),
         "max_iterations": scenario.iterations,
     }
 
