@@ -9,7 +9,7 @@ from scipy.optimize import linear_sum_assignment
 
 from carbot.formation.params import Params
 from carbot.formation.shape import Targets
-from carbot.formation.view import CollisionError, cost_matrix, view
+from carbot.formation.view import CollisionError, cost_matrix, view, views_of
 
 
 @dataclass(frozen=True)
@@ -48,11 +48,17 @@ def _joint_target(rel: np.ndarray, targets: Targets, params: Params) -> int:
     order = np.lexsort((centred[:, 1], centred[:, 0]))
     points = points[order]
     self_row = int(np.flatnonzero(order == 0)[0])
-    views = []
-    for k in range(len(points)):
-        others = np.delete(points, k, axis=0) - points[k]
-        if targets.sensing_radius is not None:
-            others = others[np.hypot(others[:, 0], others[:, 1]) <= targets.sensing_radius]
-        views.append(view(others, params))
-    rows, cols = linear_sum_assignment(cost_matrix(np.stack(views), targets.views, params))
+    count = len(points)
+    if targets.sensing_radius is None:
+        # All views in one batch: row k holds the others as seen from point k.
+        others = np.array([[m for m in range(count) if m != k] for k in range(count)])
+        views = views_of(points[others] - points[:, None, :], params)
+    else:  # each point sees a different number of the others
+        views = np.stack([view(_within(np.delete(points, k, axis=0) - points[k], targets.sensing_radius), params)
+                          for k in range(count)])
+    rows, cols = linear_sum_assignment(cost_matrix(views, targets.views, params))
     return int(cols[rows == self_row][0])
+
+
+def _within(rel: np.ndarray, radius: float) -> np.ndarray:
+    return rel[np.hypot(rel[:, 0], rel[:, 1]) <= radius]

@@ -36,9 +36,13 @@ Dynamics = Literal["single", "double"]
 # Keep the safe step strictly inside its guarantee despite rounding.
 _SAFETY_MARGIN = 0.999
 # Line search: the step is halved this many times before the agent stands still.
-_HALVINGS = 6
+_HALVING_FACTORS = 0.5 ** np.arange(7)
 # Length of the probe step that finds the steepest-descent direction (m).
 _PROBE = 0.05
+# Spacing of the finite-difference stencil for D's gradient and Hessian (m):
+# the agent's own displacements at which D is evaluated, centre first.
+_STENCIL = 1e-3
+_STENCIL_OFFSETS = _STENCIL * np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [-1, -1]])
 
 
 @dataclass(frozen=True)
@@ -90,7 +94,9 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
 
     chosen = assign(rel, targets, params)
     target = targets.views[chosen.target]
-    now = float(chosen.costs[chosen.target])
+    # D here and around here, by the same formula as every candidate, so comparisons are exact.
+    stencil = costs_of_configurations(rel[None] - _STENCIL_OFFSETS[:, None, :], target, params)
+    now = float(stencil[0])
 
     # Unseen agents are at least the sensing radius away.
     nearest = min(dist.min() if dist.size else np.inf, sensing_radius or np.inf)
@@ -107,21 +113,30 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
         return Plan(chosen.target, now, now, 0.0, motion.direction, "hold", params.step_time)
 
     farthest = max(dist.max(), targets.reach) if (params.cohesion and dist.size) else None
-    probe = min(hi, _PROBE / params.step_time) if params.line_search else hi
-    probed = _costs_after(rel, directions, np.full(len(directions), probe), target, params, farthest)
+    if farthest is not None and dist.max() + hi * params.step_time <= farthest:
+        farthest = None  # no step this short can break cohesion
+    if params.line_search:
+        probed = _modelled_costs(stencil, directions, min(hi, _PROBE / params.step_time))
+    else:  # the paper's rule: every candidate direction evaluated for the full step
+        probed = _costs_after(rel, directions, np.full(len(directions), hi), target, params)
+    if farthest is not None:
+        probed[~_cohesive(rel, directions, np.full(len(directions), hi), params, farthest)] = np.inf
     if not np.isfinite(probed).any():
         return Plan(chosen.target, now, now, lo, motion.direction, "hold" if lo == 0.0 else "move",
                     params.step_time)
-    direction = float(directions[int(np.argmin(probed))])
+    best = int(np.argmin(probed))
+    direction = float(directions[best])
     if not params.line_search:
-        predicted = _costs_after(rel, np.array([direction]), np.array([hi]), target, params, None)[0]
-        return Plan(chosen.target, now, float(predicted), hi, direction, "move", params.step_time)
+        return Plan(chosen.target, now, float(probed[best]), hi, direction, "move", params.step_time)
 
-    speeds = np.unique(np.clip(hi * 0.5 ** np.arange(_HALVINGS + 1), lo, hi))
-    speeds = speeds[speeds > 0.0]
-    tried = _costs_after(rel, np.full(len(speeds), direction), speeds, target, params, farthest)
-    if lo == 0.0:  # standing still is allowed, and is the choice when no step lowers D
-        speeds, tried = np.append(speeds, 0.0), np.append(tried, now)
+    speeds = hi * _HALVING_FACTORS
+    speeds = np.append(speeds[speeds > lo], lo) if lo > 0.0 else speeds
+    along = np.full(len(speeds), direction)
+    tried = _costs_after(rel, along, speeds, target, params)
+    if farthest is not None:
+        tried[~_cohesive(rel, along, speeds, params, farthest)] = np.inf
+    if lo == 0.0:  # standing still is allowed; listed first, it wins unless a step lowers D
+        speeds, tried = np.append(0.0, speeds), np.append(now, tried)
     pick = int(np.argmin(tried))
     speed = float(speeds[pick])
     return Plan(chosen.target, now, float(tried[pick]), speed, direction,
@@ -132,19 +147,39 @@ def _unit(directions: np.ndarray) -> np.ndarray:
     return np.stack([np.cos(directions), np.sin(directions)], axis=1)
 
 
-def _costs_after(rel, directions, speeds, target, params: Params, farthest: float | None) -> np.ndarray:
-    """D after moving speed*T_s along each direction, the neighbours standing still.
+def _moved(rel, directions, speeds, params: Params) -> np.ndarray:
+    """The neighbours' relative positions after each candidate step (C x M x 2)."""
+    return rel[None, :, :] - (speeds * params.step_time)[:, None, None] * _unit(directions)[:, None, :]
 
-    Steps that break cohesion (a neighbour beyond `farthest`) get +inf, and are
-    never evaluated: only the finite entries are computed.
+
+def _costs_after(rel, directions, speeds, target, params: Params) -> np.ndarray:
+    """D after moving speed*T_s along each direction, the neighbours standing still."""
+    return costs_of_configurations(_moved(rel, directions, speeds, params), target, params)
+
+
+def _cohesive(rel, directions, speeds, params: Params, farthest: float) -> np.ndarray:
+    """Which steps keep every neighbour within `farthest`: |rel_j - s u|^2 <= farthest^2 for all j."""
+    s = (speeds * params.step_time)[:, None]
+    sq = np.sum(rel**2, axis=1)[None, :] - 2.0 * s * (_unit(directions) @ rel.T) + s**2
+    return sq.max(axis=1) <= farthest**2
+
+
+def _modelled_costs(stencil, directions, length) -> np.ndarray:
+    """D after a short step along each direction, from the gradient and Hessian of D.
+
+    Seven exact evaluations (the finite-difference stencil) replace one per
+    candidate direction: for a probe step this short the quadratic model is
+    exact to third order, and the line search then evaluates D exactly.
     """
-    moved = rel[None, :, :] - (speeds * params.step_time)[:, None, None] * _unit(directions)[:, None, :]
-    out = np.full(len(directions), np.inf)
-    ok = np.ones(len(directions), dtype=bool)
-    if farthest is not None:
-        ok = np.hypot(moved[..., 0], moved[..., 1]).max(axis=1) <= farthest
-    out[ok] = costs_of_configurations(moved[ok], target, params)
-    return out
+    h = _STENCIL
+    now, dxp, dxm, dyp, dym, dpp, dmm = stencil
+    gradient = np.array([dxp - dxm, dyp - dym]) / (2 * h)
+    hxx = (dxp - 2 * now + dxm) / h**2
+    hyy = (dyp - 2 * now + dym) / h**2
+    hxy = (dpp - dxp - dyp + 2 * now - dxm - dym + dmm) / (2 * h**2)
+    u = _unit(directions)
+    curvature = hxx * u[:, 0] ** 2 + 2 * hxy * u[:, 0] * u[:, 1] + hyy * u[:, 1] ** 2
+    return now + length * (u @ gradient) + 0.5 * length**2 * curvature
 
 
 def _escape(rel: np.ndarray, params: Params) -> Plan:

@@ -7,6 +7,8 @@ r_d: callers check feasibility first, so no inf or NaN ever enters the sums.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from carbot.angles import TWO_PI
@@ -15,6 +17,7 @@ from carbot.formation.params import Params
 # Work on at most this many (configuration, neighbour, bin) samples at once:
 # large enough to amortise numpy's call overhead, small enough to stay in cache.
 _CHUNK_SAMPLES = 1 << 17
+_TINY = np.finfo(float).tiny
 
 
 class CollisionError(ValueError):
@@ -35,18 +38,26 @@ def collision_weights(r, params: Params):
     if np.any(r <= params.r_d):
         raise CollisionError(f"a neighbour is within r_d = {params.r_d} m (closest at {r.min():.3f} m)")
     # r_d < r means the denominator is positive; np.maximum keeps it so under rounding.
-    near = r / np.maximum(r - params.r_d, np.finfo(float).tiny)
+    near = r / np.maximum(r - params.r_d, _TINY)
     return np.where(r > params.r_s, params.alpha, near)
 
 
 def bin_angles(params: Params) -> np.ndarray:
-    return np.arange(params.bins) * params.bin_width
+    """theta_b for b = 0 .. B-1 (read-only, shared)."""
+    return _bin_angles(params.bins)
+
+
+@functools.lru_cache(maxsize=8)
+def _bin_angles(bins: int) -> np.ndarray:
+    angles = np.arange(bins) * (2.0 * np.pi / bins)
+    angles.setflags(write=False)
+    return angles
 
 
 def view(relative_positions, params: Params) -> np.ndarray:
     """psi on B bins for neighbours at `relative_positions` (M x 2, global frame, metres)."""
     rel = np.asarray(relative_positions, dtype=float).reshape(-1, 2)
-    return _views(rel[None], params)[0]
+    return views_of(rel[None], params)[0]
 
 
 def cost(psi, target, params: Params) -> float:
@@ -62,28 +73,29 @@ def costs_of_configurations(relative_positions, target, params: Params) -> np.nd
     out = np.empty(count)
     per_chunk = max(1, _CHUNK_SAMPLES // max(1, neighbours * params.bins))
     for start in range(0, count, per_chunk):
-        psi = _views(rel[start:start + per_chunk], params)
+        psi = views_of(rel[start:start + per_chunk], params)
         psi -= target
         out[start:start + per_chunk] = np.einsum("cb,cb->c", psi, psi) * params.bin_width
     return out
 
 
-def _views(rel: np.ndarray, params: Params) -> np.ndarray:
+def views_of(rel: np.ndarray, params: Params) -> np.ndarray:
     """Views of C configurations of M neighbours each (C x M x 2 -> C x B)."""
     count, neighbours = rel.shape[:2]
     if neighbours == 0:
         return np.zeros((count, params.bins))
     r = np.hypot(rel[..., 0], rel[..., 1])
-    weights = collision_weights(r, params)
-    sharpness = kappa(r, params)
-    bearing = np.mod(np.arctan2(rel[..., 1], rel[..., 0]), TWO_PI)
+    log_weight = np.log(collision_weights(r, params))[..., None]
+    sharpness = kappa(r, params)[..., None]
+    bearing = np.mod(np.arctan2(rel[..., 1], rel[..., 0]), TWO_PI)[..., None]
     # |wrap(theta - theta_j)| = min(|d|, 2 pi - |d|) for d in (-2 pi, 2 pi): cheaper than a modulo.
-    d = np.abs(bin_angles(params)[None, None, :] - bearing[..., None])
+    d = bin_angles(params) - bearing
+    np.abs(d, out=d)
     np.minimum(d, TWO_PI - d, out=d)
     np.square(d, out=d)
-    d *= -sharpness[..., None]
+    d *= -sharpness
+    d += log_weight  # alpha_j exp(x) = exp(x + log alpha_j): one pass fewer
     np.exp(d, out=d)
-    d *= weights[..., None]
     return d.sum(axis=1)
 
 
