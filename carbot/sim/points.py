@@ -116,7 +116,7 @@ def simulate(formation: Formation, params: Params, start, dynamics: Dynamics = "
         costs.append([np.nan if p.cost is None else p.cost for p in plans])
         chosen.append([-1 if p.target is None else p.target for p in plans])
         pos = pos + np.array([p.displacement for p in plans])
-        motions = [p.motion for p in plans]
+        previous, motions = motions, [p.motion for p in plans]
         history.append(pos.copy())
         gap = _min_pair_distance(pos)
         min_distance = min(min_distance, gap)
@@ -130,8 +130,8 @@ def simulate(formation: Formation, params: Params, start, dynamics: Dynamics = "
                 success = k + 1
         if success is not None and stop_on_success:
             break
-        if all(p.speed == 0.0 for p in plans):
-            stalled = True  # nobody moves, so nothing will ever change: a deadlock
+        if all(p.speed == 0.0 for p in plans) and all(m.speed == 0.0 for m in previous):
+            stalled = True  # nobody moved, nor will: the same state gives the same plans
             break
     final = _true_costs(pos, targets, params, sensing)
     rows, cols = _best_assignment(final)
