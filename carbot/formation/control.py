@@ -103,12 +103,14 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     hi = min(radial_speed(now, params), (nearest - params.r_d) / 2.0 * _SAFETY_MARGIN / params.step_time)
     lo = 0.0
     directions = np.arange(params.candidates) * (TWO_PI / params.candidates)
-    if dynamics == "double" and motion.speed > 0.0:
-        # Eq. (12): only directions within the turn limit; the speed changes by at most accel_limit.
-        near_heading = np.abs(wrap(directions - motion.direction)) <= params.turn_limit
-        directions = np.append(directions[near_heading], motion.direction % TWO_PI)
+    if dynamics == "double":
+        # Eq. (12): the speed changes by at most accel_limit (braking harder only for the safe
+        # step), and a moving agent turns by at most turn_limit; one at rest may set off anywhere.
         hi = min(hi, motion.speed + params.accel_limit)
         lo = min(max(0.0, motion.speed - params.accel_limit), hi)
+        if motion.speed > 0.0:
+            near_heading = np.abs(wrap(directions - motion.direction)) <= params.turn_limit
+            directions = np.append(directions[near_heading], motion.direction % TWO_PI)
     if not hi > 0.0:
         return Plan(chosen.target, now, now, 0.0, motion.direction, "hold", params.step_time)
 
