@@ -99,3 +99,12 @@ def test_unseen_agents_bound_the_step_by_the_sensing_radius():
     rel = np.array([[5.0, 0.0]])
     plan = plan_step(rel, SQUARE.targets(params), params, sensing_radius=1.0)
     assert plan.speed * params.step_time < (1.0 - params.r_d) / 2
+
+
+@pytest.mark.parametrize("gap", [1e-3, 1e-5, 1e-9])
+def test_a_neighbour_just_outside_r_d_still_gets_a_safe_plan(gap):
+    params = Params()
+    rel = np.array([[params.r_d + gap, 0.0], [1.5, 1.5], [0.0, 1.5]])
+    plan = plan_step(rel, SQUARE.targets(params), params)
+    assert plan.mode in ("move", "hold")
+    assert np.hypot(*(rel[0] - plan.displacement)) > params.r_d

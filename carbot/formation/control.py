@@ -39,10 +39,10 @@ _SAFETY_MARGIN = 0.999
 _HALVING_FACTORS = 0.5 ** np.arange(7)
 # Length of the probe step that finds the steepest-descent direction (m).
 _PROBE = 0.05
-# Spacing of the finite-difference stencil for D's gradient and Hessian (m):
-# the agent's own displacements at which D is evaluated, centre first.
+# Spacing of the finite-difference stencil for D's gradient and Hessian (m), and its
+# points: the agent's own displacements at which D is evaluated, centre first.
 _STENCIL = 1e-3
-_STENCIL_OFFSETS = _STENCIL * np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [-1, -1]])
+_STENCIL_OFFSETS = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [-1, -1]])
 
 
 @dataclass(frozen=True)
@@ -94,12 +94,13 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
 
     chosen = assign(rel, targets, params)
     target = targets.views[chosen.target]
-    # D here and around here, by the same formula as every candidate, so comparisons are exact.
-    stencil = costs_of_configurations(rel[None] - _STENCIL_OFFSETS[:, None, :], target, params)
-    now = float(stencil[0])
-
     # Unseen agents are at least the sensing radius away.
     nearest = min(dist.min() if dist.size else np.inf, sensing_radius or np.inf)
+    # D here and around here, by the same formula as every candidate, so comparisons are exact;
+    # the stencil shrinks so that it never reaches a neighbour's r_d.
+    spacing = min(_STENCIL, (nearest - params.r_d) / 4.0)
+    stencil = costs_of_configurations(rel[None] - spacing * _STENCIL_OFFSETS[:, None, :], target, params)
+    now = float(stencil[0])
     hi = min(radial_speed(now, params), (nearest - params.r_d) / 2.0 * _SAFETY_MARGIN / params.step_time)
     lo = 0.0
     directions = np.arange(params.candidates) * (TWO_PI / params.candidates)
@@ -118,7 +119,7 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     if farthest is not None and dist.max() + hi * params.step_time <= farthest:
         farthest = None  # no step this short can break cohesion
     if params.line_search:
-        probed = _modelled_costs(stencil, directions, min(hi, _PROBE / params.step_time))
+        probed = _modelled_costs(stencil, spacing, directions, min(hi, _PROBE / params.step_time))
     else:  # the paper's rule: every candidate direction evaluated for the full step
         probed = _costs_after(rel, directions, np.full(len(directions), hi), target, params)
     if farthest is not None:
@@ -166,14 +167,13 @@ def _cohesive(rel, directions, speeds, params: Params, farthest: float) -> np.nd
     return sq.max(axis=1) <= farthest**2
 
 
-def _modelled_costs(stencil, directions, length) -> np.ndarray:
+def _modelled_costs(stencil, h, directions, length) -> np.ndarray:
     """D after a short step along each direction, from the gradient and Hessian of D.
 
     Seven exact evaluations (the finite-difference stencil) replace one per
     candidate direction: for a probe step this short the quadratic model is
     exact to third order, and the line search then evaluates D exactly.
     """
-    h = _STENCIL
     now, dxp, dxm, dyp, dym, dpp, dmm = stencil
     gradient = np.array([dxp - dxm, dyp - dym]) / (2 * h)
     hxx = (dxp - 2 * now + dxm) / h**2
