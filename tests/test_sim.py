@@ -70,3 +70,16 @@ def test_trials_table_counts_every_trial(root):
     for r in rows:
         assert 0.0 <= r["success_rate"] <= 1.0
         assert r["worst_min_distance"] > Params().r_d
+
+
+def test_an_impossible_random_start_is_a_config_error(tmp_path, capsys):
+    bad = tmp_path / "crowded.yaml"
+    bad.write_text("formation: wedge7\nstart:\n  side: 1.0\n  min_spacing: 0.9\n")
+    code, out = run_cli(capsys, "sim", str(bad))
+    assert code == 2
+    assert out.err.startswith(f"carbot sim: error: {bad}: start: cannot place 7 agents 0.9 m apart")
+
+
+def test_trials_reject_a_bad_formation_before_starting(capsys):
+    code, out = run_cli(capsys, "sim", "--trials", "2", "--formations", "square4,nosuch")
+    assert code == 2 and "nosuch: no such formation" in out.err

@@ -57,7 +57,7 @@ def _run_one(scenario, base, args) -> int:
     from carbot.sim.points import simulate
     from carbot.sim.scenario import build
 
-    formation, start, sensing = build(scenario, base)
+    formation, start, sensing = build(scenario, base, args.scenario or "scenario")
     result = simulate(formation, scenario.params, start, scenario.dynamics, scenario.iterations, sensing)
     summary = {"formation": formation.name, "dynamics": scenario.dynamics, "agents": len(formation),
                **result.summary()}
@@ -84,6 +84,7 @@ def _run_one(scenario, base, args) -> int:
 
 
 def _run_trials(scenario, args) -> int:
+    from carbot.sim.scenario import build
     from carbot.sim.trials import format_table, known_formations, run_trials
 
     if args.trials < 1:
@@ -92,6 +93,9 @@ def _run_trials(scenario, args) -> int:
     dynamics = _choices(args.dynamics_list, {"single", "double"}, "--dynamics-list")
     assignments = _choices(args.assignments, {"greedy", "joint"}, "--assignments")
     kernels = _choices(args.kernels or scenario.params.kernel, {"paper", "convolved"}, "--kernels")
+    for name in formations:  # report a bad formation or start here, not from a worker process
+        build(replace(scenario, formation=name, start=replace(scenario.start, positions=None)),
+              source=args.scenario or "scenario")
     rows = run_trials(scenario, args.trials, formations, dynamics, assignments, kernels, args.jobs)
     if args.json:
         print(json.dumps(rows, indent=2))

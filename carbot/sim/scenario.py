@@ -68,19 +68,28 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
     return replace(scenario, params=load(Params, {**current, **values}, source="--set"))
 
 
-def build(scenario: Scenario, base: Path | None) -> tuple[Formation, np.ndarray, Sensing]:
-    """The formation, the start positions and the sensing the scenario describes."""
+def build(scenario: Scenario, base: Path | None = None, source: str = "scenario",
+          ) -> tuple[Formation, np.ndarray, Sensing]:
+    """The formation, the start positions and the sensing the scenario describes.
+
+    `base` is where relative formation paths are looked up first; `source`
+    names the scenario in error messages.
+    """
     formation = Formation.load(formation_path(scenario.formation, base), sensing_radius=scenario.target_radius)
     formation.check(scenario.params)
     if scenario.start.positions is not None:
         start = np.array(scenario.start.positions, dtype=float)
         if len(start) != len(formation):
-            raise ConfigError("scenario", "start.positions",
+            raise ConfigError(source, "start.positions",
                               f"{len(start)} start positions for a formation of {len(formation)}")
     else:
-        start = random_start(len(formation), scenario.start.side, scenario.start.min_spacing,
-                             np.random.default_rng(scenario.start.seed))
+        try:
+            start = random_start(len(formation), scenario.start.side, scenario.start.min_spacing,
+                                 np.random.default_rng(scenario.start.seed))
+        except ValueError as exc:
+            raise ConfigError(source, "start", str(exc)) from None
     for pair in scenario.hidden_pairs:
         if not all(0 <= i < len(formation) for i in pair) or pair[0] == pair[1]:
-            raise ConfigError("scenario", "hidden_pairs", f"{list(pair)} is not a pair of agents 0..{len(formation) - 1}")
+            raise ConfigError(source, "hidden_pairs",
+                              f"{list(pair)} is not a pair of agents 0..{len(formation) - 1}")
     return formation, start, Sensing(scenario.sensing_radius, tuple(scenario.hidden_pairs))
