@@ -1,8 +1,8 @@
 """One planning step of one agent: paper eqs. (10)-(12), made safe and robust.
 
 The agent knows only the relative positions of the neighbours it sees and
-assumes they stand still while it moves. Three rules beyond the paper, each
-switchable for comparison (DESIGN.md 2 leaves them open):
+assumes they stand still while it moves. Three rules go beyond the paper
+(DESIGN.md 2 leaves them open); the last two can be switched off to compare:
 
 - Safe step: a step is at most half of the free distance (r - r_d) to the
   nearest neighbour. When every agent obeys that cap, two agents that step at
