@@ -108,3 +108,9 @@ def test_a_neighbour_just_outside_r_d_still_gets_a_safe_plan(gap):
     plan = plan_step(rel, SQUARE.targets(params), params)
     assert plan.mode in ("move", "hold")
     assert np.hypot(*(rel[0] - plan.displacement)) > params.r_d
+
+
+def test_non_finite_neighbours_are_refused_not_planned_from():
+    params = Params()
+    with pytest.raises(ValueError, match="finite"):
+        plan_step([[1.0, float("nan")], [2.0, 0.0], [0.0, 2.0]], SQUARE.targets(params), params)

@@ -88,6 +88,8 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     least that far away, which bounds the safe step).
     """
     rel = np.asarray(relative_positions, dtype=float).reshape(-1, 2)
+    if not np.isfinite(rel).all():
+        raise ValueError("relative positions must be finite numbers")
     dist = np.hypot(rel[:, 0], rel[:, 1])
     if dist.size and dist.min() <= params.r_d:
         return _escape(rel, params)
