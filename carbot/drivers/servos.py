@@ -1,0 +1,448 @@
+"""Steering servo and ESC through pigpiod, bounded so that a dead carbot stops the car.
+
+Every movement runs inside pigpiod as the stored script MOTION_SCRIPT, which
+puts the throttle back to neutral by itself when the step's time is up or
+when carbot stops refreshing its deadman counter, whichever comes first. A
+crash, `kill -9`, a hung Python or a frozen userspace therefore stops the car
+within `deadman_s`. (A frozen pigpiod is the one case this cannot cover: the
+Pi's DMA engine keeps the last pulses going without it. The ESC's own
+signal-loss cut-off only helps when the pulses stop.)
+
+Every call to pigpiod is bounded in time. pigpio's client has no timeouts:
+its sockets block forever, so a hung pigpiod hangs the caller. The command
+socket gets a timeout (`call_timeout_s`); a timeout leaves the request/reply
+stream out of step, so the client is thrown away and the drive is
+`pigpio_lost`. Connecting (`pigpio.pi()`, which blocks on both its sockets)
+runs in a worker thread with a deadline instead, since the client creates its
+sockets inside the constructor. The notification socket is left blocking: it
+is idle by design, and a timeout there would kill the client's thread. Both
+rely on the client's attributes `sl.s` and `_notify` (pigpio 1.78, pinned in
+pyproject); tests run the real client so a change there shows.
+
+When pigpiod is lost nothing moves; the next call after the backoff
+reconnects, stores the script again and re-arms the ESC before any motion.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import struct
+import threading
+import time
+from dataclasses import dataclass, field
+
+import pigpio
+
+from carbot.config import setting
+from carbot.drivers.calibration import SteeringCalibration, ThrottleCalibration, slew, steering_pulse, throttle_pulse
+from carbot.drivers.drive import Drive, DriveError, DriveState, DriveUnavailable
+
+# Parameters of MOTION_SCRIPT. PROCU overwrites p0..pN-1, so the ones carbot
+# changes while a script runs come first: [steer] steers, [steer, throttle,
+# deadman] refreshes, [steer, neutral, 0] stops.
+P_STEER, P_THROTTLE, P_DEADMAN, P_STEP, P_ESC_GPIO, P_STEER_GPIO, P_NEUTRAL, P_TICK_MS = range(8)
+
+# Each tick: count the deadman and the step down, and go neutral as soon as
+# either runs out (JM: the count went below zero); otherwise re-send both
+# pulses (so updated parameters take effect) and wait a tick. A stop request
+# only takes effect between instructions, and the script's last act is the
+# neutral pulse, so it never leaves the throttle open.
+MOTION_SCRIPT = (
+    "tag 0 "
+    "dcr p2 jm 1 "    # deadman ticks, refreshed by carbot
+    "dcr p3 jm 1 "    # ticks left in this step
+    "s p5 p0 "        # steering
+    "s p4 p1 "        # throttle
+    "mils p7 "
+    "jmp 0 "
+    "tag 1 "
+    "s p4 p6"         # throttle neutral; the script ends here
+)
+
+ENDLESS_TICKS = 2**31 - 1  # a continuous motion: only the deadman ends it
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    host: str | None = setting(None, doc="pigpiod host (default: PIGPIO_ADDR, else localhost)")
+    port: int | None = setting(None, minimum=1, maximum=65535, doc="pigpiod port (default: PIGPIO_PORT, else 8888)")
+    steering: SteeringCalibration = setting(default_factory=SteeringCalibration, doc="steering servo")
+    throttle: ThrottleCalibration = setting(default_factory=ThrottleCalibration, doc="ESC")
+    deadman_s: float = setting(0.25, above=0.0, maximum=2.0,
+                               doc="pigpiod puts the throttle to neutral if carbot is silent this long")
+    tick_s: float = setting(0.01, minimum=0.01, maximum=0.1, doc="the motion script's tick (MILS)")
+    refresh_s: float = setting(0.05, above=0.0, doc="how often a running step refreshes the deadman and slews")
+    call_timeout_s: float = setting(0.25, above=0.0, maximum=5.0, doc="longest wait for one pigpiod reply")
+    connect_timeout_s: float = setting(1.0, above=0.0, maximum=10.0, doc="longest wait to connect to pigpiod")
+    off_after_neutral_s: float = setting(0.05, minimum=0.0, maximum=1.0,
+                                         doc="on close: neutral held this long before pulses go off")
+    reconnect_min_s: float = setting(0.2, above=0.0, doc="first wait before reconnecting to a lost pigpiod")
+    reconnect_max_s: float = setting(5.0, above=0.0, doc="longest wait between reconnection attempts")
+
+    def __post_init__(self) -> None:
+        if self.refresh_s * 2 > self.deadman_s:
+            raise ValueError("refresh_s must be at most half of deadman_s, or steps would stop themselves")
+        if self.reconnect_max_s < self.reconnect_min_s:
+            raise ValueError("reconnect_max_s must not be below reconnect_min_s")
+
+
+class _Lost(Exception):
+    """pigpiod did not answer in time, or the connection broke."""
+
+
+@dataclass
+class _Backoff:
+    first: float
+    longest: float
+    wait: float = 0.0
+    next_try: float = field(default=0.0)
+
+    def failed(self, now: float) -> None:
+        self.wait = min(self.longest, self.wait * 2 if self.wait else self.first)
+        self.next_try = now + self.wait
+
+    def reset(self) -> None:
+        self.wait = 0.0
+        self.next_try = 0.0
+
+
+class PigpioDrive(Drive):
+    def __init__(self, config: DriveConfig | None = None, clock=time.monotonic):
+        self.config = config or DriveConfig()
+        self._clock = clock
+        self._lock = threading.RLock()  # one pigpio conversation at a time
+        self._interrupt = threading.Event()  # stop() cuts a running step short
+        self._pi = None
+        self._script_id: int | None = None
+        self._state = DriveState.DISCONNECTED
+        self._reason = ""
+        self._backoff = _Backoff(self.config.reconnect_min_s, self.config.reconnect_max_s)
+        self._desynced = False
+        self._steer_us = self.config.steering.centre_us
+        self._throttle_us = self.config.throttle.neutral_us
+        self._last_speed_update = 0.0
+        self._last_steer_update = 0.0
+        self._reverse_armed = False  # double tap done, and no forward pulse since
+        self._motion_ends = 0.0  # when the running script goes neutral at the latest
+
+    # -- state -----------------------------------------------------------------------
+
+    @property
+    def state(self) -> DriveState:
+        # pigpiod ends a motion by itself; say so once it must have, without asking it.
+        if self._state == DriveState.MOVING and self._clock() > self._motion_ends:
+            return DriveState.READY
+        return self._state
+
+    @property
+    def reason(self) -> str:
+        """Why the drive is pigpio_lost, in words."""
+        return self._reason
+
+    @property
+    def pulses(self) -> tuple[int, int]:
+        """The (steering, throttle) pulse widths last commanded."""
+        return self._steer_us, self._throttle_us
+
+    # -- the Drive port --------------------------------------------------------------
+
+    def start(self) -> None:
+        with self._lock:
+            if self._state == DriveState.CLOSED:
+                raise DriveUnavailable("the drive is closed")
+            self._connect(arm=True)
+
+    def steer(self, angle: float) -> None:
+        with self._lock:
+            self._ensure_ready()
+            self._slew_steering(steering_pulse(self.config.steering, angle))
+            if self._state == DriveState.MOVING:
+                self._call(self._pi.update_script, self._script_id, [self._steer_us])
+            else:
+                self._call(self._pi.set_servo_pulsewidth, self.config.steering.gpio, self._steer_us)
+
+    def set_speed(self, speed: float) -> None:
+        with self._lock:
+            self._ensure_ready()
+            target = self._throttle_target(speed)
+            if self._needs_double_tap(target):
+                self._double_tap()
+            now = self._clock()
+            if self._state == DriveState.MOVING and self._script_running():
+                self._slew_throttle(target, now - self._last_speed_update)
+                self._refresh()
+            else:
+                self._slew_throttle(target, self.config.refresh_s)
+                self._run(ENDLESS_TICKS)
+            self._last_speed_update = now
+
+    def drive_step(self, angle: float, speed: float, duration: float) -> None:
+        if not duration > 0 or math.isinf(duration):
+            raise ValueError(f"a step lasts a finite positive time, not {duration}")
+        self._interrupt.clear()
+        refresh = self.config.refresh_s
+        with self._lock:
+            self._ensure_ready()
+            steer_target = steering_pulse(self.config.steering, angle)
+            target = self._throttle_target(speed)
+            if self._needs_double_tap(target):
+                self._double_tap()
+            self._slew_steering(steer_target, refresh)
+            self._slew_throttle(target, refresh)
+            self._run(max(1, round(duration / self.config.tick_s)))
+        started = self._clock()
+        try:
+            while not self._interrupt.wait(self._step_wait(started, duration)):
+                with self._lock:
+                    if self._clock() - started >= duration or self._state != DriveState.MOVING:
+                        break
+                    self._slew_steering(steer_target, refresh)
+                    self._slew_throttle(target, refresh)
+                    self._refresh()
+            with self._lock:
+                if self._state == DriveState.MOVING:
+                    self._wait_halted()
+        finally:
+            self._interrupt.clear()
+
+    def stop(self) -> None:
+        self._interrupt.set()
+        with self._lock:
+            if self._state in (DriveState.MOVING, DriveState.READY, DriveState.ARMING) and self._pi is not None:
+                self._stop_motion()
+
+    def close(self) -> None:
+        self._interrupt.set()
+        with self._lock:
+            if self._state == DriveState.CLOSED:
+                return
+            try:
+                if self._desynced or (self._pi is None and self._script_id is not None):
+                    self._connect(arm=False)  # a clean conversation to say goodbye on
+                if self._pi is not None:
+                    self._stop_motion()
+                    time.sleep(self.config.off_after_neutral_s)  # let the ESC see neutral before the signal goes
+                    self._call(self._pi.set_servo_pulsewidth, self.config.throttle.gpio, 0)
+                    self._call(self._pi.set_servo_pulsewidth, self.config.steering.gpio, 0)
+                    self._call(self._pi.delete_script, self._script_id)
+            except DriveError:
+                pass  # pigpiod is gone: the script's deadman has already put the throttle at neutral
+            finally:
+                self._discard_client()
+                self._state = DriveState.CLOSED
+
+    # -- motion ------------------------------------------------------------------------
+
+    def _throttle_target(self, speed: float) -> int:
+        cal = self.config.throttle
+        pulse = throttle_pulse(cal, speed)
+        if cal.is_reverse(pulse) and cal.reverse == "disabled":
+            return cal.neutral_us
+        return pulse
+
+    def _needs_double_tap(self, target: int) -> bool:
+        cal = self.config.throttle
+        return cal.reverse == "double_tap" and cal.is_reverse(target) and not self._reverse_armed
+
+    def _double_tap(self) -> None:
+        """Brake (a reverse pulse), neutral, and only then reverse: what a forward/brake/reverse ESC wants."""
+        cal = self.config.throttle
+        if self._state == DriveState.MOVING:
+            self._stop_motion()
+        self._throttle_us = cal.reverse_max_us
+        self._run(max(1, round(cal.brake_s / self.config.tick_s)))
+        self._hold(cal.brake_s)
+        self._wait_halted()  # the script ended on neutral
+        time.sleep(cal.tap_neutral_s)
+        self._reverse_armed = True
+
+    def _hold(self, seconds: float) -> None:
+        """Let the running script go on for `seconds`, feeding its deadman."""
+        end = self._clock() + seconds
+        while (left := end - self._clock()) > 0:
+            time.sleep(min(left, self.config.refresh_s))
+            self._refresh()
+
+    def _slew_throttle(self, target: int, dt: float) -> None:
+        self._throttle_us = slew(self._throttle_us, target, self.config.throttle.slew_us_per_s, dt)
+        if self.config.throttle.is_forward(self._throttle_us):
+            self._reverse_armed = False  # the ESC is back in forward/brake mode
+
+    def _slew_steering(self, target: int, dt: float | None = None) -> None:
+        now = self._clock()
+        if dt is None:
+            dt = now - self._last_steer_update
+        self._steer_us = slew(self._steer_us, target, self.config.steering.slew_us_per_s, dt)
+        self._last_steer_update = now
+
+    def _step_wait(self, started: float, duration: float) -> float:
+        return max(0.0, min(self.config.refresh_s, duration - (self._clock() - started)))
+
+    def _deadman_ticks(self) -> int:
+        return max(1, round(self.config.deadman_s / self.config.tick_s))
+
+    def _run(self, step_ticks: int) -> None:
+        """Start MOTION_SCRIPT with the commanded pulses."""
+        cfg = self.config
+        params = [0] * 8
+        params[P_STEER] = self._steer_us
+        params[P_THROTTLE] = self._throttle_us
+        params[P_DEADMAN] = self._deadman_ticks()
+        params[P_STEP] = step_ticks
+        params[P_ESC_GPIO] = cfg.throttle.gpio
+        params[P_STEER_GPIO] = cfg.steering.gpio
+        params[P_NEUTRAL] = cfg.throttle.neutral_us
+        params[P_TICK_MS] = round(cfg.tick_s * 1000)
+        if self._script_running():
+            self._stop_motion()
+        self._call(self._pi.run_script, self._script_id, params)
+        self._state = DriveState.MOVING
+        self._motion_ends = self._clock() + min(step_ticks * cfg.tick_s, cfg.deadman_s) + cfg.call_timeout_s
+
+    def _refresh(self) -> None:
+        self._call(self._pi.update_script, self._script_id,
+                   [self._steer_us, self._throttle_us, self._deadman_ticks()])
+        self._motion_ends = max(self._motion_ends, self._clock() + self.config.deadman_s + self.config.call_timeout_s)
+
+    def _script_running(self) -> bool:
+        status, _ = self._call(self._pi.script_status, self._script_id)
+        return status in (pigpio.PI_SCRIPT_RUNNING, pigpio.PI_SCRIPT_WAITING)
+
+    def _stop_motion(self) -> None:
+        """Neutral now, and the script ended."""
+        neutral = self.config.throttle.neutral_us
+        # The script may be mid-tick: give it neutral and a spent deadman, so
+        # whatever instruction it runs next can only send neutral.
+        self._call(self._pi.update_script, self._script_id, [self._steer_us, neutral, 0])
+        self._call(self._pi.set_servo_pulsewidth, self.config.throttle.gpio, neutral)
+        self._throttle_us = neutral
+        self._wait_halted()
+
+    def _wait_halted(self) -> None:
+        deadline = self._clock() + 5 * self.config.tick_s + self.config.call_timeout_s
+        while self._script_running():
+            if self._clock() > deadline:
+                self._lose("the motion script does not halt")
+            time.sleep(self.config.tick_s / 2)
+        self._throttle_us = self.config.throttle.neutral_us
+        self._state = DriveState.READY
+
+    # -- the conversation with pigpiod ----------------------------------------------
+
+    def _ensure_ready(self) -> None:
+        if self._state == DriveState.CLOSED:
+            raise DriveUnavailable("the drive is closed")
+        if self._state == DriveState.DISCONNECTED:
+            raise DriveUnavailable("the drive is not started")
+        if self._desynced:
+            self._lose("a call was interrupted mid-reply")
+        if self._state == DriveState.PIGPIO_LOST:
+            if self._clock() < self._backoff.next_try:
+                raise DriveUnavailable(f"pigpio_lost: {self._reason}")
+            self._connect(arm=True)
+
+    def _call(self, fn, *args):
+        """One pigpio call, bounded by the command socket's timeout."""
+        try:
+            return fn(*args)
+        except (OSError, struct.error) as exc:
+            # OSError: timeout, refused, reset. struct.error: a short reply.
+            self._lose(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
+        except pigpio.error as exc:
+            raise DriveError(f"pigpiod refused {fn.__name__}: {exc.value}") from None
+        except BaseException:
+            self._desynced = True  # e.g. a signal between request and reply: the next reply is stale
+            raise
+
+    def _lose(self, reason: str):
+        self._discard_client()
+        self._state = DriveState.PIGPIO_LOST
+        self._reason = reason
+        self._backoff.failed(self._clock())
+        raise DriveUnavailable(f"pigpio_lost: {reason}")
+
+    def _connect(self, arm: bool) -> None:
+        cfg = self.config
+        self._discard_client()
+        try:
+            self._pi = self._open_client()
+        except _Lost as exc:
+            self._lose(str(exc))
+        self._desynced = False
+        if self._script_id is not None:
+            # Our script from before the loss, if pigpiod kept it; its deadman has long run out.
+            try:
+                self._call(self._pi.delete_script, self._script_id)
+            except DriveUnavailable:
+                raise
+            except DriveError:
+                pass  # gone already (pigpiod restarted)
+            self._script_id = None
+        self._script_id = self._call(self._pi.store_script, MOTION_SCRIPT.encode())
+        deadline = self._clock() + cfg.call_timeout_s
+        while self._call(self._pi.script_status, self._script_id)[0] == pigpio.PI_SCRIPT_INITING:
+            if self._clock() > deadline:
+                self._lose("the motion script stays initialising")
+            time.sleep(0.001)
+        self._throttle_us = cfg.throttle.neutral_us
+        self._call(self._pi.set_servo_pulsewidth, cfg.throttle.gpio, cfg.throttle.neutral_us)
+        self._call(self._pi.set_servo_pulsewidth, cfg.steering.gpio, self._steer_us)
+        self._reverse_armed = False
+        self._backoff.reset()
+        if arm:
+            self._state = DriveState.ARMING
+            time.sleep(cfg.throttle.arm_s)  # the ESC arms only after seeing neutral for a while
+        self._state = DriveState.READY
+
+    def _open_client(self):
+        """pigpio.pi() in a worker thread, given up after connect_timeout_s."""
+        kwargs = {"show_errors": False}
+        if self.config.host is not None:
+            kwargs["host"] = self.config.host
+        if self.config.port is not None:
+            kwargs["port"] = self.config.port
+        box: dict = {}
+        abandoned = threading.Event()
+
+        def connect() -> None:
+            pi = pigpio.pi(**kwargs)
+            box["pi"] = pi
+            if abandoned.is_set() or not pi.connected:
+                _discard(pi)  # too late, or failed: close what it opened
+
+        worker = threading.Thread(target=connect, daemon=True, name="pigpio-connect")
+        worker.start()
+        worker.join(self.config.connect_timeout_s)
+        if worker.is_alive():
+            abandoned.set()
+            raise _Lost(f"pigpiod did not answer a connection within {self.config.connect_timeout_s} s")
+        pi = box.get("pi")
+        if pi is None or not pi.connected:
+            raise _Lost("cannot connect to pigpiod")
+        pi.sl.s.settimeout(self.config.call_timeout_s)
+        return pi
+
+    def _discard_client(self) -> None:
+        if self._pi is not None:
+            _discard(self._pi)
+            self._pi = None
+
+
+def _discard(pi) -> None:
+    """Close a client without waiting on pigpiod: pi.stop() can block or raise on a dead daemon."""
+    notify = pi._notify
+    pi._notify = None
+    pi.connected = False
+    if notify is not None:
+        try:
+            notify.stop()  # sends NC; the thread then ends when its socket closes
+        except OSError:
+            pass
+        try:
+            notify.sl.s.shutdown(socket.SHUT_RDWR)  # wakes the thread's blocking recv
+        except OSError:
+            pass
+    if pi.sl.s is not None:
+        pi.sl.s.close()
+        pi.sl.s = None
