@@ -71,7 +71,8 @@ class DriveConfig:
     throttle: ThrottleCalibration = setting(default_factory=ThrottleCalibration, doc="ESC")
     deadman_s: float = setting(0.25, above=0.0, maximum=2.0,
                                doc="pigpiod puts the throttle to neutral if carbot is silent this long")
-    tick_s: float = setting(0.01, minimum=0.01, maximum=0.1, doc="the motion script's tick (MILS)")
+    tick_s: float = setting(0.02, minimum=0.01, maximum=0.1,
+                            doc="the motion script's tick (MILS); each tick runs a little long, so not too short")
     refresh_s: float = setting(0.05, above=0.0, doc="how often a running step refreshes the deadman and slews")
     call_timeout_s: float = setting(0.25, above=0.0, maximum=5.0, doc="longest wait for one pigpiod reply")
     connect_timeout_s: float = setting(1.0, above=0.0, maximum=10.0, doc="longest wait to connect to pigpiod")
@@ -430,17 +431,20 @@ class PigpioDrive(Drive):
 
 
 def _discard(pi) -> None:
-    """Close a client without waiting on pigpiod: pi.stop() can block or raise on a dead daemon."""
+    """Close a client without waiting on pigpiod: pi.stop() can block or raise on a dead daemon.
+
+    The notification thread is blocked in recv() on its socket; shutting the
+    socket down wakes it with end-of-stream, and with `go` cleared it then
+    closes the socket and ends quietly. pigpiod frees the notification handle
+    when the socket closes, so no NC is sent (its reply would race the close).
+    """
     notify = pi._notify
     pi._notify = None
     pi.connected = False
     if notify is not None:
+        notify.go = False
         try:
-            notify.stop()  # sends NC; the thread then ends when its socket closes
-        except OSError:
-            pass
-        try:
-            notify.sl.s.shutdown(socket.SHUT_RDWR)  # wakes the thread's blocking recv
+            notify.sl.s.shutdown(socket.SHUT_RDWR)
         except OSError:
             pass
     if pi.sl.s is not None:

@@ -1,0 +1,185 @@
+"""The pigpio adapter, with the unmodified pigpio client, against the fake pigpiod."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from carbot.drivers.calibration import steering_pulse, throttle_pulse
+from carbot.drivers.drive import DriveState, DriveUnavailable
+from carbot.drivers.servos import PigpioDrive
+from carbot.fakes.pigpiod import FakePigpiod
+from pigpio_helpers import ESC_GPIO, NEUTRAL, STEER_GPIO, drive_config
+
+FAST_SLEW = {"slew_us_per_s": 1e6}  # slewing tested on its own; elsewhere it would blur the pulses
+
+
+@pytest.fixture(scope="module")
+def fake():
+    with FakePigpiod() as f:
+        yield f
+
+
+@pytest.fixture
+def drive(fake):
+    config = drive_config(fake.port, steering=FAST_SLEW, throttle=FAST_SLEW)
+    with PigpioDrive(config) as d:
+        yield d
+
+
+def widths(fake, gpio, since):
+    return [c.width for c in fake.history(gpio) if c.t >= since]
+
+
+def test_start_arms_at_neutral(fake):
+    config = drive_config(fake.port, throttle={"arm_s": 0.2})
+    d = PigpioDrive(config)
+    start = time.monotonic()
+    d.start()
+    assert time.monotonic() - start >= 0.2
+    assert d.state == DriveState.READY
+    assert fake.pulse(ESC_GPIO) == NEUTRAL and fake.pulse(STEER_GPIO) == config.steering.centre_us
+    d.close()
+    assert d.state == DriveState.CLOSED
+
+
+@pytest.mark.parametrize("angle, speed", [(0.0, 0.5), (0.35, 1.0), (-0.35, 0.25), (0.1, 0.75), (-0.2, 0.0)])
+def test_step_pulses_match_the_calibration(fake, drive, angle, speed):
+    start = time.monotonic()
+    drive.drive_step(angle, speed, 0.06)
+    cal = drive.config
+    assert fake.pulse(STEER_GPIO) == steering_pulse(cal.steering, angle)
+    esc = widths(fake, ESC_GPIO, start)
+    expected = throttle_pulse(cal.throttle, speed)
+    assert esc == ([expected, NEUTRAL] if expected != NEUTRAL else [])
+    assert drive.state == DriveState.READY and fake.pulse(ESC_GPIO) == NEUTRAL
+
+
+def test_step_lasts_its_duration_inside_pigpiod(fake, drive):
+    start = time.monotonic()
+    drive.drive_step(0.0, 1.0, 0.3)
+    went, back = [c for c in fake.history(ESC_GPIO) if c.t >= start]
+    # MILS never sleeps short; on a loaded machine it sleeps long.
+    assert 0.29 <= back.t - went.t <= 0.45
+    assert time.monotonic() - start < 0.6
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.floats(allow_nan=True, allow_infinity=True), st.floats(allow_nan=True, allow_infinity=True))
+def test_pulses_never_leave_the_limits_whatever_is_asked(fake, drive, angle, speed):
+    start = time.monotonic()
+    drive.steer(angle)
+    drive.set_speed(speed)
+    drive.stop()
+    steer, throttle = drive.config.steering, drive.config.throttle
+    for width in widths(fake, STEER_GPIO, start):
+        assert min(steer.left_us, steer.right_us) <= width <= max(steer.left_us, steer.right_us)
+    for width in widths(fake, ESC_GPIO, start):
+        # reverse is disabled by default: nothing below neutral
+        assert NEUTRAL <= width <= throttle.forward_max_us
+
+
+def test_continuous_motion_stops_when_not_refreshed(fake, drive):
+    drive.set_speed(1.0)
+    for _ in range(8):  # refreshed: keeps going
+        time.sleep(0.05)
+        drive.set_speed(1.0)
+    assert fake.pulse(ESC_GPIO) == 1700
+    stopped_feeding = time.monotonic()
+    assert fake.wait_for(lambda: fake.pulse(ESC_GPIO) == NEUTRAL, 1.0)
+    took = fake.history(ESC_GPIO)[-1].t - stopped_feeding
+    assert 0.2 <= took <= drive.config.deadman_s * 1.5
+    assert fake.wait_for(lambda: drive.state == DriveState.READY, drive.config.call_timeout_s)
+
+
+def test_stop_cuts_a_step_short_from_another_thread(fake, drive):
+    import threading
+    stopper = threading.Timer(0.1, drive.stop)
+    start = time.monotonic()
+    stopper.start()
+    drive.drive_step(0.0, 1.0, 2.0)
+    assert time.monotonic() - start < 0.3
+    assert fake.pulse(ESC_GPIO) == NEUTRAL
+
+
+def test_throttle_slews_but_returns_to_neutral_at_once(fake):
+    config = drive_config(fake.port, throttle={"slew_us_per_s": 1000.0})  # 50 µs per 50 ms refresh
+    with PigpioDrive(config) as d:
+        start = time.monotonic()
+        d.drive_step(0.0, 1.0, 0.4)
+    esc = [c for c in fake.history(ESC_GPIO) if c.t >= start]
+    rising = [c.width for c in esc][:4]
+    assert rising == [1550, 1600, 1650, 1700]
+    for a, b in zip(esc, esc[1:4]):
+        assert b.t - a.t >= 0.04  # no faster than the slew rate allows
+    assert esc[4].width == NEUTRAL  # stopping is not slewed
+
+
+def test_steering_slews(fake):
+    config = drive_config(fake.port, steering={"slew_us_per_s": 2000.0})  # 100 µs per refresh
+    with PigpioDrive(config) as d:
+        start = time.monotonic()
+        d.drive_step(0.35, 0.0, 0.3)
+    assert widths(fake, STEER_GPIO, start)[:4] == [1600, 1700, 1800, 1900]
+
+
+def test_close_is_neutral_then_off(fake):
+    d = PigpioDrive(drive_config(fake.port))
+    d.start()
+    d.set_speed(1.0)
+    assert fake.wait_for(lambda: fake.pulse(ESC_GPIO) > NEUTRAL, 0.5)
+    start = time.monotonic()
+    d.close()
+    assert time.monotonic() - start < 0.2
+    assert widths(fake, ESC_GPIO, start) == [NEUTRAL, 0]
+    assert fake.pulse(STEER_GPIO) == 0
+    assert fake.script_count() == 0
+    with pytest.raises(DriveUnavailable):
+        d.set_speed(1.0)
+
+
+def test_an_exception_in_the_caller_means_neutral_then_off(fake):
+    start = time.monotonic()
+    with pytest.raises(ZeroDivisionError):
+        with PigpioDrive(drive_config(fake.port)) as d:
+            d.set_speed(1.0)
+            assert fake.wait_for(lambda: fake.pulse(ESC_GPIO) > NEUTRAL, 0.5)
+            raised = time.monotonic()
+            1 / 0
+    esc = [c for c in fake.history(ESC_GPIO) if c.t >= raised]
+    assert [c.width for c in esc] == [NEUTRAL, 0]
+    assert esc[-1].t - raised < 0.2
+    assert fake.pulse(STEER_GPIO) == 0 and start < raised
+
+
+@pytest.mark.parametrize("mode, first", [("disabled", []), ("direct", [1400])])
+def test_reverse_disabled_or_direct(fake, mode, first):
+    config = drive_config(fake.port, throttle={"reverse": mode, **FAST_SLEW})
+    with PigpioDrive(config) as d:
+        start = time.monotonic()
+        d.drive_step(0.0, -0.5, 0.1)
+        assert widths(fake, ESC_GPIO, start) == first + ([NEUTRAL] if first else [])
+
+
+def test_reverse_by_double_tap(fake):
+    config = drive_config(fake.port, throttle={"reverse": "double_tap", "brake_s": 0.15, "tap_neutral_s": 0.1,
+                                               **FAST_SLEW})
+    with PigpioDrive(config) as d:
+        start = time.monotonic()
+        d.drive_step(0.0, -0.5, 0.2)
+        brake, neutral, reverse, end = [c for c in fake.history(ESC_GPIO) if c.t >= start]
+        assert (brake.width, neutral.width, reverse.width, end.width) == (1300, NEUTRAL, 1400, NEUTRAL)
+        assert 0.14 <= neutral.t - brake.t <= 0.25    # brake held for brake_s
+        assert 0.09 <= reverse.t - neutral.t <= 0.2   # then neutral for tap_neutral_s
+        assert 0.19 <= end.t - reverse.t <= 0.3       # then the step itself
+        # Still in reverse mode: the next reverse step needs no tap.
+        again = time.monotonic()
+        d.drive_step(0.0, -0.5, 0.05)
+        assert widths(fake, ESC_GPIO, again) == [1400, NEUTRAL]
+        # Forward puts the ESC back in forward/brake mode: tap again.
+        d.drive_step(0.0, 0.5, 0.05)
+        later = time.monotonic()
+        d.drive_step(0.0, -0.5, 0.05)
+        assert widths(fake, ESC_GPIO, later) == [1300, NEUTRAL, 1400, NEUTRAL]
