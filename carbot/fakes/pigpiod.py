@@ -92,6 +92,7 @@ class FakePigpiod:
         self._threads: list[threading.Thread] = []
         self._reset_gpio()
         self.changes: list[PulseChange] = []
+        self.accepted: list[float] = []  # monotonic times of accepted connections
 
     # -- lifecycle and fault injection ------------------------------------------------
 
@@ -223,6 +224,7 @@ class FakePigpiod:
                 return  # listener closed (refuse, crash, close)
             with self._lock:
                 self._clients.add(sock)
+                self.accepted.append(time.monotonic())
             self._spawn(self._serve, sock)
 
     def _serve(self, sock: socket.socket) -> None:
