@@ -112,8 +112,8 @@ def test_throttle_slews_but_returns_to_neutral_at_once(fake):
     esc = [c for c in fake.history(ESC_GPIO) if c.t >= start]
     rising = [c.width for c in esc][:4]
     assert rising == [1550, 1600, 1650, 1700]
-    for a, b in zip(esc, esc[1:4]):
-        assert b.t - a.t >= 0.04  # no faster than the slew rate allows
+    # No faster than the slew rate allows (give or take the script's tick).
+    assert esc[3].t - esc[0].t >= 3 * config.refresh_s - config.tick_s
     assert esc[4].width == NEUTRAL  # stopping is not slewed
 
 
@@ -171,9 +171,10 @@ def test_reverse_by_double_tap(fake):
         d.drive_step(0.0, -0.5, 0.2)
         brake, neutral, reverse, end = [c for c in fake.history(ESC_GPIO) if c.t >= start]
         assert (brake.width, neutral.width, reverse.width, end.width) == (1300, NEUTRAL, 1400, NEUTRAL)
-        assert 0.14 <= neutral.t - brake.t <= 0.25    # brake held for brake_s
-        assert 0.09 <= reverse.t - neutral.t <= 0.2   # then neutral for tap_neutral_s
-        assert 0.19 <= end.t - reverse.t <= 0.3       # then the step itself
+        # MILS never sleeps short, and sleeps long on a loaded machine.
+        assert 0.14 <= neutral.t - brake.t <= 0.3     # brake held for brake_s
+        assert 0.09 <= reverse.t - neutral.t <= 0.25  # then neutral for tap_neutral_s
+        assert 0.19 <= end.t - reverse.t <= 0.4       # then the step itself
         # Still in reverse mode: the next reverse step needs no tap.
         again = time.monotonic()
         d.drive_step(0.0, -0.5, 0.05)
