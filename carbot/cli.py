@@ -22,9 +22,11 @@ class UserError(Exception):
 
 
 def _subcommands():
+    from carbot.drivers import calibrate
+    from carbot.fakes import pigpiod_cli
     from carbot.sim import cli as sim_cli
 
-    return [sim_cli]
+    return [sim_cli, calibrate, pigpiod_cli]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 import pigpio
 
 from carbot.config import setting
-from carbot.drivers.calibration import SteeringCalibration, ThrottleCalibration, slew, steering_pulse, throttle_pulse
+from carbot.drivers.calibration import (MAX_PULSE_US, MIN_PULSE_US, SteeringCalibration, ThrottleCalibration,
+                                        clamp_pulse, slew, steering_pulse, throttle_pulse)
 from carbot.drivers.drive import Drive, DriveError, DriveState, DriveUnavailable
 
 # Parameters of MOTION_SCRIPT. PROCU overwrites p0..pN-1, so the ones carbot
@@ -179,16 +180,40 @@ class PigpioDrive(Drive):
             self._last_speed_update = now
 
     def drive_step(self, angle: float, speed: float, duration: float) -> None:
-        if not duration > 0 or math.isinf(duration):
-            raise ValueError(f"a step lasts a finite positive time, not {duration}")
+        _check_duration(duration)
+        with self._lock:
+            self._ensure_ready()
+            target = self._throttle_target(speed)
+            if self._needs_double_tap(target):
+                self._double_tap()
+        self._step(steering_pulse(self.config.steering, angle), target, duration)
+
+    # -- raw pulses, for `carbot calibrate` (which is finding the calibrated range) ----
+
+    def set_steering_pulse(self, pulse_us: int) -> int:
+        """Steer by pulse width (only 500-2500 µs enforced); returns the width sent."""
+        with self._lock:
+            self._ensure_ready()
+            self._steer_us = clamp_pulse(pulse_us, MIN_PULSE_US, MAX_PULSE_US)
+            self._call(self._pi.set_servo_pulsewidth, self.config.steering.gpio, self._steer_us)
+            return self._steer_us
+
+    def drive_pulses(self, throttle_us: int, duration: float) -> int:
+        """A step at a raw throttle pulse width (only 500-2500 µs enforced), bounded in
+        pigpiod like any step; returns the width sent."""
+        _check_duration(duration)
+        with self._lock:
+            self._ensure_ready()
+        pulse = clamp_pulse(throttle_us, MIN_PULSE_US, MAX_PULSE_US)
+        self._step(self._steer_us, pulse, duration)
+        return pulse
+
+    def _step(self, steer_target: int, target: int, duration: float) -> None:
+        """Run a step to these pulse widths, slewing and feeding the deadman until it ends."""
         self._interrupt.clear()
         refresh = self.config.refresh_s
         with self._lock:
             self._ensure_ready()
-            steer_target = steering_pulse(self.config.steering, angle)
-            target = self._throttle_target(speed)
-            if self._needs_double_tap(target):
-                self._double_tap()
             self._slew_steering(steer_target, refresh)
             self._slew_throttle(target, refresh)
             self._run(max(1, round(duration / self.config.tick_s)))
@@ -428,6 +453,11 @@ class PigpioDrive(Drive):
         if self._pi is not None:
             _discard(self._pi)
             self._pi = None
+
+
+def _check_duration(duration: float) -> None:
+    if not 0 < duration < math.inf:
+        raise ValueError(f"a step lasts a finite positive time, not {duration}")
 
 
 def _discard(pi) -> None:

@@ -75,8 +75,9 @@ class PulseChange:
 class FakePigpiod:
     """A pigpiod on 127.0.0.1 (port 0 picks a free one); use as a context manager."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0):
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, on_change=None):
         self.host = host
+        self._on_change = on_change  # called with each PulseChange, under the fake's lock
         self._requested_port = port
         self.port = port
         self._lock = threading.RLock()
@@ -338,7 +339,10 @@ class FakePigpiod:
         return 0
 
     def _record(self, gpio: int, width: int) -> None:
-        self.changes.append(PulseChange(time.monotonic(), gpio, width))
+        change = PulseChange(time.monotonic(), gpio, width)
+        self.changes.append(change)
+        if self._on_change is not None:
+            self._on_change(change)
 
     # -- scripts (gpioStoreScript and friends) ----------------------------------------
 
