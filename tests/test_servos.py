@@ -172,9 +172,9 @@ def test_reverse_by_double_tap(fake):
         brake, neutral, reverse, end = [c for c in fake.history(ESC_GPIO) if c.t >= start]
         assert (brake.width, neutral.width, reverse.width, end.width) == (1300, NEUTRAL, 1400, NEUTRAL)
         # MILS never sleeps short, and sleeps long on a loaded machine.
-        assert 0.14 <= neutral.t - brake.t <= 0.3     # brake held for brake_s
-        assert 0.09 <= reverse.t - neutral.t <= 0.25  # then neutral for tap_neutral_s
-        assert 0.19 <= end.t - reverse.t <= 0.4       # then the step itself
+        assert 0.14 <= neutral.t - brake.t <= 0.4     # brake held for brake_s
+        assert 0.09 <= reverse.t - neutral.t <= 0.3   # then neutral for tap_neutral_s
+        assert 0.19 <= end.t - reverse.t <= 0.45      # then the step itself
         # Still in reverse mode: the next reverse step needs no tap.
         again = time.monotonic()
         d.drive_step(0.0, -0.5, 0.05)

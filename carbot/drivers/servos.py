@@ -2,7 +2,7 @@
 
 Every movement runs inside pigpiod as the stored script MOTION_SCRIPT, which
 puts the throttle back to neutral by itself when the step's time is up or
-when carbot stops refreshing its deadman counter, whichever comes first. A
+when carbot has not refreshed it for `deadman_s`, whichever comes first. A
 crash, `kill -9`, a hung Python or a frozen userspace therefore stops the car
 within `deadman_s`. (A frozen pigpiod is the one case this cannot cover: the
 Pi's DMA engine keeps the last pulses going without it. The ESC's own
@@ -41,27 +41,38 @@ from carbot.drivers.drive import Drive, DriveError, DriveState, DriveUnavailable
 
 # Parameters of MOTION_SCRIPT. PROCU overwrites p0..pN-1, so the ones carbot
 # changes while a script runs come first: [steer] steers, [steer, throttle,
-# deadman] refreshes, [steer, neutral, 0] stops.
-P_STEER, P_THROTTLE, P_DEADMAN, P_STEP, P_ESC_GPIO, P_STEER_GPIO, P_NEUTRAL, P_TICK_MS = range(8)
+# refresh] feeds the deadman, [steer, neutral, refresh, 0] stops.
+(P_STEER, P_THROTTLE, P_REFRESH, P_STEP_US, P_ESC_GPIO, P_STEER_GPIO, P_NEUTRAL, P_TICK_MS,
+ P_DEADMAN_US) = range(9)
 
-# Each tick: count the deadman and the step down, and go neutral as soon as
-# either runs out (JM: the count went below zero); otherwise re-send both
-# pulses (so updated parameters take effect) and wait a tick. A stop request
-# only takes effect between instructions, and the script's last act is the
-# neutral pulse, so it never leaves the throttle open.
+# Times are measured on pigpiod's own microsecond clock (TICK), not by
+# counting ticks, so a slow or loaded loop cannot stretch them. carbot feeds
+# the deadman by changing the refresh number p2; the script notes the time of
+# each new number, and goes neutral as soon as the last one is deadman_us old
+# or the step has lasted step_us (differences of TICK wrap like pigpiod's int
+# arithmetic, so a step may last up to 35 minutes). Otherwise it re-sends
+# both pulses, so updated parameters take effect, and waits a tick. A stop
+# request only takes effect between instructions, and the script's last act
+# is the neutral pulse, so it never leaves the throttle open.
 MOTION_SCRIPT = (
+    "tick sta v0 sta v1 "          # v0: when the step began; v1: when the last refresh came
+    "lda p2 sta v2 "               # v2: the refresh number last seen
     "tag 0 "
-    "dcr p2 jm 1 "    # deadman ticks, refreshed by carbot
-    "dcr p3 jm 1 "    # ticks left in this step
-    "s p5 p0 "        # steering
-    "s p4 p1 "        # throttle
+    "tick sta v3 "                 # v3: now
+    "lda p2 cmp v2 jz 2 "          # a new refresh number?
+    "sta v2 lda v3 sta v1 "        #   note it, and when
+    "tag 2 "
+    "lda v3 sub v1 cmp p8 jp 1 "   # deadman: silent for deadman_us
+    "lda v3 sub v0 cmp p3 jp 1 "   # the step's time is up
+    "s p5 p0 "                     # steering
+    "s p4 p1 "                     # throttle
     "mils p7 "
     "jmp 0 "
     "tag 1 "
-    "s p4 p6"         # throttle neutral; the script ends here
+    "s p4 p6"                      # throttle neutral; the script ends here
 )
 
-ENDLESS_TICKS = 2**31 - 1  # a continuous motion: only the deadman ends it
+ENDLESS_US = 2**31 - 1  # a continuous motion: only the deadman ends it
 
 
 @dataclass(frozen=True)
@@ -72,8 +83,8 @@ class DriveConfig:
     throttle: ThrottleCalibration = setting(default_factory=ThrottleCalibration, doc="ESC")
     deadman_s: float = setting(0.25, above=0.0, maximum=2.0,
                                doc="pigpiod puts the throttle to neutral if carbot is silent this long")
-    tick_s: float = setting(0.02, minimum=0.01, maximum=0.1,
-                            doc="the motion script's tick (MILS); each tick runs a little long, so not too short")
+    tick_s: float = setting(0.01, minimum=0.01, maximum=0.1,
+                            doc="the motion script's tick (MILS): how late past its deadline it may go neutral")
     refresh_s: float = setting(0.05, above=0.0, doc="how often a running step refreshes the deadman and slews")
     call_timeout_s: float = setting(0.25, above=0.0, maximum=5.0, doc="longest wait for one pigpiod reply")
     connect_timeout_s: float = setting(1.0, above=0.0, maximum=10.0, doc="longest wait to connect to pigpiod")
@@ -127,6 +138,7 @@ class PigpioDrive(Drive):
         self._last_steer_update = 0.0
         self._reverse_armed = False  # double tap done, and no forward pulse since
         self._motion_ends = 0.0  # when the running script goes neutral at the latest
+        self._refresh_number = 0
 
     # -- state -----------------------------------------------------------------------
 
@@ -176,7 +188,7 @@ class PigpioDrive(Drive):
                 self._refresh()
             else:
                 self._slew_throttle(target, self.config.refresh_s)
-                self._run(ENDLESS_TICKS)
+                self._run(ENDLESS_US)
             self._last_speed_update = now
 
     def drive_step(self, angle: float, speed: float, duration: float) -> None:
@@ -216,7 +228,7 @@ class PigpioDrive(Drive):
             self._ensure_ready()
             self._slew_steering(steer_target, refresh)
             self._slew_throttle(target, refresh)
-            self._run(max(1, round(duration / self.config.tick_s)))
+            self._run(round(duration * 1e6))
         started = self._clock()
         try:
             while not self._interrupt.wait(self._step_wait(started, duration)):
@@ -277,7 +289,7 @@ class PigpioDrive(Drive):
         if self._state == DriveState.MOVING:
             self._stop_motion()
         self._throttle_us = cal.reverse_max_us
-        self._run(max(1, round(cal.brake_s / self.config.tick_s)))
+        self._run(round(cal.brake_s * 1e6))
         self._hold(cal.brake_s)
         self._wait_halted()  # the script ended on neutral
         time.sleep(cal.tap_neutral_s)
@@ -305,30 +317,29 @@ class PigpioDrive(Drive):
     def _step_wait(self, started: float, duration: float) -> float:
         return max(0.0, min(self.config.refresh_s, duration - (self._clock() - started)))
 
-    def _deadman_ticks(self) -> int:
-        return max(1, round(self.config.deadman_s / self.config.tick_s))
-
-    def _run(self, step_ticks: int) -> None:
+    def _run(self, step_us: int) -> None:
         """Start MOTION_SCRIPT with the commanded pulses."""
         cfg = self.config
-        params = [0] * 8
+        params = [0] * 9
         params[P_STEER] = self._steer_us
         params[P_THROTTLE] = self._throttle_us
-        params[P_DEADMAN] = self._deadman_ticks()
-        params[P_STEP] = step_ticks
+        params[P_REFRESH] = self._refresh_number
+        params[P_STEP_US] = step_us
         params[P_ESC_GPIO] = cfg.throttle.gpio
         params[P_STEER_GPIO] = cfg.steering.gpio
         params[P_NEUTRAL] = cfg.throttle.neutral_us
         params[P_TICK_MS] = round(cfg.tick_s * 1000)
+        params[P_DEADMAN_US] = round(cfg.deadman_s * 1e6)
         if self._script_running():
             self._stop_motion()
         self._call(self._pi.run_script, self._script_id, params)
         self._state = DriveState.MOVING
-        self._motion_ends = self._clock() + min(step_ticks * cfg.tick_s, cfg.deadman_s) + cfg.call_timeout_s
+        self._motion_ends = self._clock() + min(step_us / 1e6, cfg.deadman_s) + cfg.call_timeout_s
 
     def _refresh(self) -> None:
+        self._refresh_number = (self._refresh_number + 1) & 0x7FFFFFFF
         self._call(self._pi.update_script, self._script_id,
-                   [self._steer_us, self._throttle_us, self._deadman_ticks()])
+                   [self._steer_us, self._throttle_us, self._refresh_number])
         self._motion_ends = max(self._motion_ends, self._clock() + self.config.deadman_s + self.config.call_timeout_s)
 
     def _script_running(self) -> bool:
@@ -338,9 +349,9 @@ class PigpioDrive(Drive):
     def _stop_motion(self) -> None:
         """Neutral now, and the script ended."""
         neutral = self.config.throttle.neutral_us
-        # The script may be mid-tick: give it neutral and a spent deadman, so
+        # The script may be mid-tick: give it neutral and a spent step, so
         # whatever instruction it runs next can only send neutral.
-        self._call(self._pi.update_script, self._script_id, [self._steer_us, neutral, 0])
+        self._call(self._pi.update_script, self._script_id, [self._steer_us, neutral, self._refresh_number, 0])
         self._call(self._pi.set_servo_pulsewidth, self.config.throttle.gpio, neutral)
         self._throttle_us = neutral
         self._wait_halted()

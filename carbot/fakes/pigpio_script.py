@@ -1,8 +1,8 @@
 """pigpio's script language, as the fake pigpiod parses and runs it.
 
 Follows pigpio's command.c (cmdParse, cmdParseScript) and pigpio.c
-(pthScript) for the subset carbot needs: the pigpio commands S/SERVO, MILS and
-MICS, and the script commands TAG, JMP, JZ, JNZ, JM, JP, LD, LDA, ADD, SUB,
+(pthScript) for the subset carbot needs: the pigpio commands S/SERVO, T/TICK,
+MILS and MICS, and the script commands TAG, JMP, JZ, JNZ, JM, JP, LD, LDA, ADD, SUB,
 CMP, DCR, INR, STA, NOP and HALT. Anything outside the subset is rejected as
 PI_BAD_SCRIPT_CMD rather than silently misrun.
 
@@ -33,7 +33,7 @@ MAX_VARS = 150
 MAX_TAGS = 50
 
 # pigpio commands a script may issue (their socket command numbers).
-CMD_SERVO, CMD_MICS, CMD_MILS = 8, 46, 47
+CMD_SERVO, CMD_TICK, CMD_MICS, CMD_MILS = 8, 16, 46, 47
 
 # name -> (opcode, operand kinds). Kinds follow cmdInfo's validation types:
 #   "pos"  a value or register, and not negative (type 112/121)
@@ -43,6 +43,7 @@ CMD_SERVO, CMD_MICS, CMD_MILS = 8, 46, 47
 _COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "S": ("SERVO", ("pos", "pos")), "SERVO": ("SERVO", ("pos", "pos")),
     "MILS": ("MILS", ("pos",)), "MICS": ("MICS", ("pos",)),
+    "T": ("TICK", ()), "TICK": ("TICK", ()),
     "TAG": ("TAG", ("num",)),
     "JMP": ("JMP", ("num",)), "JZ": ("JZ", ("num",)), "JNZ": ("JNZ", ("num",)),
     "JM": ("JM", ("num",)), "JP": ("JP", ("num",)),
@@ -51,7 +52,7 @@ _COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "DCR": ("DCR", ("reg",)), "INR": ("INR", ("reg",)), "STA": ("STA", ("reg",)),
     "NOP": ("NOP", ()), "HALT": ("HALT", ()),
 }
-_SOCKET_COMMANDS = {"SERVO": CMD_SERVO, "MILS": CMD_MILS, "MICS": CMD_MICS}
+_SOCKET_COMMANDS = {"SERVO": CMD_SERVO, "MILS": CMD_MILS, "MICS": CMD_MICS, "TICK": CMD_TICK}
 _JUMPS = {"JMP", "JZ", "JNZ", "JM", "JP"}
 
 # An operand as sscanf(" %i") / " v%i" / " p%i" read it.
