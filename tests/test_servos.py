@@ -184,3 +184,17 @@ def test_reverse_by_double_tap(fake):
         later = time.monotonic()
         d.drive_step(0.0, -0.5, 0.05)
         assert widths(fake, ESC_GPIO, later) == [1300, NEUTRAL, 1400, NEUTRAL]
+
+
+def test_continuous_motion_restarts_from_neutral_after_its_deadman(fake):
+    config = drive_config(fake.port, throttle={"slew_us_per_s": 2000.0})  # 100 µs per refresh
+    with PigpioDrive(config) as d:
+        for _ in range(4):
+            d.set_speed(1.0)
+            time.sleep(0.05)
+        assert fake.pulse(ESC_GPIO) == 1700
+        assert fake.wait_for(lambda: fake.pulse(ESC_GPIO) == NEUTRAL, 1.0)  # not fed: the deadman
+        again = time.monotonic()
+        d.set_speed(1.0)
+        assert fake.wait_for(lambda: fake.pulse(ESC_GPIO) != NEUTRAL, 0.5)
+        assert widths(fake, ESC_GPIO, again)[0] == 1600  # slewed from neutral, not from the stale 1700

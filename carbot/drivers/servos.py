@@ -187,6 +187,7 @@ class PigpioDrive(Drive):
                 self._slew_throttle(target, now - self._last_speed_update)
                 self._refresh()
             else:
+                self._settle()
                 self._slew_throttle(target, self.config.refresh_s)
                 self._run(ENDLESS_US)
             self._last_speed_update = now
@@ -226,6 +227,7 @@ class PigpioDrive(Drive):
         refresh = self.config.refresh_s
         with self._lock:
             self._ensure_ready()
+            self._settle()
             self._slew_steering(steer_target, refresh)
             self._slew_throttle(target, refresh)
             self._run(round(duration * 1e6))
@@ -286,8 +288,7 @@ class PigpioDrive(Drive):
     def _double_tap(self) -> None:
         """Brake (a reverse pulse), neutral, and only then reverse: what a forward/brake/reverse ESC wants."""
         cal = self.config.throttle
-        if self._state == DriveState.MOVING:
-            self._stop_motion()
+        self._settle()
         self._throttle_us = cal.reverse_max_us
         self._run(round(cal.brake_s * 1e6))
         self._hold(cal.brake_s)
@@ -318,7 +319,7 @@ class PigpioDrive(Drive):
         return max(0.0, min(self.config.refresh_s, duration - (self._clock() - started)))
 
     def _run(self, step_us: int) -> None:
-        """Start MOTION_SCRIPT with the commanded pulses."""
+        """Start MOTION_SCRIPT with the commanded pulses; no motion may be running (_settle)."""
         cfg = self.config
         params = [0] * 9
         params[P_STEER] = self._steer_us
@@ -330,11 +331,15 @@ class PigpioDrive(Drive):
         params[P_NEUTRAL] = cfg.throttle.neutral_us
         params[P_TICK_MS] = round(cfg.tick_s * 1000)
         params[P_DEADMAN_US] = round(cfg.deadman_s * 1e6)
-        if self._script_running():
-            self._stop_motion()
         self._call(self._pi.run_script, self._script_id, params)
         self._state = DriveState.MOVING
         self._motion_ends = self._clock() + min(step_us / 1e6, cfg.deadman_s) + cfg.call_timeout_s
+
+    def _settle(self) -> None:
+        """Before a new motion: the last one ended, at neutral (stopped here if need be)."""
+        if self._script_running():
+            self._stop_motion()
+        self._throttle_us = self.config.throttle.neutral_us
 
     def _refresh(self) -> None:
         self._refresh_number = (self._refresh_number + 1) & 0x7FFFFFFF
