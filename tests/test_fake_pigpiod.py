@@ -145,3 +145,17 @@ def test_refuse_crash_and_restart(fake, pi):
     again = client(fake.port)
     assert again.get_current_tick() >= 0
     again.stop()
+
+
+def test_freeze_stops_scripts_but_not_the_pulses(fake, pi):
+    sid = pi.store_script(b"tag 0 s 18 1600 mils 20 s 18 1700 mils 20 jmp 0")
+    fake.wait_for(lambda: pi.script_status(sid)[0] == pigpio.PI_SCRIPT_HALTED, 1.0)
+    pi.run_script(sid)
+    assert fake.wait_for(lambda: len(fake.history(18)) >= 3, 1.0)
+    fake.freeze()
+    time.sleep(0.05)
+    frozen = len(fake.history(18))
+    time.sleep(0.15)
+    assert len(fake.history(18)) == frozen and fake.pulse(18) in (1600, 1700)  # the last pulse goes on
+    fake.resume()
+    assert fake.wait_for(lambda: len(fake.history(18)) > frozen + 2, 1.0)

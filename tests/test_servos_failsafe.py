@@ -143,3 +143,13 @@ def _moves_only_after_rearming(fake, d, config, back: float) -> None:
     # Re-armed: the throttle stayed neutral for arm_s after reconnecting, before it moved.
     assert moved.t - connected >= config.throttle.arm_s
     assert d.state == DriveState.READY
+
+
+def test_pigpiod_dropping_connections(fake):
+    config = drive_config(fake.port, throttle={"arm_s": 0.2})
+    with PigpioDrive(config) as d:
+        fake.drop()
+        with pytest.raises(DriveUnavailable, match="pigpio_lost"):
+            d.steer(0.2)
+        assert d.state == DriveState.PIGPIO_LOST
+        _moves_only_after_rearming(fake, d, config, time.monotonic())

@@ -30,7 +30,7 @@ import socket
 import struct
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import pigpio
 
@@ -109,7 +109,7 @@ class _Backoff:
     first: float
     longest: float
     wait: float = 0.0
-    next_try: float = field(default=0.0)
+    next_try: float = 0.0
 
     def failed(self, now: float) -> None:
         self.wait = min(self.longest, self.wait * 2 if self.wait else self.first)
@@ -153,11 +153,6 @@ class PigpioDrive(Drive):
     def reason(self) -> str:
         """Why the drive is pigpio_lost, in words."""
         return self._reason
-
-    @property
-    def pulses(self) -> tuple[int, int]:
-        """The (steering, throttle) pulse widths last commanded."""
-        return self._steer_us, self._throttle_us
 
     # -- the Drive port --------------------------------------------------------------
 

@@ -25,8 +25,9 @@ PI_DUP_TAG = -53
 PI_TOO_MANY_TAGS = -54
 PI_BAD_TAG = -63
 
-# Run states as PROCP reports them (pigpio.h, pigpio >= 1.60).
-INITING, HALTED, RUNNING, WAITING, FAILED = 0, 1, 2, 3, 4
+# Run states as PROCP reports them (pigpio.h; 3 WAITING and 4 FAILED need
+# commands outside the subset).
+INITING, HALTED, RUNNING = 0, 1, 2
 
 MAX_PARAMS = 10
 MAX_VARS = 150

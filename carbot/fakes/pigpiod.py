@@ -90,7 +90,6 @@ class FakePigpiod:
         self._clients: set[socket.socket] = set()
         self._notify_handles: dict[int, socket.socket] = {}
         self._next_handle = 0
-        self._threads: list[threading.Thread] = []
         self._reset_gpio()
         self.changes: list[PulseChange] = []
         self.accepted: list[float] = []  # monotonic times of accepted connections
