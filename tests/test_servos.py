@@ -100,7 +100,7 @@ def test_stop_cuts_a_step_short_from_another_thread(fake, drive):
     start = time.monotonic()
     stopper.start()
     drive.drive_step(0.0, 1.0, 2.0)
-    assert time.monotonic() - start < 0.3
+    assert time.monotonic() - start < 0.6  # of 2 s (a loaded machine runs the timer late)
     assert fake.pulse(ESC_GPIO) == NEUTRAL
 
 

@@ -153,3 +153,24 @@ def test_pigpiod_dropping_connections(fake):
             d.steer(0.2)
         assert d.state == DriveState.PIGPIO_LOST
         _moves_only_after_rearming(fake, d, config, time.monotonic())
+
+
+def test_scripts_left_by_crashed_carbots_are_cleaned_up(fake):
+    config = drive_config(fake.port)
+    for _ in range(5):  # each one dies mid-motion without a word, like kill -9
+        d = PigpioDrive(config)
+        d.start()
+        d.set_speed(0.5)
+        d._discard_client()
+    # Each start cleaned up the one before; the last one is still driving.
+    assert fake.script_count() == 1 and fake.pulse(ESC_GPIO) > NEUTRAL
+    restarted = time.monotonic()
+    with PigpioDrive(config):
+        assert fake.script_count() == 1  # its own
+        # The one still running was stopped the safe way: it sent neutral itself, and nothing after.
+        assert widths_since(fake, ESC_GPIO, restarted) == [NEUTRAL]
+    assert fake.script_count() == 0
+
+
+def widths_since(fake, gpio: int, t: float) -> list[int]:
+    return [c.width for c in fake.history(gpio) if c.t >= t]

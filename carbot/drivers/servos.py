@@ -43,7 +43,11 @@ from carbot.drivers.drive import Drive, DriveError, DriveState, DriveUnavailable
 # changes while a script runs come first: [steer] steers, [steer, throttle,
 # refresh] feeds the deadman, [steer, neutral, refresh, 0] stops.
 (P_STEER, P_THROTTLE, P_REFRESH, P_STEP_US, P_ESC_GPIO, P_STEER_GPIO, P_NEUTRAL, P_TICK_MS,
- P_DEADMAN_US) = range(9)
+ P_DEADMAN_US, P_MARK) = range(10)
+# p9 marks a script as carbot's, so that a carbot that starts after a crash
+# can find the scripts its predecessors left in pigpiod (which has 32 slots).
+CARBOT_MARK = 0x0CA4B07
+MAX_SCRIPTS = 32
 
 # Times are measured on pigpiod's own microsecond clock (TICK), not by
 # counting ticks, so a slow or loaded loop cannot stretch them. carbot feeds
@@ -316,7 +320,7 @@ class PigpioDrive(Drive):
     def _run(self, step_us: int) -> None:
         """Start MOTION_SCRIPT with the commanded pulses; no motion may be running (_settle)."""
         cfg = self.config
-        params = [0] * 9
+        params = [0] * 10
         params[P_STEER] = self._steer_us
         params[P_THROTTLE] = self._throttle_us
         params[P_REFRESH] = self._refresh_number
@@ -326,6 +330,7 @@ class PigpioDrive(Drive):
         params[P_NEUTRAL] = cfg.throttle.neutral_us
         params[P_TICK_MS] = round(cfg.tick_s * 1000)
         params[P_DEADMAN_US] = round(cfg.deadman_s * 1e6)
+        params[P_MARK] = CARBOT_MARK
         self._call(self._pi.run_script, self._script_id, params)
         self._state = DriveState.MOVING
         self._motion_ends = self._clock() + min(step_us / 1e6, cfg.deadman_s) + cfg.call_timeout_s
@@ -407,15 +412,7 @@ class PigpioDrive(Drive):
         except _Lost as exc:
             self._lose(str(exc))
         self._desynced = False
-        if self._script_id is not None:
-            # Our script from before the loss, if pigpiod kept it; its deadman has long run out.
-            try:
-                self._call(self._pi.delete_script, self._script_id)
-            except DriveUnavailable:
-                raise
-            except DriveError:
-                pass  # gone already (pigpiod restarted)
-            self._script_id = None
+        self._delete_left_scripts()
         self._script_id = self._call(self._pi.store_script, MOTION_SCRIPT.encode())
         deadline = self._clock() + cfg.call_timeout_s
         while self._call(self._pi.script_status, self._script_id)[0] == pigpio.PI_SCRIPT_INITING:
@@ -431,6 +428,31 @@ class PigpioDrive(Drive):
             self._state = DriveState.ARMING
             time.sleep(cfg.throttle.arm_s)  # the ESC arms only after seeing neutral for a while
         self._state = DriveState.READY
+
+    def _delete_left_scripts(self) -> None:
+        """Stop and delete the carbot scripts in pigpiod: ours from before a loss or an
+        interrupted call, or those of a carbot that crashed.
+
+        A running one is stopped the safe way, by giving it neutral and a spent
+        step so that it sends neutral itself; PROCS or PROCD alone would stop
+        it between two instructions and leave its last throttle pulse going.
+        """
+        left = []
+        for script_id in range(MAX_SCRIPTS):
+            status, params = self._call(self._pi.script_status, script_id)
+            if status >= 0 and params[P_MARK] == CARBOT_MARK:
+                if status == pigpio.PI_SCRIPT_RUNNING:
+                    self._call(self._pi.update_script, script_id,
+                               [params[P_STEER], params[P_NEUTRAL], params[P_REFRESH], 0])
+                left.append(script_id)
+        deadline = self._clock() + 5 * self.config.tick_s + self.config.call_timeout_s
+        for script_id in left:
+            while self._call(self._pi.script_status, script_id)[0] == pigpio.PI_SCRIPT_RUNNING:
+                if self._clock() > deadline:
+                    self._lose("a motion script left in pigpiod does not halt")
+                time.sleep(self.config.tick_s / 2)
+            self._call(self._pi.delete_script, script_id)
+        self._script_id = None
 
     def _open_client(self):
         """pigpio.pi() in a worker thread, given up after connect_timeout_s."""
