@@ -29,6 +29,13 @@ def drive(fake):
         yield d
 
 
+@pytest.fixture
+def reversing_drive(fake):
+    config = drive_config(fake.port, steering=FAST_SLEW, throttle={"reverse": "direct", **FAST_SLEW})
+    with PigpioDrive(config) as d:
+        yield d
+
+
 def widths(fake, gpio, since):
     return [c.width for c in fake.history(gpio) if c.t >= since]
 
@@ -57,6 +64,24 @@ def test_step_pulses_match_the_calibration(fake, drive, angle, speed):
     assert drive.state == DriveState.READY and fake.pulse(ESC_GPIO) == NEUTRAL
 
 
+def test_a_sweep_of_commands_matches_the_calibration(fake, drive):
+    cal = drive.config
+    for i in range(-10, 11):
+        angle = 0.04 * i  # beyond ±0.35 at the ends
+        time.sleep(0.005)  # even FAST_SLEW limits calls microseconds apart
+        drive.steer(angle)
+        assert fake.pulse(STEER_GPIO) == steering_pulse(cal.steering, angle)
+    assert fake.pulse(STEER_GPIO) == cal.steering.left_us
+    for i in range(0, 13):
+        speed = 0.1 * i  # beyond the table's 1.0 m/s at the end
+        expected = throttle_pulse(cal.throttle, speed)
+        drive.set_speed(speed)
+        assert fake.wait_for(lambda: fake.pulse(ESC_GPIO) == expected, 0.5), (speed, expected)
+    assert fake.pulse(ESC_GPIO) == cal.throttle.forward_max_us
+    drive.stop()
+    assert fake.pulse(ESC_GPIO) == NEUTRAL
+
+
 def test_step_lasts_its_duration_inside_pigpiod(fake, drive):
     start = time.monotonic()
     drive.drive_step(0.0, 1.0, 0.3)
@@ -79,6 +104,20 @@ def test_pulses_never_leave_the_limits_whatever_is_asked(fake, drive, angle, spe
     for width in widths(fake, ESC_GPIO, start):
         # reverse is disabled by default: nothing below neutral
         assert NEUTRAL <= width <= throttle.forward_max_us
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.floats(allow_nan=True, allow_infinity=True), st.floats(allow_nan=True, allow_infinity=True),
+       st.floats(0.001, 0.03))
+def test_steps_never_leave_the_limits_with_reverse(fake, reversing_drive, angle, speed, duration):
+    start = time.monotonic()
+    reversing_drive.drive_step(angle, speed, duration)
+    steer, throttle = reversing_drive.config.steering, reversing_drive.config.throttle
+    assert fake.pulse(ESC_GPIO) == NEUTRAL
+    for width in widths(fake, STEER_GPIO, start):
+        assert min(steer.left_us, steer.right_us) <= width <= max(steer.left_us, steer.right_us)
+    for width in widths(fake, ESC_GPIO, start):
+        assert throttle.reverse_max_us <= width <= throttle.forward_max_us
 
 
 def test_continuous_motion_stops_when_not_refreshed(fake, drive):
