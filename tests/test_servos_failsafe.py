@@ -163,7 +163,8 @@ def test_scripts_left_by_crashed_carbots_are_cleaned_up(fake):
         d.set_speed(0.5)
         d._discard_client()
     # Each start cleaned up the one before; the last one is still driving.
-    assert fake.script_count() == 1 and fake.pulse(ESC_GPIO) > NEUTRAL
+    assert fake.wait_for(lambda: fake.pulse(ESC_GPIO) > NEUTRAL, 0.2)
+    assert fake.script_count() == 1
     restarted = time.monotonic()
     with PigpioDrive(config):
         assert fake.script_count() == 1  # its own
