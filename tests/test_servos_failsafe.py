@@ -175,3 +175,20 @@ def test_scripts_left_by_crashed_carbots_are_cleaned_up(fake):
 
 def widths_since(fake, gpio: int, t: float) -> list[int]:
     return [c.width for c in fake.history(gpio) if c.t >= t]
+
+
+def test_stop_and_close_are_bounded_when_pigpiod_hangs(fake):
+    config = drive_config(fake.port)
+    d = PigpioDrive(config)
+    d.start()
+    d.set_speed(1.0)
+    fake.hang()
+    start = time.monotonic()
+    with pytest.raises(DriveUnavailable, match="pigpio_lost"):
+        d.stop()
+    assert time.monotonic() - start <= config.call_timeout_s + 0.1
+    start = time.monotonic()
+    d.close()  # cannot say goodbye to a hung pigpiod: gives up within its bounds
+    assert time.monotonic() - start <= config.connect_timeout_s + 0.1
+    assert d.state == DriveState.CLOSED
+    assert fake.wait_for(lambda: fake.pulse(ESC_GPIO) == NEUTRAL, 1.0)  # the deadman did it
