@@ -28,9 +28,9 @@ def pi(fake):
 
 def test_connect_performs_the_notification_handshake(fake, pi):
     # pigpio.pi() opens a second socket and sends BR1 then NOIB on it.
-    assert fake.wait_for(lambda: len(fake._notify_handles) == 1, 1.0)
-    pi.stop()
-    assert fake.wait_for(lambda: not fake._clients, 1.0)
+    assert fake.wait_for(lambda: fake.notification_count() == 1 and fake.connection_count() == 2, 1.0)
+    pi.stop()  # NC on the notification socket, then both sockets close
+    assert fake.wait_for(lambda: fake.connection_count() == 0 and fake.notification_count() == 0, 1.0)
 
 
 def test_servo_pulses_are_checked_and_recorded(fake, pi):

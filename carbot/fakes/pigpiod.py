@@ -191,6 +191,16 @@ class FakePigpiod:
             time.sleep(0.002)
         return True
 
+    def connection_count(self) -> int:
+        """Open client connections (a pigpio.pi() makes two)."""
+        with self._lock:
+            return len(self._clients)
+
+    def notification_count(self) -> int:
+        """Open in-band notification streams (NOIB)."""
+        with self._lock:
+            return len(self._notify_handles)
+
     def script_count(self) -> int:
         with self._lock:
             return len(self._scripts)
