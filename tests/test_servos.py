@@ -175,6 +175,7 @@ def test_close_is_neutral_then_off(fake):
     assert widths(fake, ESC_GPIO, start) == [NEUTRAL, 0]
     assert fake.pulse(STEER_GPIO) == 0
     assert fake.script_count() == 0
+    assert fake.wait_for(lambda: fake.connection_count() == 0, 1.0)  # both client sockets closed
     with pytest.raises(DriveUnavailable):
         d.set_speed(1.0)
 
