@@ -11,14 +11,9 @@ import argparse
 import sys
 
 from carbot import __version__
-from carbot.config import ConfigError
-from carbot.formation import FormationError
+from carbot.errors import UserError
 
 EXIT_USAGE = 2
-
-
-class UserError(Exception):
-    """A mistake in what the user asked for; its message is all the user needs."""
 
 
 def _subcommands():
@@ -42,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.run(args) or 0)
-    except (ConfigError, FormationError, UserError) as exc:
+    except UserError as exc:  # bad config, formation, file or argument
         print(f"carbot {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

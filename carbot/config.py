@@ -17,10 +17,12 @@ from typing import Any, Literal, TypeVar
 
 import yaml
 
+from carbot.errors import UserError
+
 T = TypeVar("T")
 
 
-class ConfigError(Exception):
+class ConfigError(UserError):
     """A configuration value is wrong; the message says where and what was expected."""
 
     def __init__(self, source: str, key: str, message: str):

@@ -16,7 +16,7 @@ from typing import TextIO
 
 import yaml
 
-from carbot.cli import UserError
+from carbot.errors import UserError
 from carbot.config import load, read_yaml
 from carbot.drivers.calibration import MAX_PULSE_US, MIN_PULSE_US, SteeringCalibration, ThrottleCalibration
 from carbot.drivers.drive import DriveError

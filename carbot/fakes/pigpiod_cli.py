@@ -20,7 +20,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from carbot.cli import UserError
+    from carbot.errors import UserError
     from carbot.fakes.pigpiod import FakePigpiod
 
     started = time.monotonic()

@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 
 from carbot.config import ConfigError, read_yaml
+from carbot.errors import UserError
 from carbot.formation.params import Params
 from carbot.formation.view import view
 
 
-class FormationError(ValueError):
+class FormationError(UserError, ValueError):
     """A formation that cannot be used (too few places, non-finite, places too close)."""
 
 
