@@ -96,7 +96,8 @@ def _run_trials(scenario, args) -> int:
     for name in formations:  # report a bad formation or start here, not from a worker process
         build(replace(scenario, formation=name, start=replace(scenario.start, positions=None)),
               source=args.scenario or "scenario")
-    rows = run_trials(scenario, args.trials, formations, dynamics, assignments, kernels, args.jobs)
+    rows = run_trials(scenario, args.trials, formations, dynamics, assignments, kernels, args.jobs,
+                      progress=True)
     if args.json:
         print(json.dumps(rows, indent=2))
     else:

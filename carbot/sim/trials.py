@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 
@@ -44,13 +45,18 @@ def run_trial(trial: Trial) -> dict:
 
 
 def run_trials(scenario: Scenario, trials: int, formations: list[str], dynamics: list[str],
-               assignments: list[str], kernels: list[str], jobs: int | None = None) -> list[dict]:
+               assignments: list[str], kernels: list[str], jobs: int | None = None,
+               progress: bool = False) -> list[dict]:
     """Every cell of formation x dynamics x assignment x kernel, `trials` random starts each."""
     cells = [Cell(*c) for c in itertools.product(formations, dynamics, assignments, kernels)]
     work = [Trial(cell, seed, scenario) for cell in cells for seed in range(trials)]
     jobs = jobs or os.cpu_count() or 1
+    results = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        results = list(pool.map(run_trial, work, chunksize=4))
+        for done, result in enumerate(pool.map(run_trial, work, chunksize=4), start=1):
+            results.append(result)
+            if progress and (done % max(1, len(work) // 20) == 0 or done == len(work)):
+                print(f"  {done}/{len(work)} trials", file=sys.stderr, flush=True)
     return [_summarise(cell, [r for r in results if r["cell"] == cell], scenario) for cell in cells]
 
 
