@@ -1,0 +1,155 @@
+"""The RPLiDAR A1M8 as its datasheet describes it, looking into a simulated Scene.
+
+One call gives one revolution as the device would report it, in the device's
+own frame and units (DESIGN.md section 1): angles in degrees growing
+CLOCKWISE seen from above, 0° at the sensor's front mark, distances in mm,
+distance 0 and quality 0 for "no return". The fake lidar encodes these
+numbers into 5-byte nodes; it adds no physics of its own.
+
+The model, per sample:
+- 2000 samples/s; the head turns at `rate_hz` (5.5 Hz default, a little
+  different each revolution, as the motor's speed wanders), so a revolution
+  has about 2000 / rate samples, about 1° apart at 5.5 Hz. The first sample
+  falls at a random angle in the first step, as on the device.
+- The direction actually measured is the reported angle plus a small jitter.
+- The beam has a width: when its two edges see surfaces at clearly different
+  depths (an edge between a near and a far object), the device sometimes
+  returns a distance in between ("mixed pixel"), otherwise the centre's.
+- Distance noise: standard deviation `near_noise` (0.5 mm) below
+  `near_range` (1.5 m), `far_noise` (1 %) of the distance beyond.
+- No return (distance 0, quality 0) beyond `range_max`, under `range_min`,
+  where nothing is hit, and at random with probability `dropout`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from carbot.config import setting
+from carbot.world.geometry import Pose
+from carbot.world.raycast import cast
+from carbot.world.scene import Scene
+
+
+@dataclass(frozen=True)
+class A1M8Config:
+    rate_hz: float = setting(5.5, minimum=1.0, maximum=10.0, doc="scan rate: revolutions per second")
+    sample_rate_hz: float = setting(2000.0, above=0.0, doc="measurements per second (datasheet: 2000)")
+    range_min: float = setting(0.15, above=0.0, doc="closest distance with a return (m)")
+    range_max: float = setting(12.0, above=0.0, doc="farthest distance with a return (m)")
+    near_range: float = setting(1.5, minimum=0.0, doc="below this distance (m) the noise is near_noise")
+    near_noise: float = setting(0.0005, minimum=0.0, doc="standard deviation of the distance below near_range (m)")
+    far_noise: float = setting(0.01, minimum=0.0, maximum=1.0,
+                               doc="standard deviation beyond near_range, as a fraction of the distance")
+    angle_jitter: float = setting(0.0017, minimum=0.0, doc="standard deviation (rad, ~0.1°) of the true direction "
+                                                           "of a sample around its reported angle")
+    rate_jitter: float = setting(0.01, minimum=0.0, maximum=0.2,
+                                 doc="relative standard deviation of the rotation rate between revolutions")
+    dropout: float = setting(0.01, minimum=0.0, maximum=1.0, doc="probability that a sample has no return")
+    beam_width: float = setting(0.01, minimum=0.0, maximum=0.2, doc="angular width of the beam (rad, ~0.6°)")
+    edge_jump: float = setting(0.05, above=0.0, doc="smallest depth step (m) across the beam that counts as an edge")
+    mixed_return: float = setting(0.5, minimum=0.0, maximum=1.0,
+                                  doc="probability that a beam across an edge returns a distance in between")
+    quality: int = setting(15, minimum=1, maximum=63, doc="quality of a return (the quality byte >> 2, as rplidar gives)")
+    mount_yaw: float = setting(0.0, doc="angle (rad, CCW) from the car's forward axis to the lidar's 0° mark")
+
+    def __post_init__(self) -> None:
+        if self.range_min >= self.range_max:
+            raise ValueError(f"range_min ({self.range_min}) must be smaller than range_max ({self.range_max})")
+
+
+@dataclass(frozen=True, eq=False)
+class RawScan:
+    """One revolution as the device reports it, samples in emission order.
+
+    quality:     int array, 0 for no return
+    angle_deg:   float array, degrees clockwise seen from above, 0 at the sensor's
+                 front mark, increasing from near 0 and within [0, 360)
+    distance_mm: float array, millimetres, 0 for no return
+    duration_s:  how long the revolution took; sample i was taken at
+                 i * duration_s / len(scan) after its start
+    """
+
+    quality: np.ndarray
+    angle_deg: np.ndarray
+    distance_mm: np.ndarray
+    duration_s: float
+
+    def __len__(self) -> int:
+        return len(self.angle_deg)
+
+
+@runtime_checkable
+class ScanSource(Protocol):
+    """Anything that hands out the lidar's revolutions one at a time (the fake lidar's input)."""
+
+    def next_revolution(self) -> RawScan: ...
+
+
+class A1M8:
+    """The sensor model; stateless, all randomness from the Generator passed in."""
+
+    def __init__(self, config: A1M8Config | None = None):
+        self.config = config or A1M8Config()
+
+    @property
+    def samples_per_revolution(self) -> int:
+        """At the nominal rate; each revolution varies a little around it."""
+        return round(self.config.sample_rate_hz / self.config.rate_hz)
+
+    def revolution(self, scene: Scene, car_name_or_pose: str | tuple[float, float, float],
+                   rng: np.random.Generator) -> RawScan:
+        """One revolution seen from a car (its own body excluded) or from a bare pose (nothing excluded)."""
+        cfg = self.config
+        if isinstance(car_name_or_pose, str):
+            pose, exclude = scene.pose(car_name_or_pose), car_name_or_pose
+        else:
+            pose, exclude = Pose(*car_name_or_pose), None
+
+        rate = cfg.rate_hz * max(0.5, 1.0 + cfg.rate_jitter * rng.standard_normal())
+        n = max(1, round(cfg.sample_rate_hz / rate))
+        step = 360.0 / n
+        angle_deg = rng.uniform(0.0, step) + step * np.arange(n)
+
+        # Clockwise device angle -> counter-clockwise global direction (DESIGN.md 1).
+        measured = np.radians(angle_deg) + cfg.angle_jitter * rng.standard_normal(n)
+        direction = pose.yaw + cfg.mount_yaw - measured
+        half = cfg.beam_width / 2
+        hits = cast((pose.x, pose.y), np.concatenate([direction, direction - half, direction + half]),
+                    scene.obstacles(exclude)).reshape(3, n)
+
+        near, far = hits.min(axis=0), hits.max(axis=0)
+        edge = np.isfinite(far) & (far - near > cfg.edge_jump)
+        mixed = edge & (rng.random(n) < cfg.mixed_return)
+        true = np.where(mixed, near + rng.random(n) * (far - near), hits[0])
+
+        hit = np.isfinite(true)
+        true = np.where(hit, true, 0.0)
+        sigma = np.where(true < cfg.near_range, cfg.near_noise, cfg.far_noise * true)
+        distance = true + sigma * rng.standard_normal(n)
+        valid = hit & (distance >= cfg.range_min) & (distance <= cfg.range_max) & (rng.random(n) >= cfg.dropout)
+
+        return RawScan(
+            quality=np.where(valid, cfg.quality, 0).astype(int),
+            angle_deg=angle_deg,
+            distance_mm=np.where(valid, distance * 1000.0, 0.0),
+            duration_s=n / cfg.sample_rate_hz,
+        )
+
+
+class WorldScanSource:
+    """A ScanSource looking into a Scene from one car; the car may move between revolutions."""
+
+    def __init__(self, scene: Scene, car_name: str, sensor: A1M8 | None = None, seed: int | None = 0):
+        scene.pose(car_name)  # fail now, not on the first revolution, if there is no such car
+        self.scene = scene
+        self.car_name = car_name
+        self.sensor = sensor or A1M8()
+        self._rng = np.random.default_rng(seed)
+
+    def next_revolution(self) -> RawScan:
+        return self.sensor.revolution(self.scene, self.car_name, self._rng)
+

@@ -1,0 +1,89 @@
+"""Kinematic bicycle model of a 1:10 car, integrated exactly for constant inputs.
+
+With the steering angle held, the rear axle runs on a circle of radius
+wheelbase / tan(steering) (a straight line at steering 0) and the whole body
+turns rigidly about that circle's centre; so a step of any length is exact,
+with no integration error to tune away. The state is the pose of the body's
+centre (where the lidar sits, and what a Scene stores), plus the speed.
+
+Speed follows the throttle as a first-order lag towards throttle * max_speed;
+the distance covered under that lag has a closed form too, so `drive` is
+exact for a constant throttle and steering as well.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from carbot.angles import wrap
+from carbot.config import setting
+from carbot.world.geometry import Pose
+
+
+@dataclass(frozen=True)
+class BicycleConfig:
+    wheelbase: float = setting(0.26, above=0.0, doc="distance between the axles (m)")
+    rear_axle: float = setting(0.13, minimum=0.0, doc="distance from the body's centre back to the rear axle (m)")
+    max_steering: float = setting(0.35, above=0.0, maximum=1.2, doc="steering limit (rad), either way")
+    max_speed: float = setting(1.5, above=0.0, doc="speed at full throttle (m/s)")
+    time_constant: float = setting(0.25, above=0.0, doc="first-order lag of the speed behind the throttle (s)")
+
+
+class CarState(NamedTuple):
+    x: float
+    y: float
+    yaw: float
+    speed: float
+
+    @property
+    def pose(self) -> Pose:
+        return Pose(self.x, self.y, self.yaw)
+
+
+class Bicycle:
+    def __init__(self, config: BicycleConfig | None = None):
+        self.config = config or BicycleConfig()
+
+    def clamp(self, steering: float) -> float:
+        limit = self.config.max_steering
+        return min(max(float(steering), -limit), limit)
+
+    def turning_radius(self, steering: float) -> float:
+        """Radius of the rear axle's circle (m), signed (positive turns left); inf when straight."""
+        steering = self.clamp(steering)
+        return math.inf if steering == 0 else self.config.wheelbase / math.tan(steering)
+
+    def step(self, state: CarState, steering: float, speed: float, dt: float) -> CarState:
+        """Drive `dt` seconds at a constant `speed` (m/s, negative reverses) and steering (rad, clamped)."""
+        pose = self.advance(state.pose, steering, speed * dt)
+        return CarState(pose.x, pose.y, pose.yaw, float(speed))
+
+    def drive(self, state: CarState, steering: float, throttle: float, dt: float) -> CarState:
+        """Drive `dt` seconds with a constant throttle in [-1, 1] (clamped): the speed lags behind it."""
+        cfg = self.config
+        target = min(max(float(throttle), -1.0), 1.0) * cfg.max_speed
+        decay = math.exp(-dt / cfg.time_constant)
+        speed = target + (state.speed - target) * decay
+        distance = target * dt + (state.speed - target) * cfg.time_constant * (1.0 - decay)
+        pose = self.advance(state.pose, steering, distance)
+        return CarState(pose.x, pose.y, pose.yaw, speed)
+
+    def advance(self, pose: Pose, steering: float, distance: float) -> Pose:
+        """The body's pose after its rear axle has travelled `distance` (m) along its arc."""
+        cfg = self.config
+        turn = distance * math.tan(self.clamp(steering)) / cfg.wheelbase
+        # Rear-axle displacement in its own frame: (R sin a, R (1 - cos a)), written
+        # with sinc so that it stays exact and finite as the turn goes to zero.
+        forward = distance * np.sinc(turn / math.pi)
+        left = distance * (turn / 2) * np.sinc(turn / (2 * math.pi)) ** 2
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        rear_x, rear_y = pose.x - cfg.rear_axle * c, pose.y - cfg.rear_axle * s
+        rear_x += forward * c - left * s
+        rear_y += forward * s + left * c
+        yaw = pose.yaw + turn
+        return Pose(float(rear_x + cfg.rear_axle * math.cos(yaw)), float(rear_y + cfg.rear_axle * math.sin(yaw)),
+                    wrap(yaw))

@@ -1,0 +1,95 @@
+"""Plane geometry of the simulated room: poses, rectangles, polygons.
+
+Everything here is in the global frame (x east, y north, metres, angles
+counter-clockwise from east), as DESIGN.md section 1 fixes.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Pose(NamedTuple):
+    """Where a body is and which way its x axis points (yaw, radians CCW from east)."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+def rectangle(centre: tuple[float, float], length: float, width: float, yaw: float) -> np.ndarray:
+    """The 4 corners (4 x 2) of a rectangle, counter-clockwise; `length` lies along `yaw`."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    half = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) * (length / 2, width / 2)
+    rotation = np.array([[c, -s], [s, c]])
+    return half @ rotation.T + np.asarray(centre, dtype=float)
+
+
+def edges(polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The closed polygon's sides as (starts, vectors), each (n x 2)."""
+    starts = np.asarray(polygon, dtype=float)
+    return starts, np.roll(starts, -1, axis=0) - starts
+
+
+def signed_area(polygon: np.ndarray) -> float:
+    """Positive for counter-clockwise vertices (shoelace formula)."""
+    x, y = np.asarray(polygon, dtype=float).T
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def is_simple(polygon: np.ndarray) -> bool:
+    """True if no two non-adjacent sides touch and the area is not zero."""
+    starts, vectors = edges(polygon)
+    n = len(starts)
+    if n < 3 or abs(signed_area(polygon)) < 1e-12:
+        return False
+    for i in range(n):
+        for j in range(i + 1, n):
+            if j == i + 1 or (i == 0 and j == n - 1):
+                continue  # adjacent sides share a vertex by construction
+            if _segments_touch(starts[i], vectors[i], starts[j], vectors[j]):
+                return False
+    return True
+
+
+def _segments_touch(p: np.ndarray, r: np.ndarray, q: np.ndarray, s: np.ndarray) -> bool:
+    denom = _cross(r, s)
+    qp = q - p
+    if abs(denom) < 1e-12:  # parallel: they touch only if collinear and overlapping
+        if abs(_cross(qp, r)) > 1e-12:
+            return False
+        rr = float(np.dot(r, r))
+        t0, t1 = sorted((np.dot(qp, r) / rr, np.dot(qp + s, r) / rr))
+        return t1 >= 0.0 and t0 <= 1.0
+    t = _cross(qp, s) / denom
+    u = _cross(qp, r) / denom
+    return 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
+def contains(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Which points (k x 2) lie strictly inside the simple polygon (even-odd rule)."""
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    starts, vectors = edges(polygon)
+    ends = starts + vectors
+    px, py = points[:, 0:1], points[:, 1:2]
+    straddles = (starts[:, 1] > py) != (ends[:, 1] > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = starts[:, 0] + (py - starts[:, 1]) * vectors[:, 0] / vectors[:, 1]
+    return np.count_nonzero(straddles & (px < x_cross), axis=1) % 2 == 1
+
+
+def convex_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """True if two convex polygons overlap (separating axis theorem); touching counts as apart."""
+    for polygon in (a, b):
+        _, vectors = edges(polygon)
+        for axis in np.column_stack([-vectors[:, 1], vectors[:, 0]]):
+            pa, pb = a @ axis, b @ axis
+            if pa.max() <= pb.min() + 1e-12 or pb.max() <= pa.min() + 1e-12:
+                return False
+    return True

@@ -1,0 +1,231 @@
+"""The simulated room: walls, the reference column, cars and clutter, from a YAML scene file.
+
+The file is validated like every carbot config (`carbot.config`): unknown
+keys, wrong types and bad ranges are a `ConfigError` naming the file and the
+key path; so are placements that cannot be (a car outside the room, two cars
+overlapping, two cars with one name).
+
+Every object is assumed taller than the lidar's scan plane. Cars move
+(`Scene.set_pose`); everything else stays where the file put it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from carbot.config import ConfigError, load, read_yaml, setting
+from carbot.world.geometry import Pose, contains, convex_overlap, edges, is_simple, rectangle, signed_area
+from carbot.world.raycast import Obstacles
+
+SCENES_DIR = Path(__file__).resolve().parents[2] / "config" / "scenes"
+
+
+@dataclass(frozen=True)
+class RoomConfig:
+    size: tuple[float, float] | None = setting(
+        None, doc="a rectangular room: east-west and north-south size (m), south-west corner at (0, 0)")
+    polygon: list[tuple[float, float]] | None = setting(
+        None, doc="any simple polygon of walls instead: its corners (m), in order")
+
+    def __post_init__(self) -> None:
+        if (self.size is None) == (self.polygon is None):
+            raise ValueError("give exactly one of size or polygon")
+        if self.size is not None and min(self.size) <= 0:
+            raise ValueError(f"size must be positive, got {list(self.size)}")
+        if self.polygon is not None and not is_simple(np.array(self.polygon)):
+            raise ValueError("polygon must have at least 3 corners and no crossing or touching sides")
+
+    def corners(self) -> np.ndarray:
+        """The walls' corners, counter-clockwise."""
+        if self.size is not None:
+            w, h = self.size
+            return np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]])
+        corners = np.array(self.polygon, dtype=float)
+        return corners if signed_area(corners) > 0 else corners[::-1]
+
+
+@dataclass(frozen=True)
+class ColumnConfig:
+    size: float = setting(0.30, above=0.0, doc="side of the square reference column (m)")
+    from_north: float = setting(0.50, minimum=0.0, doc="its centre's distance from the north wall (m)")
+    from_east: float = setting(0.50, minimum=0.0, doc="its centre's distance from the east wall (m)")
+    centre: tuple[float, float] | None = setting(
+        None, doc="its centre (m) instead; the north and east walls are the room's northmost and eastmost")
+    yaw: float = setting(0.0, doc="its rotation (rad); 0 puts its sides along the walls of a rectangular room")
+
+
+@dataclass(frozen=True)
+class CarConfig:
+    name: str = setting(doc="the car's name, unique in the scene")
+    pose: tuple[float, float, float] = setting(doc="x (m, east), y (m, north), yaw (rad, CCW from east)")
+    length: float = setting(0.45, above=0.0, doc="outline along the car's forward axis (m); the lidar is at its centre")
+    width: float = setting(0.30, above=0.0, doc="outline across the car (m)")
+
+
+@dataclass(frozen=True)
+class BoxConfig:
+    centre: tuple[float, float] = setting(doc="centre (m)")
+    size: tuple[float, float] = setting(doc="length along yaw and width (m)")
+    yaw: float = setting(0.0, doc="rotation (rad)")
+
+    def __post_init__(self) -> None:
+        if min(self.size) <= 0:
+            raise ValueError(f"size must be positive, got {list(self.size)}")
+
+
+@dataclass(frozen=True)
+class PostConfig:
+    centre: tuple[float, float] = setting(doc="centre (m)")
+    radius: float = setting(above=0.0, doc="radius (m)")
+
+
+@dataclass(frozen=True)
+class ChairConfig:
+    centre: tuple[float, float] = setting(doc="centre of the four legs (m)")
+    yaw: float = setting(0.0, doc="rotation (rad)")
+    spacing: tuple[float, float] = setting((0.40, 0.40), doc="distance between leg centres, along and across yaw (m)")
+    leg: Literal["round", "square"] = setting("round", doc="shape of the legs")
+    leg_size: float = setting(0.03, above=0.0, doc="diameter or side of a leg (m)")
+
+    def __post_init__(self) -> None:
+        if min(self.spacing) <= self.leg_size:
+            raise ValueError(f"spacing {list(self.spacing)} must exceed leg_size {self.leg_size}")
+
+    def leg_centres(self) -> np.ndarray:
+        return rectangle(self.centre, self.spacing[0], self.spacing[1], self.yaw)
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    room: RoomConfig = setting(doc="the walls")
+    column: ColumnConfig = setting(default_factory=ColumnConfig, doc="the reference column")
+    cars: list[CarConfig] = setting(default_factory=list, doc="the cars and their start poses")
+    boxes: list[BoxConfig] = setting(default_factory=list, doc="clutter: boxes (oriented rectangles)")
+    posts: list[PostConfig] = setting(default_factory=list, doc="clutter: round posts, bins, single legs")
+    chairs: list[ChairConfig] = setting(default_factory=list, doc="clutter: chairs, seen as their four legs")
+
+
+@dataclass(frozen=True)
+class Car:
+    """A car's fixed outline; its pose lives in the Scene, because it moves."""
+
+    name: str
+    length: float
+    width: float
+
+
+class Scene:
+    """The room at one moment: static geometry plus the cars' current poses."""
+
+    def __init__(self, config: SceneConfig, source: str = "<scene>"):
+        self.config = config
+        self.room = config.room.corners()
+        self.column_centre, self.column = _column(config.column, self.room, source)
+        self.cars = {c.name: Car(c.name, c.length, c.width) for c in config.cars}
+        self._poses = {c.name: Pose(*c.pose) for c in config.cars}
+        square_legs, round_legs = _chair_legs(config.chairs)
+        self._blocks = [("column", self.column)] + [
+            (f"boxes[{i}]", rectangle(b.centre, b.size[0], b.size[1], b.yaw)) for i, b in enumerate(config.boxes)
+        ] + square_legs
+        self._circles = [(f"posts[{i}]", np.array(p.centre, dtype=float), p.radius)
+                         for i, p in enumerate(config.posts)] + round_legs
+        self._check_placement(source)
+        self._static = self._static_obstacles()
+
+    @classmethod
+    def from_dict(cls, data: object, source: str = "<scene>") -> Scene:
+        return cls(load(SceneConfig, data, source=source), source)
+
+    @property
+    def car_names(self) -> list[str]:
+        return list(self.cars)
+
+    def pose(self, name: str) -> Pose:
+        return self._poses[self._known(name)]
+
+    def set_pose(self, name: str, pose: tuple[float, float, float]) -> None:
+        """Move a car; the next scan sees it there. No collision check: the simulation decides."""
+        self._poses[self._known(name)] = Pose(*(float(v) for v in pose))
+
+    def outline(self, name: str) -> np.ndarray:
+        """The car's 4 corners (global frame, counter-clockwise)."""
+        car, pose = self.cars[self._known(name)], self._poses[name]
+        return rectangle((pose.x, pose.y), car.length, car.width, pose.yaw)
+
+    def obstacles(self, exclude: str | None = None) -> Obstacles:
+        """Everything a ray can hit now, without the car named `exclude` (the sensing car's own body)."""
+        others = [self.outline(n) for n in self.cars if n != exclude]
+        if not others:
+            return self._static
+        starts, vectors = zip(*(edges(o) for o in others))
+        return self._static + Obstacles(np.vstack(starts), np.vstack(vectors), np.empty((0, 2)), np.empty(0))
+
+    def _known(self, name: str) -> str:
+        if name not in self.cars:
+            raise KeyError(f"no car named {name!r} in the scene (cars: {', '.join(self.cars) or 'none'})")
+        return name
+
+    def _static_obstacles(self) -> Obstacles:
+        parts = [edges(self.room)] + [edges(block) for _, block in self._blocks]
+        starts, vectors = zip(*parts)
+        centres = np.array([c for _, c, _ in self._circles], dtype=float).reshape(-1, 2)
+        radii = np.array([r for _, _, r in self._circles], dtype=float)
+        return Obstacles(np.vstack(starts), np.vstack(vectors), centres, radii)
+
+    def _check_placement(self, source: str) -> None:
+        for key, block in self._blocks[1:]:
+            if not contains(self.room, block).all():
+                raise ConfigError(source, key, "not inside the room")
+        for key, centre, radius in self._circles:
+            if not contains(self.room, rectangle(centre, 2 * radius, 2 * radius, 0.0)).all():
+                raise ConfigError(source, key, "not inside the room")
+        # A circle counts as its bounding square here: a little strict, never lenient.
+        solids = self._blocks + [(key, rectangle(c, 2 * r, 2 * r, 0.0)) for key, c, r in self._circles]
+        placed: list[tuple[str, np.ndarray]] = []
+        for i, car in enumerate(self.config.cars):
+            key = f"cars[{i}]"
+            if car.name in (name for name, _ in placed):
+                raise ConfigError(source, f"{key}.name", f"a second car named {car.name!r}")
+            outline = self.outline(car.name)
+            if not contains(self.room, outline).all():
+                raise ConfigError(source, f"{key}.pose", f"car {car.name!r} is not inside the room")
+            for other_key, other in solids + [(f"car {n!r}", o) for n, o in placed]:
+                if convex_overlap(outline, other):
+                    raise ConfigError(source, f"{key}.pose", f"car {car.name!r} overlaps {other_key}")
+            placed.append((car.name, outline))
+
+
+def _column(config: ColumnConfig, room: np.ndarray, source: str) -> tuple[np.ndarray, np.ndarray]:
+    if config.centre is not None:
+        centre = np.array(config.centre, dtype=float)
+    else:
+        centre = np.array([room[:, 0].max() - config.from_east, room[:, 1].max() - config.from_north])
+    corners = rectangle(centre, config.size, config.size, config.yaw)
+    if not contains(room, corners).all():
+        raise ConfigError(source, "column", f"the column at {centre.round(3).tolist()} is not inside the room")
+    return centre, corners
+
+
+def _chair_legs(chairs: list[ChairConfig]) -> tuple[list, list]:
+    """Chair legs as (key, square corners) blocks and (key, centre, radius) circles."""
+    squares, circles = [], []
+    for i, chair in enumerate(chairs):
+        for centre in chair.leg_centres():
+            if chair.leg == "square":
+                squares.append((f"chairs[{i}]", rectangle(centre, chair.leg_size, chair.leg_size, chair.yaw)))
+            else:
+                circles.append((f"chairs[{i}]", centre, chair.leg_size / 2))
+    return squares, circles
+
+
+def load_scene(path: str | Path) -> Scene:
+    """A scene from a YAML file, given as a path or as a name in config/scenes."""
+    path = Path(path)
+    if not path.is_file() and (SCENES_DIR / f"{path}.yaml").is_file():
+        path = SCENES_DIR / f"{path}.yaml"
+    data = read_yaml(path)
+    return Scene.from_dict({} if data is None else data, source=str(path))
