@@ -1,0 +1,1 @@
+"""The only code that imports the hardware libraries (rplidar, pigpio)."""

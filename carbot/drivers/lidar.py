@@ -1,0 +1,441 @@
+"""The RPLiDAR A1M8: rplidar-roboticia behind deadlines, a reader thread and self-recovery.
+
+    async with Lidar(LidarConfig(port="/dev/ttyUSB0")) as lidar:
+        scan = await lidar.next_scan()          # the newest complete revolution
+        lidar.state                             # "ok", "recovering" or "lost"
+
+Sharp edges of rplidar-roboticia 0.9.5, each checked in its source, and what
+this module does about them:
+
+- `_read_response` polls `inWaiting()` in a loop with no deadline: a stalled
+  or unplugged lidar hangs its caller forever. `_Device._read_response` reads
+  with the serial timeout instead and raises on a short read.
+- `get_info`/`get_health` return a message string instead of raising when
+  bytes are pending; `start()` then dies unpacking it (ValueError). Ours raise.
+- `get_health` reads the error code big-endian; the device sends it
+  little-endian. Ours swaps it back, so logs and errors show the real code.
+- `reset()` sleeps a fixed 2 s; ours waits `reset_wait_s`.
+- Express-scan decoding is wrong (the dθ compensation is read as signed and
+  the first sample of a capsule is placed one step late, Roboticia/RPLidar#4);
+  we use the standard SCAN, which on an A1 gives the same 2000 samples/s.
+- The device streams until told to stop, so after an unclean exit the next
+  `start()` reads nodes where it expects a descriptor ("Incorrect descriptor
+  starting bytes"). Every connect sends STOP and flushes before anything else.
+- A misaligned stream raises "Check bit not equal to 1" or "New scan flags
+  mismatch" only sometimes: a misaligned node passes both checks one time in
+  four, and nothing checks that its angle is below 360°. So every revolution
+  is checked here (`check_revolution`) before it is handed out, and any error
+  resets the link and drops the revolution in progress.
+- `iter_measures(max_buf_meas=N)`, on a backlog, stops and restarts scanning
+  inside the generator, and `iter_scans` glues the nodes from before and
+  after into one "scan". We pass max_buf_meas=False and check the backlog
+  ourselves, between revolutions.
+- `iter_scans` hands out the first, partial revolution after a start. We
+  assemble revolutions from `iter_measures` and drop the first after a start.
+- `start_motor`/`stop_motor` toggle DTR (the A1's motor line); on a pty that
+  ioctl fails (ENOTTY). `_Serial` ignores that failure, logging it once.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import atexit
+import errno
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import rplidar
+import serial
+
+from carbot.angles import wrap
+from carbot.config import setting
+
+log = logging.getLogger(__name__)
+
+State = Literal["ok", "recovering", "lost"]
+Node = tuple[int, float, float]  # (quality, angle_deg, distance_mm), as rplidar yields them
+
+MAX_BACKSTEP_DEG = 5.0  # samples come in increasing angle; a step back larger than this is not the device
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    port: str = setting("/dev/ttyUSB0", doc="serial port of the lidar's USB adapter")
+    baudrate: int = setting(115200, above=0, doc="the A1M8 talks at 115200 baud")
+    mount_yaw: float = setting(0.0, doc="angle (rad, CCW) from the car's forward axis to the lidar's 0° mark")
+    range_min: float = setting(0.15, minimum=0.0, doc="closest distance (m) the device measures; nearer is dropped")
+    range_max: float = setting(12.0, above=0.0, doc="farthest distance (m) the device measures; farther is dropped")
+    read_timeout_s: float = setting(0.5, above=0.0, doc="a read that gets no bytes for this long is a stall")
+    start_timeout_s: float = setting(3.0, above=0.0,
+                                     doc="time after a start for the first complete revolution (motor spin-up)")
+    stall_s: float = setting(1.0, above=0.0, doc="no complete revolution for this long while reading is a stall")
+    lost_s: float = setting(0.45, above=0.0, doc="no good scan for this long: state 'lost' (above one scan period)")
+    backoff_min_s: float = setting(0.05, above=0.0, doc="wait before the second reconnect in a row; doubles")
+    backoff_max_s: float = setting(1.0, above=0.0, doc="longest wait between reconnects")
+    reset_wait_s: float = setting(2.0, minimum=0.0, doc="wait after a RESET while the core reboots")
+    min_samples: int = setting(100, minimum=1, doc="fewest samples in a revolution (2000/s at 10 Hz is 200)")
+    min_sweep_deg: float = setting(300.0, minimum=0.0, maximum=360.0,
+                                   doc="least angle a revolution must span from first to last sample")
+    backlog_bytes: int = setting(4000, minimum=5, doc="unread bytes beyond this mean we fell behind: resync")
+
+    def __post_init__(self) -> None:
+        if self.range_min >= self.range_max:
+            raise ValueError(f"range_min ({self.range_min}) must be smaller than range_max ({self.range_max})")
+        if self.backoff_min_s > self.backoff_max_s:
+            raise ValueError("backoff_min_s must not exceed backoff_max_s")
+
+
+@dataclass(frozen=True, eq=False)
+class Scan:
+    """One complete revolution, converted once (DESIGN.md 1).
+
+    angle/distance/quality: the returns within the device's range, in emission
+    order (the head turns clockwise, so body angle decreases), angle in rad in
+    the body frame (counter-clockwise, wrapped to [-pi, pi)), distance in m.
+    raw: the device's own tuples, exactly as rplidar's iter_scans yields them
+    (every sample with distance > 0), for recording.
+    """
+
+    seq: int
+    start: float
+    end: float
+    angle: np.ndarray
+    distance: np.ndarray
+    quality: np.ndarray
+    raw: list[Node]
+    samples: int  # samples in the revolution, no-returns included
+
+
+class LidarFault(rplidar.RPLidarException):
+    """The device or the link misbehaved; the reader resets the link."""
+
+
+def check_revolution(nodes: list[Node], config: LidarConfig) -> str | None:
+    """Why these samples are not one clean revolution, or None if they are.
+
+    The standard scan has no checksum, so this is the most a driver can check:
+    enough samples, angles within [0, 360), in increasing order, spanning a
+    full turn. A misaligned or garbled stream breaks one of these almost
+    always; nodes decode from integers, so NaN cannot occur.
+    """
+    if len(nodes) < config.min_samples:
+        return f"only {len(nodes)} samples in a revolution"
+    angles = np.fromiter((n[1] for n in nodes), dtype=float, count=len(nodes))
+    if angles.max() >= 360.0:
+        return f"angle {angles.max():.2f}° is not below 360°"
+    if np.diff(angles).min() < -MAX_BACKSTEP_DEG:
+        return "angles go backwards within a revolution"
+    if angles[-1] - angles[0] < config.min_sweep_deg:
+        return f"revolution spans only {angles[-1] - angles[0]:.0f}°"
+    return None
+
+
+def to_scan(seq: int, start: float, end: float, nodes: list[Node], config: LidarConfig) -> Scan:
+    raw = [n for n in nodes if n[2] > 0]
+    q, a, d = (np.array(c, dtype=float) for c in zip(*raw)) if raw else (np.empty(0),) * 3
+    metres = d / 1000.0
+    keep = (metres >= config.range_min) & (metres <= config.range_max)
+    return Scan(seq=seq, start=start, end=end,
+                angle=wrap(config.mount_yaw - np.radians(a[keep])).reshape(-1),
+                distance=metres[keep], quality=q[keep].astype(int), raw=raw, samples=len(nodes))
+
+
+_dtr_logged = False
+
+
+class _Serial(serial.Serial):
+    """pyserial that tolerates a port without modem lines (a pty): setting DTR fails there."""
+
+    def _update_dtr_state(self):
+        global _dtr_logged
+        try:
+            super()._update_dtr_state()
+        except OSError as exc:
+            if exc.errno not in (errno.ENOTTY, errno.EINVAL):
+                raise
+            if not _dtr_logged:
+                _dtr_logged = True
+                log.warning("%s has no DTR line (a pty?): motor control by DTR ignored (%s)", self.port, exc)
+
+
+class _Device(rplidar.RPLidar):
+    """rplidar.RPLidar with the sharp edges listed in the module docstring filed off."""
+
+    def __init__(self, config: LidarConfig, timeout: float):
+        self._reset_wait_s = config.reset_wait_s
+        super().__init__(config.port, config.baudrate, timeout, logger=log.getChild("rplidar"))
+
+    def connect(self):
+        # The library's connect, with our Serial class and a deadline on writes too.
+        if self._serial is not None:
+            self.disconnect()
+        try:
+            self._serial = _Serial(self.port, self.baudrate, parity=serial.PARITY_NONE,
+                                   stopbits=serial.STOPBITS_ONE, timeout=self.timeout,
+                                   write_timeout=self.timeout)
+        except serial.SerialException as err:
+            raise rplidar.RPLidarException(f"Failed to connect to the sensor due to: {err}") from None
+
+    def set_timeout(self, seconds: float) -> None:
+        if self._serial.timeout != seconds:
+            self._serial.timeout = seconds
+
+    def pending(self) -> int:
+        return self._serial.in_waiting
+
+    def cancel_read(self) -> None:
+        self._serial.cancel_read()
+
+    def _read_response(self, dsize):
+        data = self._serial.read(dsize)  # returns within the serial timeout
+        if len(data) != dsize:
+            raise LidarFault(f"no data from the lidar for {self._serial.timeout:g} s")
+        return data
+
+    def get_info(self):
+        return self._single_reply(super().get_info)
+
+    def get_health(self):
+        status, code = self._single_reply(super().get_health)
+        return status, ((code & 0xFF) << 8) | (code >> 8)  # the library reads it big-endian
+
+    @staticmethod
+    def _single_reply(request):
+        try:
+            reply = request()
+        except KeyError as exc:  # an unknown health status byte: a garbled reply
+            raise LidarFault(f"garbled reply (status {exc})") from None
+        if isinstance(reply, str):  # the library's "Data in buffer" message
+            raise LidarFault(reply)
+        return reply
+
+    def reset(self):
+        self.logger.info("Resetting the sensor")
+        self._send_cmd(rplidar.RESET_BYTE)
+        time.sleep(self._reset_wait_s)
+        self.clean_input()
+
+
+# What a misbehaving device or link can raise; anything else is a bug and ends the reader.
+_LINK_ERRORS = (rplidar.RPLidarException, serial.SerialException, OSError)
+
+
+def open_device(config: LidarConfig, timeout: float | None = None) -> _Device:
+    """Open the port and bring the device to idle: STOP ends any stream a previous client left running."""
+    device = _Device(config, config.read_timeout_s if timeout is None else timeout)
+    try:
+        device.stop()  # sends STOP, waits 0.1 s, flushes the input
+    except _LINK_ERRORS:
+        close_device(device)
+        raise
+    return device
+
+
+def close_device(device: _Device) -> None:
+    """Stop scanning, stop the motor, close the port: each step tried even if the one before failed."""
+    for step in (device.stop, device.stop_motor, device.disconnect):
+        try:
+            step()
+        except _LINK_ERRORS as exc:
+            log.debug("while closing the lidar: %s", exc)
+
+
+def read_info(config: LidarConfig) -> dict:
+    """The device's info and health, for `carbot lidar info`."""
+    device = open_device(config)
+    try:
+        info = device.get_info()
+        status, code = device.get_health()
+        return {**info, "health": status, "error_code": code}
+    finally:
+        close_device(device)
+
+
+class Lidar:
+    """The lidar as the asyncio service sees it: the newest scan and a state.
+
+    A thread owns the device: it assembles revolutions, checks them and hands
+    the newest to the event loop; older ones are dropped, so a slow consumer
+    never works on stale data. Made for one consumer of `next_scan`.
+    """
+
+    def __init__(self, config: LidarConfig, *, clock: Callable[[], float] = time.monotonic):
+        self.config = config
+        self.clock = clock
+        self.info: dict | None = None
+        self.faults: list[str] = []  # why the link was reset, oldest first
+        self._state: State = "recovering"
+        self._latest: Scan | None = None
+        self._taken = 0
+        self._error: BaseException | None = None
+        self._stop = threading.Event()
+        self._device: _Device | None = None
+        self._thread: threading.Thread | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._changed: asyncio.Event | None = None
+        self._lost_timer: asyncio.TimerHandle | None = None
+
+    async def __aenter__(self) -> Lidar:
+        self.start()
+        return self
+
+    async def __aexit__(self, *exc) -> None:
+        await self.close()
+
+    def start(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        self._changed = asyncio.Event()
+        self._arm_lost_timer()
+        self._thread = threading.Thread(target=self._run, name="lidar-reader", daemon=True)
+        self._thread.start()
+        atexit.register(self._stop_thread)  # a forgotten close() still stops the device at exit
+
+    async def close(self) -> None:
+        atexit.unregister(self._stop_thread)
+        await asyncio.to_thread(self._stop_thread)
+        if self._lost_timer:
+            self._lost_timer.cancel()
+
+    @property
+    def state(self) -> State:
+        return self._state
+
+    @property
+    def latest(self) -> Scan | None:
+        return self._latest
+
+    async def next_scan(self, *, started_after: float | None = None) -> Scan:
+        """The newest scan not handed out before (and, if given, started at or after `started_after`)."""
+        while True:
+            if self._error:
+                raise self._error
+            scan = self._latest
+            if scan and scan.seq > self._taken and (started_after is None or scan.start >= started_after):
+                self._taken = scan.seq
+                return scan
+            await self._changed.wait()
+
+    async def wait_state(self, *states: State) -> State:
+        """Wait until the state is one of `states`."""
+        while self._state not in states:
+            if self._error:
+                raise self._error
+            await self._changed.wait()
+        return self._state
+
+    # ---- the event loop side -----------------------------------------
+
+    def _notify(self) -> None:
+        changed, self._changed = self._changed, asyncio.Event()
+        changed.set()
+
+    def _arm_lost_timer(self) -> None:
+        if self._lost_timer:
+            self._lost_timer.cancel()
+        self._lost_timer = self._loop.call_later(self.config.lost_s, self._set_state, "lost")
+
+    def _set_state(self, state: State) -> None:
+        if state != self._state:
+            log.info("lidar %s", state)
+            self._state = state
+            self._notify()
+
+    def _deliver(self, scan: Scan) -> None:
+        self._latest = scan
+        self._arm_lost_timer()
+        self._state = "ok"
+        self._notify()
+
+    def _fault(self, reason: str) -> None:
+        self.faults.append(reason)
+        if self._state == "ok":
+            self._set_state("recovering")
+
+    def _crashed(self, exc: BaseException) -> None:
+        self._error = exc
+        self._set_state("lost")
+        self._notify()
+
+    def _post(self, callback, *args) -> None:
+        try:
+            self._loop.call_soon_threadsafe(callback, *args)
+        except RuntimeError:  # the loop is closed: nobody is listening any more
+            self._stop.set()
+
+    # ---- the reader thread -------------------------------------------
+
+    def _stop_thread(self) -> None:
+        self._stop.set()
+        device = self._device
+        if device is not None:
+            try:
+                device.cancel_read()
+            except _LINK_ERRORS:
+                pass
+        if self._thread and self._thread is not threading.current_thread():
+            self._thread.join()
+
+    def _run(self) -> None:
+        backoff = 0.0
+        seq = 0
+        while not self._stop.is_set():
+            delivered = seq
+            try:
+                self._device = open_device(self.config, self.config.start_timeout_s)
+                self._post(setattr, self, "info", self._device.get_info())
+                seq = self._read(self._device, seq)
+            except _LINK_ERRORS as exc:
+                if not self._stop.is_set():
+                    log.warning("lidar: %s; resetting the link", exc)
+                    self._post(self._fault, str(exc))
+            except BaseException as exc:
+                log.exception("lidar reader crashed")
+                self._post(self._crashed, exc)
+                raise
+            finally:
+                if self._device is not None:
+                    close_device(self._device)
+                    self._device = None
+            if seq > delivered:
+                backoff = 0.0  # it worked for a while: retry at once
+            if self._stop.wait(backoff):
+                break
+            backoff = min(max(2 * backoff, self.config.backoff_min_s), self.config.backoff_max_s)
+
+    def _read(self, device: _Device, seq: int) -> int:
+        """Hand out revolutions until asked to stop; raise on any fault. Returns the last seq used."""
+        cfg = self.config
+        nodes: list[Node] | None = None  # None until the first start flag: the first revolution is partial
+        start = 0.0
+        deadline = time.monotonic() + cfg.start_timeout_s
+        first = True
+        for new_scan, quality, angle, distance in device.iter_measures("normal", max_buf_meas=False):
+            if self._stop.is_set():
+                return seq
+            now = time.monotonic()
+            if first:
+                device.set_timeout(cfg.read_timeout_s)  # data flows: from now on a gap is a stall
+                first = False
+            if new_scan:
+                stamp = self.clock()
+                if nodes is not None:
+                    problem = check_revolution(nodes, cfg)
+                    if problem:
+                        raise LidarFault(problem)
+                    seq += 1
+                    self._post(self._deliver, to_scan(seq, start, stamp, nodes, cfg))
+                    deadline = now + cfg.stall_s
+                    backlog = device.pending()
+                    if backlog > cfg.backlog_bytes:
+                        raise LidarFault(f"{backlog} bytes unread: the reader fell behind")
+                nodes, start = [], stamp
+            if nodes is not None:
+                nodes.append((quality, angle, distance))
+            if now > deadline:
+                raise LidarFault(f"no complete revolution for {cfg.stall_s:g} s")
+        return seq

@@ -1,0 +1,1 @@
+"""Protocol-level fakes of carbot's hardware (DESIGN.md section 5)."""
