@@ -214,7 +214,11 @@ class FakeRPLidar:
             self.motor_running = running
 
     def set_health(self, status: int, code: int = 0) -> None:
-        """0 Good, 1 Warning, 2 Error (a protection stop: scanning ends until a RESET after this clears)."""
+        """The cause of the health state: 0 Good, 1 Warning, 2 Error.
+
+        Error is a protection stop: scanning ends, and the device reports Error
+        and ignores SCAN until a RESET after the cause has gone.
+        """
         with self._lock:
             self.health = (status, code)
             if status == 2:
@@ -288,7 +292,10 @@ class FakeRPLidar:
                 if self._closing:
                     return
                 master = self._master
-            ready, _, _ = select.select([self._wake_r] + ([master] if master >= 0 else []), [], [], TICK_S)
+            try:
+                ready, _, _ = select.select([self._wake_r] + ([master] if master >= 0 else []), [], [], TICK_S)
+            except OSError:  # unplugged (the fd closed) while we waited
+                continue
             if self._wake_r in ready:
                 os.read(self._wake_r, 64)
             with self._lock:
@@ -348,6 +355,8 @@ class FakeRPLidar:
             self._write(INFO_DESCRIPTOR + bytes([MODEL, FIRMWARE[1], FIRMWARE[0], HARDWARE]) + SERIAL_NUMBER)
         elif cmd == CMD_GET_HEALTH:
             status, code = self.health
+            if self._protection_stop:
+                status = 2  # latched until a RESET, even when the cause has gone
             self._write(HEALTH_DESCRIPTOR + bytes([status]) + code.to_bytes(2, "little"))
         elif cmd in (CMD_SCAN, CMD_FORCE_SCAN) and not self._protection_stop:
             self._write(SCAN_DESCRIPTOR)
