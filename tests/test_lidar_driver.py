@@ -13,10 +13,11 @@ import time
 
 import numpy as np
 import pytest
+import serial
 
 from carbot.config import ConfigError, load
 from carbot.drivers.lidar import Lidar, LidarConfig, check_revolution
-from carbot.fakes.rplidar import CMD_SCAN, CMD_SET_PWM, CMD_STOP, FakeRPLidar
+from carbot.fakes.rplidar import CMD_SET_PWM, CMD_STOP, FakeRPLidar
 from carbot.world import A1M8, WorldScanSource, load_scene
 from lidar_sources import CircleRoom, expected_raw
 
@@ -131,6 +132,23 @@ async def test_recovers_from_garbage_bytes(fake):
         assert lidar.faults, "the garbage went unnoticed"
 
 
+# Well-formed nodes that pass rplidar's checks but no device sends: only check_revolution can catch them.
+NODE_AT_400_DEG = bytes.fromhex("3e01c8a00f")  # quality 15, 400°, 1000 mm
+NODES_AT_100_AND_300_DEG = bytes.fromhex("3e0132a00f" "3e0196a00f")  # wherever they land, one steps back
+
+
+@pytest.mark.parametrize("nodes", [NODE_AT_400_DEG, NODES_AT_100_AND_300_DEG], ids=["beyond-360", "out-of-order"])
+async def test_recovers_from_plausible_bogus_nodes(fake, nodes):
+    config = test_config(fake.port)
+    async with Lidar(config) as lidar:
+        await recovers(lidar, fake, config, lambda: fake.insert(nodes), lambda: None)
+        assert lidar.faults == [check_revolution_reason(nodes)]
+
+
+def check_revolution_reason(nodes):
+    return "angle 400.00° is not below 360°" if nodes == NODE_AT_400_DEG else "angles go backwards within a revolution"
+
+
 async def test_recovers_from_dropped_bytes(fake):
     config = test_config(fake.port)
     async with Lidar(config) as lidar:
@@ -205,13 +223,11 @@ async def test_a_lost_lidar_is_reported_within_half_a_second(fake, fault):
 
 
 async def test_starts_cleanly_after_an_unclean_exit(fake):
+    # A previous client started a scan and died without a STOP: the device streams on.
+    with serial.Serial(fake.port) as previous:
+        previous.write(b"\xa5\x20")
+        assert len(previous.read(7 + 50)) == 57
     config = test_config(fake.port)
-    async with Lidar(config) as lidar:
-        await asyncio.wait_for(lidar.next_scan(), 3.0)
-        lidar._stop.set()  # a crash: the reader quits without a word to the device
-        lidar._device.cancel_read()
-        lidar._thread.join()
-    time.sleep(0.1)
     async with Lidar(config) as lidar:
         assert_clean(await asyncio.wait_for(lidar.next_scan(), 3.0), fake, config)
         assert lidar.faults == []  # STOP and a flush at connect: no "Incorrect descriptor starting bytes"
@@ -223,11 +239,11 @@ async def test_shutdown_stops_scanning_and_motor_and_closes_the_port(fake):
         await asyncio.wait_for(lidar.next_scan(), 3.0)
         serial_port = lidar._device._serial
         since = len(fake.commands)
+    assert not serial_port.is_open
+    time.sleep(0.05)  # the fake's next tick reads what was sent
     sent = [(c, p) for _, c, p in fake.commands[since:]]
     assert (CMD_STOP, b"") in sent and (CMD_SET_PWM, b"\x00\x00") in sent
-    assert not serial_port.is_open
-    time.sleep(0.05)
-    assert CMD_SCAN not in [c for c, _ in sent]
+    assert not fake.scanning
 
 
 async def test_shutdown_while_the_lidar_is_gone_does_not_hang(fake):

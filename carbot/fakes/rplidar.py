@@ -31,7 +31,7 @@ What is modelled, and why (the real device's behaviour, not the driver's needs):
   pty never block, and bytes that do not fit in the kernel's buffer are dropped
   (counted in `overflowed_bytes`), usually mid-node.
 
-Faults, from tests or `carbot fake-lidar --fault`: `garbage(n)`, `drop(n)`,
+Faults, from tests or `carbot fake-lidar --fault`: `garbage(n)`, `insert(bytes)`, `drop(n)`,
 `stall(on)`, `disconnect()` / `reconnect()`, `set_health(status, code)`,
 `backlog(seconds)` (what a slow consumer finds: seconds of nodes at once).
 """
@@ -173,6 +173,7 @@ class FakeRPLidar:
         self._banner_due = False
         self._rx = bytearray()
         self._garbage = 0
+        self._insert = b""
         self._drop = 0
         self._backlog = 0.0
         self._stream: Iterator[tuple[bytes, float]] | None = None
@@ -193,10 +194,19 @@ class FakeRPLidar:
         """The path clients open: the link if one was asked for, else the pty's slave."""
         return str(self.link) if self.link else self._slave_path
 
+    @property
+    def scanning(self) -> bool:
+        return self._scanning
+
     def garbage(self, n: int) -> None:
         """Insert n random bytes into the stream (electrical noise)."""
         with self._lock:
             self._garbage += n
+
+    def insert(self, data: bytes) -> None:
+        """Put bytes between two nodes of the stream: a well-formed node the device never measured."""
+        with self._lock:
+            self._insert += data
 
     def drop(self, n: int) -> None:
         """Lose n bytes of the stream (an overrun), so the host is misaligned."""
@@ -307,8 +317,9 @@ class FakeRPLidar:
                     except OSError:
                         pass  # EIO while no client has the slave open: nothing to read
                 now = time.monotonic()
-                self._handle_requests(now)
+                # What was due went out before the request arrived: the device streams up to the moment it hears.
                 self._write(self._due_bytes(now))
+                self._handle_requests(now)
 
     def _handle_requests(self, now: float) -> None:
         if now < self._boot_until:
@@ -409,6 +420,9 @@ class FakeRPLidar:
             else:
                 due = int(len(self._segment) * (now - self._t0) / (self._t1 - self._t0))
                 due -= due % NODE_SIZE
+            if self._insert and due > self._sent:
+                out += self._insert
+                self._insert = b""
             out += self._segment[self._sent:due]
             self._sent = max(self._sent, due)
             if self._sent < len(self._segment):
