@@ -22,9 +22,11 @@ class UserError(Exception):
 
 
 def _subcommands():
+    from carbot.drivers import lidar_cli
+    from carbot.fakes import cli as fake_cli
     from carbot.sim import cli as sim_cli
 
-    return [sim_cli]
+    return [sim_cli, lidar_cli, fake_cli]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -222,7 +222,7 @@ class _Device(rplidar.RPLidar):
 
 
 # What a misbehaving device or link can raise; anything else is a bug and ends the reader.
-_LINK_ERRORS = (rplidar.RPLidarException, serial.SerialException, OSError)
+LINK_ERRORS = (rplidar.RPLidarException, serial.SerialException, OSError)
 
 
 def open_device(config: LidarConfig, timeout: float | None = None) -> _Device:
@@ -230,7 +230,7 @@ def open_device(config: LidarConfig, timeout: float | None = None) -> _Device:
     device = _Device(config, config.read_timeout_s if timeout is None else timeout)
     try:
         device.stop()  # sends STOP, waits 0.1 s, flushes the input
-    except _LINK_ERRORS:
+    except LINK_ERRORS:
         close_device(device)
         raise
     return device
@@ -241,7 +241,7 @@ def close_device(device: _Device) -> None:
     for step in (device.stop, device.stop_motor, device.disconnect):
         try:
             step()
-        except _LINK_ERRORS as exc:
+        except LINK_ERRORS as exc:
             log.debug("while closing the lidar: %s", exc)
 
 
@@ -375,7 +375,7 @@ class Lidar:
         if device is not None:
             try:
                 device.cancel_read()
-            except _LINK_ERRORS:
+            except LINK_ERRORS:
                 pass
         if self._thread and self._thread is not threading.current_thread():
             self._thread.join()
@@ -389,7 +389,7 @@ class Lidar:
                 self._device = open_device(self.config, self.config.start_timeout_s)
                 self._post(setattr, self, "info", self._device.get_info())
                 seq = self._read(self._device, seq)
-            except _LINK_ERRORS as exc:
+            except LINK_ERRORS as exc:
                 if not self._stop.is_set():
                     log.warning("lidar: %s; resetting the link", exc)
                     self._post(self._fault, str(exc))
