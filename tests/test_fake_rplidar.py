@@ -201,3 +201,16 @@ def test_scan_file_replay(tmp_path):
         assert next(scans) == points
         lidar.stop()
         lidar.disconnect()
+
+
+def test_rplidar_glues_scans_across_its_overflow_restart(fake, client, caplog):
+    """iter_measures restarts the scan on a backlog without telling iter_scans, which glues the two halves."""
+    scans = client.iter_scans()  # max_buf_meas=3000 bytes by default
+    next(scans)
+    next(scans)
+    fake.backlog(1.0)
+    sent = len(CircleRoom().next_revolution())
+    glued = [scan for scan, _ in zip(scans, range(4)) if len(scan) != sent]
+    assert "Too many bytes in the input buffer" in caplog.text
+    assert glued, "every scan after the restart was a clean revolution"
+    client.stop()

@@ -84,7 +84,7 @@ async def test_scans_are_the_revolutions_the_fake_sent(fake):
     async with Lidar(config) as lidar:
         for _ in range(10):
             assert_clean(await asyncio.wait_for(lidar.next_scan(), 3.0), fake, config)
-        assert lidar.state == "ok" and lidar.faults == []
+        assert lidar.state == "ok" and not lidar.faults
         assert lidar.info["model"] == 24 and lidar.info["firmware"] == (1, 29)
 
 
@@ -142,7 +142,7 @@ async def test_recovers_from_plausible_bogus_nodes(fake, nodes):
     config = test_config(fake.port)
     async with Lidar(config) as lidar:
         await recovers(lidar, fake, config, lambda: fake.insert(nodes), lambda: None)
-        assert lidar.faults == [check_revolution_reason(nodes)]
+        assert list(lidar.faults) == [check_revolution_reason(nodes)]
 
 
 def check_revolution_reason(nodes):
@@ -230,7 +230,7 @@ async def test_starts_cleanly_after_an_unclean_exit(fake):
     config = test_config(fake.port)
     async with Lidar(config) as lidar:
         assert_clean(await asyncio.wait_for(lidar.next_scan(), 3.0), fake, config)
-        assert lidar.faults == []  # STOP and a flush at connect: no "Incorrect descriptor starting bytes"
+        assert not lidar.faults  # STOP and a flush at connect: no "Incorrect descriptor starting bytes"
 
 
 async def test_shutdown_stops_scanning_and_motor_and_closes_the_port(fake):

@@ -44,6 +44,7 @@ import errno
 import logging
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -268,7 +269,7 @@ class Lidar:
         self.config = config
         self.clock = clock
         self.info: dict | None = None
-        self.faults: list[str] = []  # why the link was reset, oldest first
+        self.faults: deque[str] = deque(maxlen=100)  # why the link was reset, the latest last
         self._state: State = "recovering"
         self._latest: Scan | None = None
         self._taken = 0
@@ -348,7 +349,7 @@ class Lidar:
     def _deliver(self, scan: Scan) -> None:
         self._latest = scan
         self._arm_lost_timer()
-        self._state = "ok"
+        self._set_state("ok")
         self._notify()
 
     def _fault(self, reason: str) -> None:
