@@ -18,7 +18,8 @@ import serial
 from carbot.config import ConfigError, load
 from carbot.drivers.lidar import Lidar, LidarConfig, check_revolution
 from carbot.fakes.rplidar import CMD_SET_PWM, CMD_STOP, FakeRPLidar
-from carbot.world import A1M8, WorldScanSource, load_scene
+from carbot.fakes.rplidar import ByteCapture, encode_nodes
+from carbot.world import A1M8, WorldScanSource, cast, load_scene
 from lidar_sources import CircleRoom, expected_raw
 
 SPEEDUP = 4.0
@@ -48,7 +49,7 @@ def assert_clean(scan, fake, config):
     assert np.all((scan.angle >= -np.pi) & (scan.angle < np.pi))
     assert np.all((scan.distance >= config.range_min) & (scan.distance <= config.range_max))
     assert all(0 <= a < 360 for _, a, _ in scan.raw)
-    assert any(scan.raw == expected_raw(sent) for sent in fake.sent_revolutions), "not a revolution the fake sent"
+    assert any(scan.raw == expected_raw(sent) for sent in fake.sent_revolutions()), "not a revolution the fake sent"
 
 
 async def collect(lidar, fake, config, scans):
@@ -114,8 +115,6 @@ async def test_matches_the_worlds_ground_truth_within_the_noise_model(tmp_path):
                 assert_clean(scan, fake, config)
                 # Ground truth: the noise-free range along each reported direction, from the world's ray caster.
                 pose = scene.pose("a")
-                from carbot.world import cast
-
                 truth = cast((pose.x, pose.y), pose.yaw + scan.angle, scene.obstacles("a"))
                 errors.append((scan.distance - truth) / np.maximum(truth, 1.5) / sensor.config.far_noise)
     errors = np.concatenate(errors)
@@ -209,6 +208,17 @@ async def test_a_scan_that_started_after_a_moment(fake):
         rest = lidar.clock()
         scan = await asyncio.wait_for(lidar.next_scan(started_after=rest), 3.0)
         assert scan.start >= rest
+
+
+async def test_nodes_but_never_a_whole_revolution_is_a_stall():
+    n = 2000
+    no_start_flags = encode_nodes(np.full(n, 15), np.arange(n) % 360 + 0.5, np.full(n, 1000.0), np.zeros(n))
+    with FakeRPLidar(ByteCapture(no_start_flags * 5), speedup=SPEEDUP) as fake:
+        async with Lidar(test_config(fake.port)) as lidar:
+            await asyncio.wait_for(lidar.wait_state("lost"), 1.0)
+            await asyncio.sleep(0.6)  # start_timeout_s: the first revolution may take this long
+            assert any("no complete revolution" in f for f in lidar.faults), lidar.faults
+            assert lidar.latest is None
 
 
 @pytest.mark.parametrize("fault", ["disconnect", "stall"])

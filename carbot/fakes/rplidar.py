@@ -131,9 +131,9 @@ class ScanFileSource:
     def __init__(self, path: str | Path):
         from carbot.scanfile import read_scans
 
-        records = list(read_scans(path))
+        records = [(t, points) for t, points in read_scans(path) if points]
         if not records:
-            raise ValueError(f"{path}: no scans")
+            raise ValueError(f"{path}: no scans with points")
         self._scans = []
         for i, (t, points) in enumerate(records):
             points = np.array(points, dtype=float).reshape(-1, 3)
@@ -159,7 +159,7 @@ class FakeRPLidar:
         self.link = Path(link) if link else None
         self.boot_s = boot_s
         self.commands: list[tuple[float, int, bytes]] = []  # (monotonic time, command, payload) received
-        self.sent_revolutions: deque[RawScan] = deque(maxlen=200)  # ground truth of what went out
+        self._sent_revolutions: deque[RawScan] = deque(maxlen=200)
         self.overflowed_bytes = 0
         self.motor_running = True
         self.health = (0, 0)
@@ -193,6 +193,11 @@ class FakeRPLidar:
     def port(self) -> str:
         """The path clients open: the link if one was asked for, else the pty's slave."""
         return str(self.link) if self.link else self._slave_path
+
+    def sent_revolutions(self) -> list[RawScan]:
+        """The latest revolutions streamed (or about to be), oldest first: the ground truth of what went out."""
+        with self._lock:
+            return list(self._sent_revolutions)
 
     @property
     def scanning(self) -> bool:
@@ -387,7 +392,7 @@ class FakeRPLidar:
         first = True
         while True:
             scan = self.source.next_revolution()
-            self.sent_revolutions.append(scan)
+            self._sent_revolutions.append(scan)
             skip = int(self._rng.integers(1, len(scan))) if first and len(scan) > 1 else 0
             first = False
             yield encode_revolution(scan, skip), scan.duration_s * (len(scan) - skip) / len(scan)
