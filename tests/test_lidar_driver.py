@@ -17,8 +17,7 @@ import serial
 
 from carbot.config import ConfigError, load
 from carbot.drivers.lidar import Lidar, LidarConfig, check_revolution
-from carbot.fakes.rplidar import CMD_SET_PWM, CMD_STOP, FakeRPLidar
-from carbot.fakes.rplidar import ByteCapture, encode_nodes
+from carbot.fakes.rplidar import CMD_SET_PWM, CMD_STOP, ByteCapture, FakeRPLidar, encode_nodes
 from carbot.world import A1M8, WorldScanSource, cast, load_scene
 from lidar_sources import CircleRoom, expected_raw
 

@@ -24,21 +24,25 @@ What is modelled, and why (the real device's behaviour, not the driver's needs):
   SET_PWM and otherwise ignores it. A pty has no DTR line, so the motor is
   controlled from the test side (`set_motor`); no nodes while it is stopped.
 - RESET: the core reboots (idle, deaf for `boot_s`) and prints a text banner,
-  which is why rplidar's `reset()` sleeps and then flushes its input.
+  which is why rplidar's `reset()` sleeps and then flushes its input. (The
+  banner's wording and the boot time are our guesses.)
 - A health Error is a protection stop: scanning ends, SCAN is ignored, and
-  only a RESET after the cause is gone (`set_health(0)`) clears it.
+  only a RESET after the cause is gone (`set_health(0)`) clears it. (How a
+  real A1 treats SCAN in protection stop is not documented; this is assumed.)
+- A request other than SET_PWM ends a scan in progress (assumed: the
+  protocol document does not say), after the nodes already due went out.
 - What the host does not read in time is lost, as with a UART: writes to the
   pty never block, and bytes that do not fit in the kernel's buffer are dropped
   (counted in `overflowed_bytes`), usually mid-node.
 
-Faults, from tests or `carbot fake-lidar --fault`: `garbage(n)`, `insert(bytes)`, `drop(n)`,
-`stall(on)`, `disconnect()` / `reconnect()`, `set_health(status, code)`,
-`backlog(seconds)` (what a slow consumer finds: seconds of nodes at once).
+Faults, from tests: `garbage(n)`, `insert(bytes)`, `drop(n)`, `stall(on)`,
+`set_motor(running)`, `disconnect()` / `reconnect()`, `set_health(status, code)`,
+`backlog(seconds)` (what a slow consumer finds: seconds of nodes at once);
+all but `insert` also from `carbot fake-lidar --fault`.
 """
 
 from __future__ import annotations
 
-import logging
 import os
 import select
 import threading
@@ -51,8 +55,6 @@ from pathlib import Path
 import numpy as np
 
 from carbot.world import RawScan, ScanSource
-
-log = logging.getLogger(__name__)
 
 SYNC = 0xA5
 CMD_STOP, CMD_RESET, CMD_SCAN, CMD_FORCE_SCAN = 0x25, 0x40, 0x20, 0x21
