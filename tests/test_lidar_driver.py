@@ -277,17 +277,24 @@ def revolution(angles):
 
 
 def test_check_revolution_accepts_a_full_turn():
-    assert check_revolution(revolution(np.linspace(0.3, 359.5, 360)), test_config()) is None
+    assert check_revolution(revolution(np.linspace(0.3, 359.5, 360)), 0.2, test_config()) is None
 
 
-@pytest.mark.parametrize("angles, why", [
-    (np.linspace(0.3, 359.5, 50), "samples"),
-    (np.r_[np.linspace(0.3, 359.5, 360), 400.0], "360"),
-    (np.r_[np.linspace(0.3, 180, 180), 20.0, np.linspace(181, 359.5, 180)], "backwards"),
-    (np.linspace(0.3, 200.0, 360), "spans"),
+FULL_TURN = np.linspace(0.3, 359.5, 360)
+
+
+@pytest.mark.parametrize("angles, next_start, why", [
+    (np.linspace(0.3, 359.5, 50), 0.2, "samples"),
+    (np.r_[FULL_TURN, 400.0], 0.2, "360"),
+    (FULL_TURN, 400.0, "360"),
+    (np.r_[np.linspace(0.3, 180, 180), 20.0, np.linspace(181, 359.5, 180)], 0.2, "backwards"),
+    (np.linspace(0.3, 330.0, 360), 0.2, "gap"),          # ended early by a stray start flag
+    (np.linspace(0.3, 359.5, 360), 123.0, "gap"),        # ... which is then the next "start"
+    (np.linspace(20.0, 359.5, 360), 0.2, "gap"),         # began late
+    (np.r_[np.linspace(0.3, 100, 100), np.linspace(150, 359.5, 200)], 0.2, "gap"),
 ])
-def test_check_revolution_rejects(angles, why):
-    assert why in check_revolution(revolution(angles), test_config())
+def test_check_revolution_rejects(angles, next_start, why):
+    assert why in check_revolution(revolution(angles), next_start, test_config())
 
 
 def test_config_from_yaml_mapping():

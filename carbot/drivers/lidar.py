@@ -23,9 +23,10 @@ this module does about them:
   starting bytes"). Every connect sends STOP and flushes before anything else.
 - A misaligned stream raises "Check bit not equal to 1" or "New scan flags
   mismatch" only sometimes: a misaligned node passes both checks one time in
-  four, and nothing checks that its angle is below 360°. So every revolution
-  is checked here (`check_revolution`) before it is handed out, and any error
-  resets the link and drops the revolution in progress.
+  four, nothing checks that its angle is below 360°, and one with a stray
+  start flag ends a revolution early. So every revolution is checked here
+  (`check_revolution`) before it is handed out, and any error resets the
+  link and drops the revolution in progress.
 - `iter_measures(max_buf_meas=N)`, on a backlog, stops and restarts scanning
   inside the generator, and `iter_scans` glues the nodes from before and
   after into one "scan". We pass max_buf_meas=False and check the backlog
@@ -80,8 +81,9 @@ class LidarConfig:
     backoff_max_s: float = setting(1.0, above=0.0, doc="longest wait between reconnects")
     reset_wait_s: float = setting(2.0, minimum=0.0, doc="wait after a RESET while the core reboots")
     min_samples: int = setting(100, minimum=1, doc="fewest samples in a revolution (2000/s at 10 Hz is 200)")
-    min_sweep_deg: float = setting(300.0, minimum=0.0, maximum=360.0,
-                                   doc="least angle a revolution must span from first to last sample")
+    max_gap_deg: float = setting(10.0, above=0.0, maximum=360.0,
+                                 doc="widest angle between consecutive samples, from 0° round to the next "
+                                     "revolution's first (the device sends every sample, no-returns too)")
     backlog_bytes: int = setting(4000, minimum=5, doc="unread bytes beyond this mean we fell behind: resync")
 
     def __post_init__(self) -> None:
@@ -116,23 +118,29 @@ class LidarFault(rplidar.RPLidarException):
     """The device or the link misbehaved; the reader resets the link."""
 
 
-def check_revolution(nodes: list[Node], config: LidarConfig) -> str | None:
+def check_revolution(nodes: list[Node], next_start_deg: float, config: LidarConfig) -> str | None:
     """Why these samples are not one clean revolution, or None if they are.
 
+    `next_start_deg` is the angle of the start-flagged sample that closed it.
     The standard scan has no checksum, so this is the most a driver can check:
-    enough samples, angles within [0, 360), in increasing order, spanning a
-    full turn. A misaligned or garbled stream breaks one of these almost
-    always; nodes decode from integers, so NaN cannot occur.
+    enough samples, angles within [0, 360), in increasing order, with no gap
+    wider than `max_gap_deg` from 0° round to the next revolution's first
+    sample, so nothing is missing at either end. A misaligned or garbled
+    stream breaks one of these almost always; a stray start flag ends a
+    revolution early and breaks the last. Nodes decode from integers, so NaN
+    cannot occur.
     """
     if len(nodes) < config.min_samples:
         return f"only {len(nodes)} samples in a revolution"
     angles = np.fromiter((n[1] for n in nodes), dtype=float, count=len(nodes))
-    if angles.max() >= 360.0:
-        return f"angle {angles.max():.2f}° is not below 360°"
-    if np.diff(angles).min() < -MAX_BACKSTEP_DEG:
+    around = np.concatenate([[0.0], angles, [360.0 + next_start_deg]])
+    if max(angles.max(), next_start_deg) >= 360.0:
+        return f"angle {max(angles.max(), next_start_deg):.2f}° is not below 360°"
+    steps = np.diff(around)
+    if steps.min() < -MAX_BACKSTEP_DEG:
         return "angles go backwards within a revolution"
-    if angles[-1] - angles[0] < config.min_sweep_deg:
-        return f"revolution spans only {angles[-1] - angles[0]:.0f}°"
+    if steps.max() > config.max_gap_deg:
+        return f"a gap of {steps.max():.1f}° in a revolution"
     return None
 
 
@@ -425,7 +433,7 @@ class Lidar:
             if new_scan:
                 stamp = self.clock()
                 if nodes is not None:
-                    problem = check_revolution(nodes, cfg)
+                    problem = check_revolution(nodes, angle, cfg)
                     if problem:
                         raise LidarFault(problem)
                     seq += 1
