@@ -126,8 +126,12 @@ async def test_matches_the_worlds_ground_truth_within_the_noise_model(tmp_path):
 async def test_recovers_from_garbage_bytes(fake):
     config = test_config(fake.port)
     async with Lidar(config) as lidar:
+        await asyncio.wait_for(lidar.wait_state("ok"), 3.0)
+        recovering = asyncio.create_task(lidar.wait_state("recovering"))
         await recovers(lidar, fake, config, lambda: fake.garbage(7), lambda: None)
         assert lidar.faults, "the garbage went unnoticed"
+        assert recovering.done(), "the fault was not reported"
+        assert lidar.state == "ok"
 
 
 # Well-formed nodes that pass rplidar's checks but no device sends: only check_revolution can catch them.
