@@ -50,7 +50,7 @@ def _segment_hits(ox: float, oy: float, ux: np.ndarray, uy: np.ndarray, obstacle
     dx, dy = obstacles.vectors[:, 0], obstacles.vectors[:, 1]
     # origin + t u = start + s d  ->  t = (p x d) / (u x d),  s = (p x u) / (u x d)
     denom = ux * dy - uy * dx
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # parallel: denom ~ 0
         t = (px * dy - py * dx) / denom
         s = (px * uy - py * ux) / denom
     hit = (denom != 0) & (t > 0) & (s >= 0) & (s <= 1)
