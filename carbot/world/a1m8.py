@@ -122,9 +122,10 @@ class A1M8:
                     scene.obstacles(exclude)).reshape(3, n)
 
         near, far = hits.min(axis=0), hits.max(axis=0)
-        edge = np.isfinite(far) & (far - near > cfg.edge_jump)
-        mixed = edge & (rng.random(n) < cfg.mixed_return)
-        true = np.where(mixed, near + rng.random(n) * (far - near), hits[0])
+        # A beam that partly sees nothing (far = inf) is no edge: it gives its centre's hit or nothing.
+        gap = np.maximum(np.nan_to_num(far, posinf=0.0) - near, 0.0)
+        mixed = (gap > cfg.edge_jump) & (rng.random(n) < cfg.mixed_return)
+        true = np.where(mixed, near + rng.random(n) * gap, hits[0])
 
         hit = np.isfinite(true)
         true = np.where(hit, true, 0.0)
