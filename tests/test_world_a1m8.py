@@ -67,11 +67,11 @@ def test_angles_grow_clockwise_an_object_on_the_left_is_at_270_degrees():
 
 
 def test_mount_yaw_turns_the_lidar_frame():
-    # Lidar 0° mark pointing to the car's left: the object on the left is at 0°.
-    scene = room(posts=[{"centre": [3.0, 3.5], "radius": 0.1}])
+    # Lidar 0° mark pointing to the car's left: an object straight ahead is 90° clockwise of it.
+    scene = room(posts=[{"centre": [4.0, 2.5], "radius": 0.1}])
     scan = sensor(mount_yaw=math.pi / 2).revolution(scene, (3.0, 2.5, 0.0), np.random.default_rng(0))
     nearest = scan.angle_deg[np.argmin(np.where(scan.distance_mm > 0, scan.distance_mm, np.inf))]
-    assert min(nearest, 360 - nearest) < 1.0
+    assert abs(nearest - 90.0) < 1.0
 
 
 def test_the_sensing_car_does_not_see_its_own_body():
