@@ -56,8 +56,11 @@ def test_a_car_hidden_by_another_car():
 
 
 def test_the_columns_visibility():
-    scene = load_scene("lab6x5")
-    assert visible_fraction(scene, "a", scene.column) == 1.0
+    assert ground_truth(load_scene("lab6x5"), "a").column_visible == 1.0
+    # b stands across the line from a to the column (centre (7.5, 3.5)) and hides it.
+    scene = scene_with([("a", (1.0, 3.5, 0.0)), ("b", (5.0, 3.5, math.pi / 2))])
+    assert ground_truth(scene, "a").column_visible == 0.0
+    assert visible_fraction(scene, "b", scene.column) == 1.0
 
 
 def test_hidden_cars_leave_no_points_where_they_stand():

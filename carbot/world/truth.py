@@ -31,6 +31,7 @@ class GroundTruth:
     neighbours: dict[str, np.ndarray]    # other car -> relative position of its centre (m, global frame)
     column: np.ndarray                   # relative position of the column's centre (m, global frame)
     visible: dict[str, float]            # other car -> visible fraction of its facing outline, 0..1
+    column_visible: float                # the same for the column
 
     def visible_neighbours(self, at_least: float = 0.5) -> list[str]:
         """The cars perception can be expected to find: at least `at_least` of their facing outline visible."""
@@ -47,6 +48,7 @@ def ground_truth(scene: Scene, car: str) -> GroundTruth:
         neighbours={name: np.array(scene.pose(name)[:2]) - here for name in others},
         column=scene.column_centre - here,
         visible={name: visible_fraction(scene, car, scene.outline(name)) for name in others},
+        column_visible=visible_fraction(scene, car, scene.column),
     )
 
 
