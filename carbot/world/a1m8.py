@@ -109,6 +109,7 @@ class A1M8:
         else:
             pose, exclude = Pose(*car_name_or_pose), None
 
+        # The motor's speed wanders; the floor only guards against a freak draw stopping the head.
         rate = cfg.rate_hz * max(0.5, 1.0 + cfg.rate_jitter * rng.standard_normal())
         n = max(1, round(cfg.sample_rate_hz / rate))
         step = 360.0 / n
