@@ -109,6 +109,7 @@ class A1M8:
         else:
             pose, exclude = Pose(*car_name_or_pose), None
 
+        # The motor's speed wanders; the floor only guards against a freak draw stopping the head.
         rate = cfg.rate_hz * max(0.5, 1.0 + cfg.rate_jitter * rng.standard_normal())
         n = max(1, round(cfg.sample_rate_hz / rate))
         step = 360.0 / n
@@ -122,9 +123,10 @@ class A1M8:
                     scene.obstacles(exclude)).reshape(3, n)
 
         near, far = hits.min(axis=0), hits.max(axis=0)
-        edge = np.isfinite(far) & (far - near > cfg.edge_jump)
-        mixed = edge & (rng.random(n) < cfg.mixed_return)
-        true = np.where(mixed, near + rng.random(n) * (far - near), hits[0])
+        # A beam that partly sees nothing (far = inf) is no edge: it gives its centre's hit or nothing.
+        gap = np.maximum(np.nan_to_num(far, posinf=0.0) - near, 0.0)
+        mixed = (gap > cfg.edge_jump) & (rng.random(n) < cfg.mixed_return)
+        true = np.where(mixed, near + rng.random(n) * gap, hits[0])
 
         hit = np.isfinite(true)
         true = np.where(hit, true, 0.0)
