@@ -193,6 +193,16 @@ async def test_recovers_from_a_backlog(fake):
         assert lidar.faults
 
 
+async def test_recovers_as_fast_after_a_long_run(fake):
+    """Scan numbers go on across a reset, so the scans after it are new to the consumer."""
+    config = test_config(fake.port)
+    async with Lidar(config) as lidar:
+        for _ in range(60):
+            before = await asyncio.wait_for(lidar.next_scan(), 3.0)
+        scans = await recovers(lidar, fake, config, lambda: fake.garbage(7), lambda: None)
+        assert lidar.faults and scans[-1].seq > before.seq
+
+
 async def test_a_slow_consumer_gets_the_newest_scan(fake):
     config = test_config(fake.port)
     async with Lidar(config) as lidar:

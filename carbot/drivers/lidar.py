@@ -281,6 +281,7 @@ class Lidar:
         self._state: State = "recovering"
         self._latest: Scan | None = None
         self._taken = 0
+        self._seq = 0  # the reader thread's count of revolutions handed out
         self._error: BaseException | None = None
         self._stop = threading.Event()
         self._device: _Device | None = None
@@ -391,13 +392,12 @@ class Lidar:
 
     def _run(self) -> None:
         backoff = 0.0
-        seq = 0
         while not self._stop.is_set():
-            delivered = seq
+            delivered = self._seq
             try:
                 self._device = open_device(self.config, self.config.start_timeout_s)
                 self._post(setattr, self, "info", self._device.get_info())
-                seq = self._read(self._device, seq)
+                self._read(self._device)
             except LINK_ERRORS as exc:
                 if not self._stop.is_set():
                     log.warning("lidar: %s; resetting the link", exc)
@@ -410,14 +410,14 @@ class Lidar:
                 if self._device is not None:
                     close_device(self._device)
                     self._device = None
-            if seq > delivered:
+            if self._seq > delivered:
                 backoff = 0.0  # it worked for a while: retry at once
             if self._stop.wait(backoff):
                 break
             backoff = min(max(2 * backoff, self.config.backoff_min_s), self.config.backoff_max_s)
 
-    def _read(self, device: _Device, seq: int) -> int:
-        """Hand out revolutions until asked to stop; raise on any fault. Returns the last seq used."""
+    def _read(self, device: _Device) -> None:
+        """Hand out revolutions until asked to stop; raise on any fault."""
         cfg = self.config
         nodes: list[Node] | None = None  # None until the first start flag: the first revolution is partial
         start = 0.0
@@ -425,7 +425,7 @@ class Lidar:
         first = True
         for new_scan, quality, angle, distance in device.iter_measures("normal", max_buf_meas=False):
             if self._stop.is_set():
-                return seq
+                return
             now = time.monotonic()
             if first:
                 device.set_timeout(cfg.read_timeout_s)  # data flows: from now on a gap is a stall
@@ -436,8 +436,8 @@ class Lidar:
                     problem = check_revolution(nodes, angle, cfg)
                     if problem:
                         raise LidarFault(problem)
-                    seq += 1
-                    self._post(self._deliver, to_scan(seq, start, stamp, nodes, cfg))
+                    self._seq += 1
+                    self._post(self._deliver, to_scan(self._seq, start, stamp, nodes, cfg))
                     deadline = now + cfg.stall_s
                     backlog = device.pending()
                     if backlog > cfg.backlog_bytes:
@@ -447,4 +447,3 @@ class Lidar:
                 nodes.append((quality, angle, distance))
             if now > deadline:
                 raise LidarFault(f"no complete revolution for {cfg.stall_s:g} s")
-        return seq
