@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import asyncio
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 import serial
 
-from carbot.config import ConfigError, load
+from carbot.config import ConfigError, load, load_file
 from carbot.drivers.lidar import Lidar, LidarConfig, check_revolution
 from carbot.fakes.rplidar import CMD_SET_PWM, CMD_STOP, ByteCapture, FakeRPLidar, encode_nodes
 from carbot.world import A1M8, WorldScanSource, cast, load_scene
@@ -309,6 +310,11 @@ FULL_TURN = np.linspace(0.3, 359.5, 360)
 ])
 def test_check_revolution_rejects(angles, next_start, why):
     assert why in check_revolution(revolution(angles), next_start, test_config())
+
+
+def test_the_example_config_is_the_defaults():
+    example = Path(__file__).parent.parent / "config" / "lidar.yaml"
+    assert load_file(LidarConfig, example) == LidarConfig()
 
 
 def test_config_from_yaml_mapping():
