@@ -17,7 +17,8 @@ import pytest
 import serial
 
 from carbot.config import ConfigError, load, load_file
-from carbot.drivers.lidar import Lidar, LidarConfig, check_revolution
+from carbot.drivers import lidar as lidar_module
+from carbot.drivers.lidar import Lidar, LidarConfig, check_revolution, close_device, open_device
 from carbot.fakes.rplidar import CMD_SET_PWM, CMD_STOP, ByteCapture, FakeRPLidar, encode_nodes
 from carbot.world import A1M8, WorldScanSource, cast, load_scene
 from lidar_sources import CircleRoom, expected_raw
@@ -285,6 +286,15 @@ async def test_no_port_at_all_is_lost_not_an_exception(tmp_path):
         assert await asyncio.wait_for(lidar.wait_state("lost"), 1.0) == "lost"
         await asyncio.sleep(0.3)
         assert any("Failed to connect" in f for f in lidar.faults)
+
+
+def test_a_pty_without_dtr_is_tolerated_and_logged_once(fake, caplog, monkeypatch):
+    monkeypatch.setattr(lidar_module, "_dtr_logged", False)
+    for _ in range(3):
+        device = open_device(test_config(fake.port))
+        device.start_motor()  # sets DTR: an ioctl a pty refuses
+        close_device(device)
+    assert caplog.text.count("no DTR line") == 1
 
 
 def revolution(angles):
