@@ -127,7 +127,10 @@ class ScanFileSource:
 
     A scan file holds returns only, so the replayed revolutions have no
     zero-distance samples; each lasts as long as it did when recorded
-    (the time to the next line), or len/2000 s for the last.
+    (the time to the next line), or len/2000 s for the last. Where a
+    recording had no returns over more than carbot's `max_gap_deg`, the
+    driver rejects the replayed revolution, as it would such a gap from a
+    device; widen `max_gap_deg` to replay such files.
     """
 
     def __init__(self, path: str | Path):
