@@ -17,11 +17,12 @@ EXIT_USAGE = 2
 
 
 def _subcommands():
-    from carbot.drivers import calibrate
+    from carbot.drivers import calibrate, lidar_cli
+    from carbot.fakes import cli as fake_lidar_cli
     from carbot.fakes import pigpiod_cli
     from carbot.sim import cli as sim_cli
 
-    return [sim_cli, calibrate, pigpiod_cli]
+    return [sim_cli, lidar_cli, fake_lidar_cli, calibrate, pigpiod_cli]
 
 
 def build_parser() -> argparse.ArgumentParser:
