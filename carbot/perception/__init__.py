@@ -1,0 +1,20 @@
+"""Perception: one lidar scan -> the car's heading and its neighbours' relative positions.
+
+    from carbot.perception import perceive, body_frame
+
+    angle, distance = body_frame(scan.angle_deg, scan.distance_mm, mount_yaw)
+    result = perceive(angle, distance, scan.quality)   # PerceptionConfig() defaults: DESIGN.md 1
+    if result.ok:
+        result.heading, result.neighbours, result.column
+
+numpy only, no I/O. Input in the car's body frame (rad CCW, m); output in the
+global frame (x east, y north) relative to the lidar. A scan that cannot be
+read gives a `status` saying why, never an exception.
+"""
+
+from carbot.perception.config import PerceptionConfig
+from carbot.perception.perceive import perceive
+from carbot.perception.result import STATUSES, Neighbour, Perception, Wall
+from carbot.perception.scan import body_frame
+
+__all__ = ["STATUSES", "Neighbour", "Perception", "PerceptionConfig", "Wall", "body_frame", "perceive"]

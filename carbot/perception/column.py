@@ -1,0 +1,70 @@
+"""The reference column, and from it which wall is north.
+
+The column stands `column_from_north` from the north wall and
+`column_from_east` from the east wall, east being north turned clockwise by
+90°. Each of the room frame's four directions is tried as north: the walls
+found then say where the column would be, and the returns inside that square
+(the column is a compact object standing in front of the corner, 0.35 m
+clear of both walls by default) say whether it is there. Exactly one corner
+holds it; none seen is `no_column`, two is `walls_ambiguous`.
+
+The column's centre is then fitted to the faces the lidar sees: a face's
+position is the median of its returns, the centre half a side behind it; a
+face with no returns keeps the position the walls predict.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from carbot.perception.config import PerceptionConfig
+from carbot.perception.segment import Segments
+from carbot.perception.walls import Room
+
+_AXES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # room frame directions k = 0..3
+MAX_TOLERANCE = 0.12  # m: the square searched is never grown by more, so walls behind stay out
+
+
+@dataclass(frozen=True, eq=False)
+class Column:
+    north: int             # the room frame direction (0..3) that is north
+    centre: np.ndarray     # room frame (m)
+    members: np.ndarray    # indices of its returns
+
+
+def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column | str:
+    """The column, or the status saying why it cannot be told: 'no_column' or 'walls_ambiguous'."""
+    uv = room.to_room(segs.xy)
+    half = config.column_size / 2
+    found = []
+    for north in range(4):
+        east = (north - 1) % 4
+        if not (np.isfinite(room.offsets[north]) and np.isfinite(room.offsets[east])):
+            continue
+        centre = ((room.offsets[north] - config.column_from_north) * _AXES[north]
+                  + (room.offsets[east] - config.column_from_east) * _AXES[east])
+        distance = float(np.hypot(*centre))
+        tolerance = min(2 * float(config.noise(np.array(distance))), MAX_TOLERANCE) + 0.02
+        inside = np.flatnonzero(np.all(np.abs(uv - centre) <= half + tolerance, axis=1))
+        if len(inside) >= config.column_min_points:
+            found.append(Column(north, _fit(uv[inside], centre, half), inside))
+    if not found:
+        return "no_column"
+    if len(found) > 1:
+        return "walls_ambiguous"
+    return found[0]
+
+
+def _fit(points: np.ndarray, predicted: np.ndarray, half: float) -> np.ndarray:
+    """The centre from the visible faces: each face's median position, half a side further away."""
+    centre = predicted.copy()
+    side = np.sign(predicted)  # the visible face on each axis is the one nearer the lidar
+    # Each return belongs to the face it is nearer to (distance to the face's line).
+    gaps = np.abs(points - (predicted - side * half))
+    on_face = [gaps[:, 0] <= gaps[:, 1], gaps[:, 1] < gaps[:, 0]]
+    for axis in range(2):
+        if on_face[axis].any() and abs(predicted[axis]) > half:
+            centre[axis] = np.median(points[on_face[axis], axis]) + side[axis] * half
+    return centre

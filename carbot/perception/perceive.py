@@ -1,0 +1,77 @@
+"""One scan -> heading, column, walls and neighbours: the pipeline.
+
+prepare (valid returns, sorted) -> segment -> walls (room orientation) ->
+column (which wall is north) -> heading -> cars (outline fits) -> global frame.
+Every failure on the way is a status, never an exception.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from carbot.angles import wrap
+from carbot.perception.cars import find_cars
+from carbot.perception.column import find_column
+from carbot.perception.config import PerceptionConfig
+from carbot.perception.result import Neighbour, Perception, Wall, failed
+from carbot.perception.scan import prepare
+from carbot.perception.segment import segment
+from carbot.perception.walls import find_walls
+
+_DEFAULT = PerceptionConfig()
+_SIDES = ("north", "west", "south", "east")  # counter-clockwise from north
+
+
+def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -> Perception:
+    """Perceive one scan given in the body frame: angle (rad, CCW), distance (m), quality (0 = no return)."""
+    config = config or _DEFAULT
+    points = prepare(angle, distance, quality, config)
+    if isinstance(points, str):
+        return failed(points)
+    n = len(points)
+    segs = segment(points, config)
+    room = find_walls(segs, config)
+    if room is None:
+        return failed("no_walls", n)
+    column = find_column(segs, room, config)
+    if isinstance(column, str):
+        return failed(column, n)
+
+    # North is room direction `column.north`: body angle orientation + north * 90°.
+    north = room.orientation + column.north * np.pi / 2
+    heading = wrap(np.pi / 2 - north)
+    # Body frame -> global frame is a rotation by the heading; room frame -> global by heading + orientation.
+    to_global = _rotation(heading)
+    column_global = _rotation(heading + room.orientation) @ column.centre
+
+    cars = find_cars(segs, _car_candidates(segs, room, column, config), config)
+    neighbours = []
+    for car in cars:
+        x, y = to_global @ car.centre
+        distance_ = float(np.hypot(x, y))
+        if distance_ <= config.neighbour_range:
+            neighbours.append(Neighbour(float(x), float(y), distance_, float(np.arctan2(y, x)),
+                                        float(wrap(car.yaw + heading)), car.points))
+    walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), len(room.inliers[k]))
+                  for k in range(4) if np.isfinite(room.offsets[k]))
+    return Perception("ok", float(heading), column_global, tuple(neighbours), walls, n)
+
+
+def _car_candidates(segs, room, column, config: PerceptionConfig) -> np.ndarray:
+    """Segments that could be a car: enough returns, compact, near enough, not on a wall, not the column."""
+    on_wall = np.zeros(len(segs.distance), dtype=bool)
+    for idx in room.inliers:
+        on_wall[idx] = True
+    on_wall[column.members] = True  # the column's returns are no car either
+    wall_share = np.bincount(segs.label, weights=on_wall, minlength=len(segs.starts)) / segs.sizes
+    span = np.hypot(*(segs.xy[segs.ends - 1] - segs.xy[segs.starts]).T)
+    closest = np.minimum.reduceat(segs.distance, segs.starts)
+    diagonal = np.hypot(config.car_length, config.car_width)
+    keep = ((segs.sizes >= config.min_car_points) & (span <= diagonal + 0.2) & (wall_share < 0.5)
+            & (closest <= config.neighbour_range + config.car_length))
+    return np.flatnonzero(keep)
+
+
+def _rotation(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])

@@ -1,0 +1,67 @@
+"""What perception says about one scan."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Why there is no answer; "ok" when there is one.
+STATUSES = {
+    "ok": "heading and neighbours found",
+    "bad_scan": "the scan's arrays are not three equally long lists of numbers",
+    "too_few_points": "too few valid returns to see the room",
+    "no_walls": "no two straight walls of a rectangular room are seen",
+    "no_column": "the walls are seen, but the reference column is in none of the room's corners",
+    "walls_ambiguous": "the column would fit in more than one corner: north cannot be told",
+}
+
+
+@dataclass(frozen=True)
+class Neighbour:
+    """Another car, relative to the lidar, in the global frame (x east, y north, m)."""
+
+    x: float
+    y: float
+    range: float    # m
+    bearing: float  # rad, counter-clockwise from east
+    yaw: float      # its long axis' direction, rad modulo pi (front and back look alike)
+    points: int     # returns it was fitted to
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A wall of the room: which one, its distance from the lidar and how many returns lie on it."""
+
+    side: str        # "north", "east", "south" or "west"
+    distance: float  # m, along its normal
+    points: int
+
+
+@dataclass(frozen=True)
+class Perception:
+    status: str
+    heading: float | None = None                # rad, the car's forward axis, CCW from east
+    column: np.ndarray | None = None            # its centre relative to the lidar, global frame (m)
+    neighbours: tuple[Neighbour, ...] = ()
+    walls: tuple[Wall, ...] = ()
+    points: int = 0                             # valid returns used
+    reason: str = field(default="", compare=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def to_json(self) -> dict:
+        """The `carbot perceive` line: positions relative to the lidar, global frame, metres, degrees."""
+        return {
+            "status": self.status,
+            "heading_deg": None if self.heading is None else round(float(np.degrees(self.heading)), 3),
+            "column": None if self.column is None else {"x": round(float(self.column[0]), 4),
+                                                        "y": round(float(self.column[1]), 4)},
+            "neighbours": [{"x": round(n.x, 4), "y": round(n.y, 4)} for n in self.neighbours],
+        }
+
+
+def failed(status: str, points: int = 0) -> Perception:
+    return Perception(status=status, points=points, reason=STATUSES[status])

@@ -1,0 +1,85 @@
+"""Segmentation: the scan cut into runs of returns from one surface each.
+
+Two neighbouring returns belong to one surface unless the gap between them is
+larger than the sensor could produce on one surface: three standard
+deviations of the distance noise (1 % of the range far away, so the threshold
+grows with distance), plus the spacing of samples on a surface seen head-on,
+plus an allowance for surfaces seen at a slant that is capped, so that a car
+standing a few decimetres in front of a wall still comes apart from it at 6 m.
+A slanted surface far away may split; walls are found from the pieces
+(`walls.py`) and a car's slanted side has one or two returns there anyway.
+A run of missing samples (nothing within range) always cuts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from carbot.angles import TWO_PI
+from carbot.perception.config import PerceptionConfig
+from carbot.perception.scan import Points
+
+SLANT_ALLOWANCE = 0.12  # m: cap of the extra gap allowed between samples on a slanted surface
+SLANT_FACTOR = 5.0      # the gap on a surface seen at ~11° from grazing is 5x the head-on spacing
+MISSING_STEPS = 3.0     # a gap of more than this many sample steps without returns cuts
+
+
+@dataclass(frozen=True, eq=False)
+class Segments:
+    """The points rolled so that index 0 starts a segment, with unwrapped, increasing angles.
+
+    Segment s holds points starts[s]:ends[s]. `label[i]` is point i's segment.
+    `before[s]` / `after[s]`: distance (m) of the return just outside the
+    segment's first / last point (inf if there is a gap of missing samples).
+    """
+
+    angle: np.ndarray
+    distance: np.ndarray
+    xy: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
+    label: np.ndarray
+    before: np.ndarray
+    after: np.ndarray
+    step: float  # the typical angle between two samples (rad)
+
+    @property
+    def sizes(self) -> np.ndarray:
+        return self.ends - self.starts
+
+
+def segment(points: Points, config: PerceptionConfig) -> Segments:
+    n = len(points)
+    angle, distance, xy = points.angle, points.distance, points.xy
+    # Gap from each point to the next, the last wrapping round to the first.
+    gap_angle = np.diff(angle, append=angle[0] + TWO_PI)
+    step = float(np.median(gap_angle))
+    following = np.roll(np.arange(n), -1)
+    gap = np.hypot(*(xy[following] - xy).T)
+    near = np.minimum(distance, distance[following])
+    spacing = near * gap_angle
+    threshold = (3.0 * np.sqrt(2.0) * config.noise(near) + spacing
+                 + np.minimum(SLANT_FACTOR * spacing, SLANT_ALLOWANCE))
+    cut = (gap > threshold) | (gap_angle > MISSING_STEPS * max(step, 1e-6))
+
+    if cut.any():
+        # Roll so that the first point starts a segment; angles stay increasing.
+        first = int(np.flatnonzero(cut)[-1] + 1) % n
+        order = np.roll(np.arange(n), -first)
+        angle = np.where(order < first, angle[order] + TWO_PI, angle[order]) if first else angle
+        distance, xy, cut, gap_missing = distance[order], xy[order], cut[order], (
+            gap_angle > MISSING_STEPS * max(step, 1e-6))[order]
+        ends = np.flatnonzero(cut) + 1
+    else:  # one surface all round: a single segment
+        gap_missing = np.zeros(n, dtype=bool)
+        ends = np.array([n])
+    starts = np.concatenate([[0], ends[:-1]])
+    label = np.repeat(np.arange(len(starts)), ends - starts)
+
+    # The returns just outside each segment, inf across a gap of missing samples.
+    last = ends - 1
+    after = np.where(gap_missing[last], np.inf, distance[ends % n])
+    before = np.where(gap_missing[starts - 1], np.inf, distance[starts - 1])
+    return Segments(angle, distance, xy, starts, ends, label, before, after, step)

@@ -1,0 +1,181 @@
+"""The room's walls: its orientation, and the outermost wall in each of its four directions.
+
+A rectangular room's walls are all parallel or perpendicular, so their
+direction is known modulo 90°. Every short run of returns (a window of
+`WINDOW` neighbours in one segment) that lies on a straight line votes for
+its direction modulo 90°, weighted by how precisely it gives it; the peak of
+the votes is the room's orientation, robust to clutter and cars, which are
+short and point anywhere. Windows along that orientation are wall
+candidates; along each of the four directions the wall is the outermost line
+with enough returns (nothing is seen beyond a wall). Each wall's offset is the
+median of its inliers, and the orientation is refined by least squares over
+all the walls' inliers jointly (a rotation that makes every wall straightest).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from carbot.angles import wrap
+from carbot.perception.config import PerceptionConfig
+from carbot.perception.segment import Segments
+
+WINDOW = 5              # returns per local line window
+VOTE_BIN = np.radians(1.0)
+ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
+WALL_BIN = 0.10         # m: histogram bin of line offsets
+MIN_WALL_LENGTH = 0.5   # m of wall seen, at least
+
+
+@dataclass(frozen=True, eq=False)
+class Room:
+    """The room frame: u along `orientation` (body frame, rad), v 90° CCW from it.
+
+    `offsets[k]` is the distance (m) from the lidar to the wall in direction
+    orientation + k·90° (k = 0..3), NaN where none was found; `inliers[k]` the
+    indices of its returns.
+    """
+
+    orientation: float
+    offsets: np.ndarray
+    inliers: tuple[np.ndarray, ...]
+
+    def to_room(self, xy: np.ndarray) -> np.ndarray:
+        c, s = np.cos(self.orientation), np.sin(self.orientation)
+        return xy @ np.array([[c, -s], [s, c]])
+
+
+def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
+    """The room frame and its walls, or None if no straight walls are seen."""
+    window = _line_windows(segs, config)
+    if window is None:
+        return None
+    start, direction, precision = window
+    orientation = _vote(direction, precision)
+    if orientation is None:
+        return None
+    aligned = np.abs(wrap(4 * (direction - orientation)) / 4) < ALIGN_TOLERANCE + 2 / np.sqrt(precision)
+    # Which points lie in an aligned window, and which way that window runs (0: along u, 1: along v).
+    along = np.round(wrap(2 * (direction - orientation)) / np.pi).astype(int) % 2
+    member = np.full(len(segs.distance), -1)
+    for offset in range(WINDOW):
+        member[start[aligned] + offset] = along[aligned]
+
+    for _ in range(2):  # the second pass re-selects the inliers in the refined frame
+        room = _outer_walls(segs, member, orientation, config)
+        if room is None:
+            return None
+        orientation = room.orientation + _rotation_correction(segs, room, config)
+    return _outer_walls(segs, member, orientation, config)
+
+
+def _line_windows(segs: Segments, config: PerceptionConfig):
+    """Windows of WINDOW returns in one segment lying on a line: (first index, direction, 1/variance of it)."""
+    n = len(segs.distance)
+    if n < WINDOW:
+        return None
+    x, y = segs.xy.T
+    sums = [np.concatenate([[0.0], np.cumsum(v)]) for v in (x, y, x * x, y * y, x * y)]
+    start = np.arange(n - WINDOW + 1)
+    sx, sy, sxx, syy, sxy = (c[start + WINDOW] - c[start] for c in sums)
+    mx, my = sx / WINDOW, sy / WINDOW
+    cxx, cyy, cxy = sxx / WINDOW - mx * mx, syy / WINDOW - my * my, sxy / WINDOW - mx * my
+    spread = np.hypot(cxx - cyy, 2 * cxy) / 2
+    major, minor = (cxx + cyy) / 2 + spread, (cxx + cyy) / 2 - spread
+    sigma = config.noise(segs.distance[start + WINDOW // 2])
+    straight = ((segs.label[start] == segs.label[start + WINDOW - 1])
+                & (np.sqrt(np.maximum(minor, 0.0)) < 2.5 * sigma) & (major > 0))
+    if not straight.any():
+        return None
+    direction = 0.5 * np.arctan2(2 * cxy, cxx - cyy)
+    # Variance of a fitted line's direction: sigma^2 / (n * variance along it).
+    precision = WINDOW * major / sigma ** 2
+    return start[straight], direction[straight], precision[straight]
+
+
+def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
+    """The direction modulo 90° with the most weight, refined by the weighted mean around it.
+
+    Only roughly right is needed (to pick the walls' inliers); the walls' least
+    squares refine it, so no single precise window, a car's side close by, may sway it.
+    """
+    bins = int(round(np.pi / 2 / VOTE_BIN))
+    folded = np.mod(direction, np.pi / 2)
+    weight = np.log1p(precision)  # precise windows count more, but no single one decides
+    votes = np.bincount((folded / VOTE_BIN).astype(int) % bins, weights=weight, minlength=bins)
+    smooth = votes + np.roll(votes, 1) + np.roll(votes, -1) + 0.5 * (np.roll(votes, 2) + np.roll(votes, -2))
+    peak = (np.argmax(smooth) + 0.5) * VOTE_BIN
+    near = np.abs(wrap(4 * (folded - peak)) / 4) < 3 * VOTE_BIN
+    if not near.any():
+        return None
+    mean = np.angle(np.sum(weight[near] * np.exp(4j * folded[near]))) / 4
+    return float(mean)
+
+
+def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config: PerceptionConfig) -> Room | None:
+    """The outermost line of aligned returns in each of the room frame's four directions."""
+    c, s = np.cos(orientation), np.sin(orientation)
+    uv = segs.xy @ np.array([[c, -s], [s, c]])
+    sigma = config.noise(segs.distance)
+    offsets = np.full(4, np.nan)
+    inliers: list[np.ndarray] = []
+    for k in range(4):
+        # Direction k: +u, +v, -u, -v. A wall across +u runs along v (member 1), and so on.
+        axis, sign = k % 2, 1.0 if k < 2 else -1.0
+        coordinate = sign * uv[:, axis]
+        candidates = np.flatnonzero((member == 1 - axis) & (coordinate > 0))
+        found = _outermost_line(coordinate[candidates], config.wall_min_points)
+        if found is None:
+            inliers.append(np.empty(0, dtype=int))
+            continue
+        close = candidates[np.abs(coordinate[candidates] - found) < WALL_BIN + 3 * sigma[candidates]]
+        offset = float(np.median(coordinate[close]))
+        close = candidates[np.abs(coordinate[candidates] - offset) < 0.02 + 3 * sigma[candidates]]
+        along = uv[close, 1 - axis]
+        if len(close) < config.wall_min_points or np.ptp(along) < MIN_WALL_LENGTH:
+            inliers.append(np.empty(0, dtype=int))
+            continue
+        offsets[k] = float(np.median(coordinate[close]))
+        inliers.append(close)
+    if np.count_nonzero(np.isfinite(offsets)) < 2:
+        return None
+    return Room(float(orientation), offsets, tuple(inliers))
+
+
+def _outermost_line(coordinate: np.ndarray, min_points: int) -> float | None:
+    """The largest offset at which at least `min_points` returns lie within a bin or two."""
+    if len(coordinate) < min_points:
+        return None
+    bins = np.floor(coordinate / WALL_BIN).astype(int)
+    counts = np.bincount(bins)
+    pairs = counts + np.append(counts[1:], 0)  # a wall straddling two bins counts whole
+    enough = np.flatnonzero(pairs >= min_points)
+    if len(enough) == 0:
+        return None
+    return float((enough[-1] + 1) * WALL_BIN)  # the middle of the two bins
+
+
+def _rotation_correction(segs: Segments, room: Room, config: PerceptionConfig) -> float:
+    """The small rotation (rad) that makes the walls' inliers straightest, by weighted least squares.
+
+    Rotating the frame by d moves a return on a wall of constant v to
+    v - d·u, and one on a wall of constant u to u + d·v.
+    """
+    uv = room.to_room(segs.xy)
+    numerator = denominator = 0.0
+    for k, idx in enumerate(room.inliers):
+        if len(idx) < 2:
+            continue
+        w = 1.0 / config.noise(segs.distance[idx]) ** 2
+        u, v = uv[idx, 0], uv[idx, 1]
+        u = u - np.average(u, weights=w)
+        v = v - np.average(v, weights=w)
+        if k % 2:  # across +v or -v: a wall of constant v
+            numerator += np.sum(w * u * v)
+            denominator += np.sum(w * u * u)
+        else:
+            numerator -= np.sum(w * u * v)
+            denominator += np.sum(w * v * v)
+    return numerator / denominator if denominator > 0 else 0.0

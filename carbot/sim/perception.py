@@ -1,0 +1,117 @@
+"""Perception measured on random scenes: the figures issue 4 asks for.
+
+Each scan is one random scene (`carbot.world.generate.random_scene(seed)`),
+seen by its car "me" through the A1M8 model with its noise, and compared with
+the ground truth:
+- heading error, over the scans whose status is ok; and how often the status
+  is ok although the column is completely hidden (it must never be);
+- recall: of the cars within `RECALL_RANGE` and at least half visible, the
+  share reported within `MATCH_DISTANCE` of their true centre (scans with
+  status ok);
+- ghosts: the share of ok scans reporting a neighbour with no car of the
+  scene (visible or not) within `MATCH_DISTANCE`;
+- centre error: distance from each recalled car's true centre to its report.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from carbot.angles import wrap
+from carbot.perception import PerceptionConfig, body_frame, perceive
+from carbot.world import A1M8, ground_truth
+from carbot.world.generate import SENSING_CAR, random_scene
+
+RECALL_RANGE = 6.0   # m
+MATCH_DISTANCE = 0.3  # m
+
+
+@dataclass
+class Figures:
+    scans: int = 0
+    statuses: Counter = field(default_factory=Counter)
+    heading_errors: list = field(default_factory=list)   # degrees, ok scans
+    hidden: int = 0                                      # scans with the column completely hidden
+    ok_while_hidden: int = 0
+    expected: int = 0                                    # cars perception must find
+    found: int = 0
+    ghost_scans: int = 0
+    centre_errors: list = field(default_factory=list)    # m, found cars
+    failures: list = field(default_factory=list)         # (seed, what) for a look at the bad cases
+
+    @property
+    def ok_scans(self) -> int:
+        return self.statuses["ok"]
+
+    def summary(self) -> dict:
+        h = np.array(self.heading_errors)
+        c = np.array(self.centre_errors)
+        return {
+            "scans": self.scans,
+            "statuses": dict(self.statuses),
+            "heading_median_deg": float(np.median(h)) if len(h) else None,
+            "heading_p99_deg": float(np.percentile(h, 99)) if len(h) else None,
+            "heading_max_deg": float(h.max()) if len(h) else None,
+            "column_hidden_scans": self.hidden,
+            "ok_while_column_hidden": self.ok_while_hidden,
+            "recall": self.found / self.expected if self.expected else None,
+            "expected_neighbours": self.expected,
+            "ghost_scan_rate": self.ghost_scans / self.ok_scans if self.ok_scans else None,
+            "centre_error_median_m": float(np.median(c)) if len(c) else None,
+            "centre_error_p90_m": float(np.percentile(c, 90)) if len(c) else None,
+        }
+
+
+def evaluate(scans: int, first_seed: int = 0, config: PerceptionConfig | None = None,
+             sensor: A1M8 | None = None) -> Figures:
+    """Perception on `scans` random scenes, seeds first_seed, first_seed + 1, ..."""
+    sensor = sensor or A1M8()
+    figures = Figures()
+    for seed in range(first_seed, first_seed + scans):
+        scene = random_scene(seed)
+        scan = sensor.revolution(scene, SENSING_CAR, np.random.default_rng(seed))
+        angle, distance = body_frame(scan.angle_deg, scan.distance_mm, sensor.config.mount_yaw)
+        result = perceive(angle, distance, scan.quality, config)
+        _score(figures, seed, result, ground_truth(scene, SENSING_CAR))
+    return figures
+
+
+def _score(figures: Figures, seed: int, result, truth) -> None:
+    figures.scans += 1
+    figures.statuses[result.status] += 1
+    hidden = truth.column_visible == 0.0
+    figures.hidden += hidden
+    if not result.ok:
+        return
+    figures.ok_while_hidden += hidden
+    error = abs(np.degrees(wrap(result.heading - truth.heading)))
+    figures.heading_errors.append(error)
+    if error > 3:
+        figures.failures.append((seed, f"heading off by {error:.1f}°"))
+
+    reported = np.array([[n.x, n.y] for n in result.neighbours]).reshape(-1, 2)
+    cars = np.array(list(truth.neighbours.values())).reshape(-1, 2)
+    if len(reported) and (len(cars) == 0 or
+                          (np.hypot(*(reported[:, None] - cars[None]).transpose(2, 0, 1)).min(axis=1)
+                           > MATCH_DISTANCE).any()):
+        figures.ghost_scans += 1
+        figures.failures.append((seed, "ghost"))
+
+    taken = np.zeros(len(reported), dtype=bool)
+    for name in truth.visible_neighbours(0.5):
+        where = truth.neighbours[name]
+        if np.hypot(*where) > RECALL_RANGE:
+            continue
+        figures.expected += 1
+        gaps = np.hypot(*(reported - where).T) if len(reported) else np.empty(0)
+        gaps = np.where(taken, np.inf, gaps)
+        if len(gaps) and gaps.min() <= MATCH_DISTANCE:
+            taken[np.argmin(gaps)] = True
+            figures.found += 1
+            figures.centre_errors.append(float(gaps.min()))
+        else:
+            figures.failures.append((seed, f"missed {name} at {np.hypot(*where):.1f} m, "
+                                           f"{truth.visible[name]:.0%} visible"))
