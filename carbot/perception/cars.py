@@ -1,23 +1,21 @@
 """The other cars: segments that fit a car's outline, and each car's centre from that fit.
 
 The lidar sees one side of a car, or two sides meeting at a corner (an L).
-For every candidate segment at once (the arrays hold all their returns), the
-rectangle orientation that fits best is searched over 0..90° in steps of
-`ORIENTATION_STEP`: the cost is the sum of squared distances of the returns
-to the nearest side of their bounding box in that orientation (the L-shape
-fit of Zhang et al., 2017). In that frame, the sides facing the lidar are
-placed at the mean of their returns; the centre lies half the car's length
-or width behind each, or, along an axis where no side faces the lidar, in
-the middle of what is seen.
-
-Which side is the long one: both are tried, and a hypothesis must
-- not be shorter than what is seen, along either axis;
-- cover the angles of its returns and, at an end where the scan sees past
-  it (the next return is far behind, or missing), end before that return:
-  so a chair leg, a person's leg or a thin post, seen whole, is too narrow
-  for any car, and a face longer than a car's is too long;
-- leave the returns within the noise of its sides: a round object is no car.
-A segment no hypothesis fits is clutter.
+Its distances are noisy (1 % of the range: 3 cm at 3 m, as much as a car's
+side is long divided by ten), its angles are not (0.1°), so the fit uses both:
+the outline (a car_length x car_width rectangle) is tried at every yaw in
+steps of `YAW_STEP` over 180°, for all candidate segments at once, and
+- the sides facing the lidar are placed at the mean of the returns nearest
+  to them, the centre half a length or width behind; along an axis with no
+  side facing the lidar, in the middle of what is seen;
+- the fit costs the returns' distances to the outline, in noise standard
+  deviations, plus the outline's overhang in angle: it must span its
+  returns, and at an end where the next return's ray passes through where
+  the outline would be (that return lies behind it), stop before it.
+The yaw of least cost wins; a segment whose best fit still leaves returns off
+the outline (a round bin, a curved leg), or overhangs a free end (a chair
+leg, a person's leg, a post: too narrow for any car seen whole), or is longer
+than a car, is clutter.
 """
 
 from __future__ import annotations
@@ -30,9 +28,14 @@ from carbot.angles import wrap
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.segment import Segments
 
-ORIENTATION_STEP = np.radians(2.0)
-_THETA = np.arange(0.0, np.pi / 2, ORIENTATION_STEP)
+YAW_STEP = np.radians(3.0)
+_YAW = np.arange(0.0, np.pi, YAW_STEP)
 _CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
+FIT_FLOOR = 0.01       # m added to the noise: the yaw grid and a car's rounded corners
+OUTLIER = 3.0          # returns farther than this many sigmas from the outline count no more (mixed pixels)
+MAX_RESIDUAL = 2.0     # mean squared distance to the outline, in sigmas^2, of a car
+ANGLE_SIGMA = 0.3      # of a sample step: the precision of a silhouette edge (beam width, jitter)
+MAX_OVERHANG = 0.8     # of a sample step: the most a car's outline may overhang in angle
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,86 +55,105 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     first = np.concatenate([[0], np.cumsum(sizes)[:-1]])  # each segment's first row in `index`
     owner = np.repeat(np.arange(len(candidates)), sizes)
     xy = segs.xy[index]
-    sigma = config.noise(segs.distance[starts + sizes // 2])  # per segment
+    sigma = config.noise(segs.distance[starts + sizes // 2]) + FIT_FLOOR  # per segment
+    size = np.array([config.car_length, config.car_width])
 
-    # The best orientation per segment: returns x orientations, reduced per segment.
-    c1 = xy[:, :1] * np.cos(_THETA) + xy[:, 1:] * np.sin(_THETA)
-    c2 = -xy[:, :1] * np.sin(_THETA) + xy[:, 1:] * np.cos(_THETA)
-    lo1, hi1 = np.minimum.reduceat(c1, first), np.maximum.reduceat(c1, first)
-    lo2, hi2 = np.minimum.reduceat(c2, first), np.maximum.reduceat(c2, first)
-    d = np.minimum(np.minimum(c1 - lo1[owner], hi1[owner] - c1), np.minimum(c2 - lo2[owner], hi2[owner] - c2))
-    best = np.argmin(np.add.reduceat(d * d, first), axis=1)
-    theta = _THETA[best]
+    # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shapes: returns x yaws.
+    c, s = np.cos(_YAW), np.sin(_YAW)
+    coords = (xy[:, :1] * c + xy[:, 1:] * s, -xy[:, :1] * s + xy[:, 1:] * c)
+    centre = [_centre_along(coords, axis, owner, first, size[axis], sigma) for axis in range(2)]
+
+    # Cost 1: distance of each return to the outline (signed distance to the rectangle), in sigmas.
+    q = [np.abs(coords[a] - centre[a][owner]) - size[a] / 2 for a in range(2)]
+    outside = np.hypot(np.maximum(q[0], 0.0), np.maximum(q[1], 0.0))
+    distance = (outside + np.minimum(np.maximum(q[0], q[1]), 0.0)) / sigma[owner, None]
+    residual = np.add.reduceat(np.minimum(distance ** 2, OUTLIER ** 2), first) / sizes[:, None]
+
+    # Cost 2: the outline's overhang in angle beyond what the scan allows.
+    overhang = _overhang(segs, candidates, centre, size, sigma)
+    cost = residual + (overhang / ANGLE_SIGMA) ** 2
+    best = np.argmin(cost, axis=1)
     rows = np.arange(len(candidates))
-    u = np.column_stack([c1[np.arange(len(xy)), best[owner]], c2[np.arange(len(xy)), best[owner]]])
-    lo = np.column_stack([lo1[rows, best], lo2[rows, best]])
-    hi = np.column_stack([hi1[rows, best], hi2[rows, best]])
-
-    # Sides facing the lidar (at coordinate 0 in this frame): -1 the low side, +1 the high side, 0 none.
-    facing = np.where(lo > 0, -1, np.where(hi < 0, 1, 0))
-    near = np.where(facing < 0, lo, hi)
-    gap = np.abs(u - near[owner])
-    gap = np.where(facing[owner] != 0, gap, np.inf)
-    on_side = np.argmin(gap, axis=1)  # the facing side each return is nearest to
-    residual = gap[np.arange(len(xy)), on_side]
-    fitted = residual < 3 * sigma[owner] + 0.01
-    side = np.zeros_like(near)
-    for axis in range(2):  # each facing side at the mean of its returns (the bounding box is biased by noise)
-        take = fitted & (on_side == axis)
-        count = np.bincount(owner[take], minlength=len(rows))
-        total = np.bincount(owner[take], weights=u[take, axis], minlength=len(rows))
-        side[:, axis] = np.where(count > 0, total / np.maximum(count, 1), near[:, axis])
-    rms = np.sqrt(np.bincount(owner, weights=np.minimum(residual, 1.0) ** 2) / sizes)
-
-    # Two hypotheses: the long side along axis 1 (h = 0) or along axis 2 (h = 1).
-    dims = np.array([[config.car_length, config.car_width], [config.car_width, config.car_length]])
-    extent = hi - lo
-    tolerance = 3 * sigma + 0.03
-    fits = []
-    for h in range(2):
-        size = np.broadcast_to(dims[h], lo.shape)
-        middle = (lo + hi) / 2
-        centre_uv = np.where(facing != 0, side - facing * size / 2, middle)
-        holds_returns = np.all(extent <= size + tolerance[:, None], axis=1)
-        fits.append((centre_uv, holds_returns & _silhouette_fits(segs, candidates, centre_uv, theta, size)))
 
     cars = []
-    for row in range(len(candidates)):
-        ok = [h for h in range(2) if fits[h][1][row]]
-        if not ok or rms[row] > 2.5 * sigma[row] + 0.01:
-            continue
-        # Both fit (a side seen whole is as long as either): the longer side seen is the long one.
-        h = ok[0] if len(ok) == 1 else int(extent[row, 1] > extent[row, 0])
-        cu, cv = fits[h][0][row]
-        c, s = np.cos(theta[row]), np.sin(theta[row])
-        cars.append(CarFit(np.array([c * cu - s * cv, s * cu + c * cv]),
-                           float(wrap(theta[row] + h * np.pi / 2)), int(sizes[row])))
+    for row in np.flatnonzero((residual[rows, best] <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)):
+        u, v = centre[0][row, best[row]], centre[1][row, best[row]]
+        yaw = _YAW[best[row]]
+        body = np.array([np.cos(yaw) * u - np.sin(yaw) * v, np.sin(yaw) * u + np.cos(yaw) * v])
+        cars.append(CarFit(body, float(wrap(yaw)), int(sizes[row])))
     return _merge_duplicates(cars, config)
 
 
-def _silhouette_fits(segs: Segments, candidates: np.ndarray, centre_uv: np.ndarray, theta: np.ndarray,
-                     size: np.ndarray) -> np.ndarray:
-    """Whether each hypothesised rectangle spans its returns' angles and stops before free ends."""
-    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
-    corner_u = centre_uv[:, :1] + _CORNERS[:, 0] * size[:, :1]
-    corner_v = centre_uv[:, 1:] + _CORNERS[:, 1] * size[:, 1:]
-    x, y = c * corner_u - s * corner_v, s * corner_u + c * corner_v
+def _centre_along(coords, axis: int, owner: np.ndarray, first: np.ndarray, length: float,
+                  sigma: np.ndarray) -> np.ndarray:
+    """The outline's centre coordinate along `axis` for every segment and yaw (segments x yaws).
+
+    The side facing the lidar (at coordinate 0) is the low side if all
+    returns lie above 0, the high side if all lie below; it sits at the mean
+    of the returns nearer to it than to the other axis' facing side.
+    """
+    here, other = coords[axis], coords[1 - axis]
+    lo, hi = np.minimum.reduceat(here, first), np.maximum.reduceat(here, first)
+    facing = np.where(lo > 0, -1, np.where(hi < 0, 1, 0))
+    gap = np.where(facing[owner] != 0, np.abs(here - np.where(facing < 0, lo, hi)[owner]), np.inf)
+    lo_o, hi_o = np.minimum.reduceat(other, first), np.maximum.reduceat(other, first)
+    facing_o = np.where(lo_o > 0, -1, np.where(hi_o < 0, 1, 0))
+    gap_o = np.where(facing_o[owner] != 0, np.abs(other - np.where(facing_o < 0, lo_o, hi_o)[owner]), np.inf)
+    mine = (gap <= gap_o) & (gap < OUTLIER * sigma[owner, None])
+    count = np.add.reduceat(mine.astype(float), first)
+    side = np.add.reduceat(np.where(mine, here, 0.0), first) / np.maximum(count, 1.0)
+    side = np.where(count > 0, side, np.where(facing < 0, lo, hi))
+    return np.where(facing != 0, side - facing * length / 2, (lo + hi) / 2)
+
+
+def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """How far (in sample steps) each outline's silhouette overhangs: past its returns' span or a free end."""
+    c, s = np.cos(_YAW), np.sin(_YAW)
+    u = centre[0][:, :, None] + _CORNERS[:, 0] * size[0]
+    v = centre[1][:, :, None] + _CORNERS[:, 1] * size[1]
+    x, y = c[:, None] * u - s[:, None] * v, s[:, None] * u + c[:, None] * v
     starts, last = segs.starts[candidates], segs.ends[candidates] - 1
-    mid = (segs.angle[starts] + segs.angle[last]) / 2
-    relative = wrap(np.arctan2(y, x) - mid[:, None])
-    low, high = relative.min(axis=1), relative.max(axis=1)
-    slack = 0.3 * segs.step
-    first, final = segs.angle[starts] - mid, segs.angle[last] - mid
-    covers = (low <= first + slack) & (high >= final - slack)
-    # An end is free when the scan sees well past it there: the next return is farther than a car is deep.
-    depth = np.hypot(size[:, 0], size[:, 1])
-    free_before = segs.before[candidates] > segs.distance[starts] + depth
-    free_after = segs.after[candidates] > segs.distance[last] + depth
+    mid = ((segs.angle[starts] + segs.angle[last]) / 2)[:, None]
+    relative = wrap(np.arctan2(y, x) - mid[:, :, None])
+    low, high = relative.min(axis=2), relative.max(axis=2)
+    first, final = segs.angle[starts, None] - mid, segs.angle[last, None] - mid
+
+    # Free end: the scan sees past it there, through where the outline would be.
     n = len(segs.angle)
-    before_angle = np.where(starts > 0, segs.angle[starts - 1], segs.angle[-1] - 2 * np.pi) - mid
-    after_angle = np.where(last + 1 < n, segs.angle[(last + 1) % n], segs.angle[0] + 2 * np.pi) - mid
-    inside = (~free_before | (low >= before_angle - slack)) & (~free_after | (high <= after_angle + slack))
-    return covers & inside
+    before = np.where(starts > 0, segs.angle[starts - 1], segs.angle[-1] - 2 * np.pi)[:, None] - mid
+    after = np.where(last + 1 < n, segs.angle[(last + 1) % n], segs.angle[0] + 2 * np.pi)[:, None] - mid
+    free_before = _free(segs, starts, (starts - 1) % n, centre, size, sigma)
+    free_after = _free(segs, last, (last + 1) % n, centre, size, sigma)
+    # The silhouette edge may lie anywhere between the last return on the car and the first past it.
+    over = np.maximum.reduce([
+        low - first, final - high,                                  # does not span its own returns
+        np.where(free_before, before - low, -np.inf),                # reaches over a free end
+        np.where(free_after, high - after, -np.inf),
+    ])
+    return np.maximum(over, 0.0) / segs.step
+
+
+def _free(segs: Segments, end: np.ndarray, outside: np.ndarray, centre, size: np.ndarray,
+          sigma: np.ndarray) -> np.ndarray:
+    """Whether the return `outside` each segment's `end` passed through the outline (segments x yaws).
+
+    It did if its ray crosses the outline and it lies clearly behind the
+    crossing; on the outline it is the car's own side (cut off at a slant),
+    in front of it an object hiding the car.
+    """
+    c, s = np.cos(_YAW), np.sin(_YAW)
+    direction = segs.xy[outside] / segs.distance[outside, None]
+    dx, dy = direction[:, :1], direction[:, 1:]
+    # The ray from the lidar in each outline's own frame (slab test against the rectangle).
+    near, far = np.zeros_like(centre[0]), np.full_like(centre[0], np.inf)
+    for axis, d in enumerate((dx * c + dy * s, -dx * s + dy * c)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (centre[axis] - size[axis] / 2) / d
+            t2 = (centre[axis] + size[axis] / 2) / d
+        near = np.maximum(near, np.fmin(t1, t2))
+        far = np.minimum(far, np.fmax(t1, t2))
+    crosses = (near <= far) & (far > 0)
+    return crosses & (segs.distance[outside, None] > near + OUTLIER * sigma[:, None])
 
 
 def _merge_duplicates(cars: list[CarFit], config: PerceptionConfig) -> list[CarFit]:

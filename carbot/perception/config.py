@@ -25,7 +25,7 @@ class PerceptionConfig:
     min_points: int = setting(20, minimum=1, doc="fewer valid returns than this: too_few_points")
     min_car_points: int = setting(3, minimum=2, doc="fewest returns that make a car")
     neighbour_range: float = setting(8.0, above=0.0, doc="cars farther than this (m) are not reported")
-    wall_min_points: int = setting(8, minimum=3, doc="fewest returns that make a wall")
+    wall_min_points: int = setting(5, minimum=3, doc="fewest returns that make a wall")
     column_min_points: int = setting(2, minimum=1, doc="fewest returns that make the column")
 
     def __post_init__(self) -> None:

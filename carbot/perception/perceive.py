@@ -58,10 +58,14 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
 
 
 def _car_candidates(segs, room, column, config: PerceptionConfig) -> np.ndarray:
-    """Segments that could be a car: enough returns, compact, near enough, not on a wall, not the column."""
+    """Segments that could be a car: enough returns, compact, near enough, off the walls, not the column."""
+    uv = room.to_room(segs.xy)
+    sigma = config.noise(segs.distance)
     on_wall = np.zeros(len(segs.distance), dtype=bool)
-    for idx in room.inliers:
-        on_wall[idx] = True
+    for k in np.flatnonzero(np.isfinite(room.offsets)):
+        # On the wall's line, or beyond it (a car is inside the room): a piece of wall between two objects.
+        axis, sign = k % 2, (1.0 if k < 2 else -1.0)
+        on_wall |= sign * uv[:, axis] > room.offsets[k] - 3 * sigma - 0.03
     on_wall[column.members] = True  # the column's returns are no car either
     wall_share = np.bincount(segs.label, weights=on_wall, minlength=len(segs.starts)) / segs.sizes
     span = np.hypot(*(segs.xy[segs.ends - 1] - segs.xy[segs.starts]).T)

@@ -2,7 +2,7 @@
 
 A rectangular room's walls are all parallel or perpendicular, so their
 direction is known modulo 90°. Every short run of returns (a window of
-`WINDOW` neighbours in one segment) that lies on a straight line votes for
+`WINDOW` neighbours) that lies on a straight line votes for
 its direction modulo 90°, weighted by how precisely it gives it; the peak of
 the votes is the room's orientation, robust to clutter and cars, which are
 short and point anywhere. Windows along that orientation are wall
@@ -59,9 +59,10 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
     aligned = np.abs(wrap(4 * (direction - orientation)) / 4) < ALIGN_TOLERANCE + 2 / np.sqrt(precision)
     # Which points lie in an aligned window, and which way that window runs (0: along u, 1: along v).
     along = np.round(wrap(2 * (direction - orientation)) / np.pi).astype(int) % 2
-    member = np.full(len(segs.distance), -1)
+    n = len(segs.distance)
+    member = np.full(n, -1)
     for offset in range(WINDOW):
-        member[start[aligned] + offset] = along[aligned]
+        member[(start[aligned] + offset) % n] = along[aligned]
 
     for _ in range(2):  # the second pass re-selects the inliers in the refined frame
         room = _outer_walls(segs, member, orientation, config)
@@ -72,21 +73,28 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
 
 
 def _line_windows(segs: Segments, config: PerceptionConfig):
-    """Windows of WINDOW returns in one segment lying on a line: (first index, direction, 1/variance of it)."""
+    """Windows of WINDOW consecutive returns lying on a line: (first index, direction, 1/variance of it).
+
+    Windows run across segment cuts (the scan wraps round too): a wall seen
+    at a slant far away is cut into short segments, but its returns still lie
+    on a line, while a window across a real jump in depth does not.
+    """
     n = len(segs.distance)
     if n < WINDOW:
         return None
-    x, y = segs.xy.T
+    ring = np.concatenate([segs.xy, segs.xy[:WINDOW - 1]])
+    x, y = ring.T
     sums = [np.concatenate([[0.0], np.cumsum(v)]) for v in (x, y, x * x, y * y, x * y)]
-    start = np.arange(n - WINDOW + 1)
+    start = np.arange(n)
     sx, sy, sxx, syy, sxy = (c[start + WINDOW] - c[start] for c in sums)
     mx, my = sx / WINDOW, sy / WINDOW
     cxx, cyy, cxy = sxx / WINDOW - mx * mx, syy / WINDOW - my * my, sxy / WINDOW - mx * my
     spread = np.hypot(cxx - cyy, 2 * cxy) / 2
     major, minor = (cxx + cyy) / 2 + spread, (cxx + cyy) / 2 - spread
-    sigma = config.noise(segs.distance[start + WINDOW // 2])
-    straight = ((segs.label[start] == segs.label[start + WINDOW - 1])
-                & (np.sqrt(np.maximum(minor, 0.0)) < 2.5 * sigma) & (major > 0))
+    sigma = config.noise(segs.distance[(start + WINDOW // 2) % n])
+    angle = np.concatenate([segs.angle, segs.angle[:WINDOW - 1] + 2 * np.pi])
+    contiguous = angle[start + WINDOW - 1] - angle[start] <= (WINDOW + 1) * segs.step
+    straight = contiguous & (np.sqrt(np.maximum(minor, 0.0)) < 2.5 * sigma) & (major > 0)
     if not straight.any():
         return None
     direction = 0.5 * np.arctan2(2 * cxy, cxx - cyy)
