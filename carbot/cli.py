@@ -22,9 +22,10 @@ class UserError(Exception):
 
 
 def _subcommands():
+    from carbot.perception import cli as perception_cli
     from carbot.sim import cli as sim_cli
 
-    return [sim_cli]
+    return [sim_cli, perception_cli]
 
 
 def build_parser() -> argparse.ArgumentParser:

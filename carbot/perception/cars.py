@@ -15,7 +15,9 @@ steps of `YAW_STEP` over 180°, for all candidate segments at once, and
 The yaw of least cost wins; a segment whose best fit still leaves returns off
 the outline (a round bin, a curved leg), or overhangs a free end (a chair
 leg, a person's leg, a post: too narrow for any car seen whole), or is longer
-than a car, is clutter.
+than a car, is clutter; so is one covering less than `MIN_COVERAGE` of the
+fitted car's silhouette: a small piece beside an object that hides the rest
+could be anything, and a car at least half visible covers more.
 """
 
 from __future__ import annotations
@@ -33,9 +35,11 @@ _YAW = np.arange(0.0, np.pi, YAW_STEP)
 _CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
 FIT_FLOOR = 0.01       # m added to the noise: the yaw grid and a car's rounded corners
 OUTLIER = 3.0          # returns farther than this many sigmas from the outline count no more (mixed pixels)
-MAX_RESIDUAL = 2.0     # mean squared distance to the outline, in sigmas^2, of a car
+MAX_RESIDUAL = 1.2     # mean squared distance to the outline, in sigmas^2, of a car
 ANGLE_SIGMA = 0.3      # of a sample step: the precision of a silhouette edge (beam width, jitter)
-MAX_OVERHANG = 0.8     # of a sample step: the most a car's outline may overhang in angle
+MAX_OVERHANG = 0.8     # of a sample step: the most a car's outline may reach past a free end's return
+MAX_SHORT = 0.3        # of a sample step: the most a car's outline may fall short of its own returns
+MIN_COVERAGE = 0.45    # the least share of a car's silhouette (in angle) its returns must cover
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,8 +62,31 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     sigma = config.noise(segs.distance[starts + sizes // 2]) + FIT_FLOOR  # per segment
     size = np.array([config.car_length, config.car_width])
 
+    # Every yaw of the grid, then a parabola through the best and its two neighbours for the yaw between.
+    yaw = np.broadcast_to(_YAW, (len(candidates), len(_YAW)))
+    cost, _ = _fit(segs, candidates, xy, owner, first, sigma, size, yaw)
+    best = np.argmin(cost, axis=1)
+    rows = np.arange(len(candidates))
+    below, here, above = (cost[rows, (best + k) % len(_YAW)] for k in (-1, 0, 1))
+    curvature = below - 2 * here + above
+    shift = np.where(curvature > 0, 0.5 * (below - above) / np.where(curvature > 0, curvature, 1.0), 0.0)
+    refined = (_YAW[best] + np.clip(shift, -0.5, 0.5) * YAW_STEP)[:, None]
+    _, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, owner, first, sigma, size, refined)
+
+    cars = []
+    car = (residual[:, 0] <= MAX_RESIDUAL) & (overhang[:, 0] <= MAX_OVERHANG) & (coverage[:, 0] >= MIN_COVERAGE)
+    for row in np.flatnonzero(car):
+        u, v, angle = centre[0][row, 0], centre[1][row, 0], refined[row, 0]
+        body = np.array([np.cos(angle) * u - np.sin(angle) * v, np.sin(angle) * u + np.cos(angle) * v])
+        cars.append(CarFit(body, float(wrap(angle)), int(sizes[row])))
+    return _merge_duplicates(cars, config)
+
+
+def _fit(segs, candidates, xy, owner, first, sigma, size, yaw):
+    """The outline fitted at each yaw (segments x yaws): cost, and (centre in its frame, residual, overhang)."""
+    sizes = np.diff(np.append(first, len(xy)))
     # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shapes: returns x yaws.
-    c, s = np.cos(_YAW), np.sin(_YAW)
+    c, s = np.cos(yaw)[owner], np.sin(yaw)[owner]
     coords = (xy[:, :1] * c + xy[:, 1:] * s, -xy[:, :1] * s + xy[:, 1:] * c)
     centre = [_centre_along(coords, axis, owner, first, size[axis], sigma) for axis in range(2)]
 
@@ -68,20 +95,15 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     outside = np.hypot(np.maximum(q[0], 0.0), np.maximum(q[1], 0.0))
     distance = (outside + np.minimum(np.maximum(q[0], q[1]), 0.0)) / sigma[owner, None]
     residual = np.add.reduceat(np.minimum(distance ** 2, OUTLIER ** 2), first) / sizes[:, None]
+    # A return off the outline inside the segment (not a mixed pixel at its ends): longer than a car.
+    inner = np.ones(len(xy), dtype=bool)
+    inner[first] = inner[first + sizes - 1] = False
+    worst = np.maximum.reduceat(np.where(inner[:, None], np.abs(distance), 0.0), first)
+    residual = np.where(worst > OUTLIER, residual + OUTLIER ** 2, residual)
 
     # Cost 2: the outline's overhang in angle beyond what the scan allows.
-    overhang = _overhang(segs, candidates, centre, size, sigma)
-    cost = residual + (overhang / ANGLE_SIGMA) ** 2
-    best = np.argmin(cost, axis=1)
-    rows = np.arange(len(candidates))
-
-    cars = []
-    for row in np.flatnonzero((residual[rows, best] <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)):
-        u, v = centre[0][row, best[row]], centre[1][row, best[row]]
-        yaw = _YAW[best[row]]
-        body = np.array([np.cos(yaw) * u - np.sin(yaw) * v, np.sin(yaw) * u + np.cos(yaw) * v])
-        cars.append(CarFit(body, float(wrap(yaw)), int(sizes[row])))
-    return _merge_duplicates(cars, config)
+    overhang, coverage = _overhang(segs, candidates, centre, size, sigma, yaw)
+    return residual + (overhang / ANGLE_SIGMA) ** 2, (centre, residual, overhang, coverage)
 
 
 def _centre_along(coords, axis: int, owner: np.ndarray, first: np.ndarray, length: float,
@@ -106,12 +128,14 @@ def _centre_along(coords, axis: int, owner: np.ndarray, first: np.ndarray, lengt
     return np.where(facing != 0, side - facing * length / 2, (lo + hi) / 2)
 
 
-def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-    """How far (in sample steps) each outline's silhouette overhangs: past its returns' span or a free end."""
-    c, s = np.cos(_YAW), np.sin(_YAW)
+def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray,
+              yaw: np.ndarray) -> np.ndarray:
+    """How far (in sample steps, scaled to MAX_OVERHANG) each outline's silhouette falls short of its
+    returns or reaches past a free end, and the share of the silhouette's angle its returns cover."""
+    c, s = np.cos(yaw)[:, :, None], np.sin(yaw)[:, :, None]
     u = centre[0][:, :, None] + _CORNERS[:, 0] * size[0]
     v = centre[1][:, :, None] + _CORNERS[:, 1] * size[1]
-    x, y = c[:, None] * u - s[:, None] * v, s[:, None] * u + c[:, None] * v
+    x, y = c * u - s * v, s * u + c * v
     starts, last = segs.starts[candidates], segs.ends[candidates] - 1
     mid = ((segs.angle[starts] + segs.angle[last]) / 2)[:, None]
     relative = wrap(np.arctan2(y, x) - mid[:, :, None])
@@ -122,26 +146,26 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     n = len(segs.angle)
     before = np.where(starts > 0, segs.angle[starts - 1], segs.angle[-1] - 2 * np.pi)[:, None] - mid
     after = np.where(last + 1 < n, segs.angle[(last + 1) % n], segs.angle[0] + 2 * np.pi)[:, None] - mid
-    free_before = _free(segs, starts, (starts - 1) % n, centre, size, sigma)
-    free_after = _free(segs, last, (last + 1) % n, centre, size, sigma)
-    # The silhouette edge may lie anywhere between the last return on the car and the first past it.
-    over = np.maximum.reduce([
-        low - first, final - high,                                  # does not span its own returns
-        np.where(free_before, before - low, -np.inf),                # reaches over a free end
-        np.where(free_after, high - after, -np.inf),
-    ])
-    return np.maximum(over, 0.0) / segs.step
+    free_before = _free(segs, starts, (starts - 1) % n, centre, size, sigma, yaw)
+    free_after = _free(segs, last, (last + 1) % n, centre, size, sigma, yaw)
+    # The silhouette must hold its own returns' angles (they are precise), and may reach a little past a
+    # free end's return (a beam is 0.6° wide and may see the edge's mixed depth), no more.
+    short = np.maximum(low - first, final - high)
+    past = np.maximum(np.where(free_before, before - low, -np.inf), np.where(free_after, high - after, -np.inf))
+    over = np.maximum(np.maximum(short, 0.0) * (MAX_OVERHANG / MAX_SHORT), np.maximum(past, 0.0))
+    coverage = (final - first + segs.step) / np.maximum(high - low, segs.step)
+    return over / segs.step, coverage
 
 
 def _free(segs: Segments, end: np.ndarray, outside: np.ndarray, centre, size: np.ndarray,
-          sigma: np.ndarray) -> np.ndarray:
+          sigma: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """Whether the return `outside` each segment's `end` passed through the outline (segments x yaws).
 
     It did if its ray crosses the outline and it lies clearly behind the
     crossing; on the outline it is the car's own side (cut off at a slant),
     in front of it an object hiding the car.
     """
-    c, s = np.cos(_YAW), np.sin(_YAW)
+    c, s = np.cos(yaw), np.sin(yaw)
     direction = segs.xy[outside] / segs.distance[outside, None]
     dx, dy = direction[:, :1], direction[:, 1:]
     # The ray from the lidar in each outline's own frame (slab test against the rectangle).

@@ -6,7 +6,10 @@ The column stands `column_from_north` from the north wall and
 found then say where the column would be, and the returns inside that square
 (the column is a compact object standing in front of the corner, 0.35 m
 clear of both walls by default) say whether it is there. Exactly one corner
-holds it; none seen is `no_column`, two is `walls_ambiguous`.
+holds it; none seen is `no_column`, two is `walls_ambiguous`. The returns
+must lie on the faces the column turns to the lidar and span a good part of
+its silhouette: a car or a box standing about where the column would be in
+another corner does not pass for it.
 
 The column's centre is then fitted to the faces the lidar sees: a face's
 position is the median of its returns, the centre half a side behind it; a
@@ -25,6 +28,7 @@ from carbot.perception.walls import Room
 
 _AXES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # room frame directions k = 0..3
 MAX_TOLERANCE = 0.12  # m: the square searched is never grown by more, so walls behind stay out
+MIN_COVERAGE = 0.4    # the least share of the column's silhouette (in angle) its returns must span
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,16 +49,38 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
             continue
         centre = ((room.offsets[north] - config.column_from_north) * _AXES[north]
                   + (room.offsets[east] - config.column_from_east) * _AXES[east])
-        distance = float(np.hypot(*centre))
-        tolerance = min(2 * float(config.noise(np.array(distance))), MAX_TOLERANCE) + 0.02
+        sigma = float(config.noise(np.array(np.hypot(*centre))))
+        tolerance = min(2 * sigma, MAX_TOLERANCE) + 0.02
         inside = np.flatnonzero(np.all(np.abs(uv - centre) <= half + tolerance, axis=1))
-        if len(inside) >= config.column_min_points:
-            found.append(Column(north, _fit(uv[inside], centre, half), inside))
+        if len(inside) < config.column_min_points:
+            continue
+        fitted = _fit(uv[inside], centre, half)
+        if _looks_like_the_column(segs, uv[inside], inside, fitted, half, sigma, config):
+            found.append(Column(north, fitted, inside))
     if not found:
         return "no_column"
     if len(found) > 1:
         return "walls_ambiguous"
     return found[0]
+
+
+def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarray, centre: np.ndarray,
+                           half: float, sigma: float, config: PerceptionConfig) -> bool:
+    """The returns lie on the column's faces that face the lidar and cover enough of its silhouette.
+
+    A piece of clutter or a car that happens to stand where the column would
+    be in another corner has returns off those faces, or too few of them.
+    """
+    side = np.sign(centre)
+    off = np.abs(points - (centre - side * half)).min(axis=1)  # to the nearer facing face's line
+    on_faces = np.count_nonzero(off <= 3 * sigma + 0.01)
+    if on_faces < max(config.column_min_points, 0.8 * len(points)):
+        return False
+    corners = centre + half * np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])
+    bearing = np.arctan2(corners[:, 1], corners[:, 0])
+    width = np.ptp(np.unwrap(bearing))
+    seen = np.ptp(np.unwrap(segs.angle[inside] - segs.angle[inside[0]])) + segs.step
+    return seen >= MIN_COVERAGE * width
 
 
 def _fit(points: np.ndarray, predicted: np.ndarray, half: float) -> np.ndarray:

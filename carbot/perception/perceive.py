@@ -42,11 +42,13 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
     heading = wrap(np.pi / 2 - north)
     # Body frame -> global frame is a rotation by the heading; room frame -> global by heading + orientation.
     to_global = _rotation(heading)
-    column_global = _rotation(heading + room.orientation) @ column.centre
+    cx, cy = _rotation(heading + room.orientation) @ column.centre
 
     cars = find_cars(segs, _car_candidates(segs, room, column, config), config)
     neighbours = []
     for car in cars:
+        if not _inside(room, car.centre, config):
+            continue
         x, y = to_global @ car.centre
         distance_ = float(np.hypot(x, y))
         if distance_ <= config.neighbour_range:
@@ -54,7 +56,7 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
                                         float(wrap(car.yaw + heading)), car.points))
     walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), len(room.inliers[k]))
                   for k in range(4) if np.isfinite(room.offsets[k]))
-    return Perception("ok", float(heading), column_global, tuple(neighbours), walls, n)
+    return Perception("ok", float(heading), (float(cx), float(cy)), tuple(neighbours), walls, n)
 
 
 def _car_candidates(segs, room, column, config: PerceptionConfig) -> np.ndarray:
@@ -74,6 +76,14 @@ def _car_candidates(segs, room, column, config: PerceptionConfig) -> np.ndarray:
     keep = ((segs.sizes >= config.min_car_points) & (span <= diagonal + 0.2) & (wall_share < 0.5)
             & (closest <= config.neighbour_range + config.car_length))
     return np.flatnonzero(keep)
+
+
+def _inside(room, centre: np.ndarray, config: PerceptionConfig) -> bool:
+    """Whether a car's centre is far enough inside every wall found for its outline not to cross it."""
+    u, v = room.to_room(centre[None])[0]
+    reach = np.array([u, v, -u, -v])
+    limit = room.offsets - config.car_width / 2 + 3 * float(config.noise(np.hypot(u, v)))
+    return bool(np.all(~np.isfinite(room.offsets) | (reach <= limit)))
 
 
 def _rotation(angle: float) -> np.ndarray:

@@ -42,7 +42,7 @@ class Wall:
 class Perception:
     status: str
     heading: float | None = None                # rad, the car's forward axis, CCW from east
-    column: np.ndarray | None = None            # its centre relative to the lidar, global frame (m)
+    column: tuple[float, float] | None = None   # its centre relative to the lidar, global frame (m)
     neighbours: tuple[Neighbour, ...] = ()
     walls: tuple[Wall, ...] = ()
     points: int = 0                             # valid returns used
@@ -57,8 +57,7 @@ class Perception:
         return {
             "status": self.status,
             "heading_deg": None if self.heading is None else round(float(np.degrees(self.heading)), 3),
-            "column": None if self.column is None else {"x": round(float(self.column[0]), 4),
-                                                        "y": round(float(self.column[1]), 4)},
+            "column": None if self.column is None else {"x": round(self.column[0], 4), "y": round(self.column[1], 4)},
             "neighbours": [{"x": round(n.x, 4), "y": round(n.y, 4)} for n in self.neighbours],
         }
 

@@ -1,0 +1,128 @@
+"""Perception on known scenes, bad scans, and its invariants."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from carbot.angles import wrap
+from carbot.perception import STATUSES, PerceptionConfig, body_frame, perceive
+from carbot.world import A1M8, A1M8Config, Scene, ground_truth, load_scene
+
+
+def scan_of(scene, car="a", seed=0, sensor=None):
+    sensor = sensor or A1M8()
+    raw = sensor.revolution(scene, car, np.random.default_rng(seed))
+    angle, distance = body_frame(raw.angle_deg, raw.distance_mm, sensor.config.mount_yaw)
+    return angle, distance, raw.quality
+
+
+def matched(result, truth, car_names, tolerance):
+    found = np.array([[n.x, n.y] for n in result.neighbours]).reshape(-1, 2)
+    for name in car_names:
+        gaps = np.hypot(*(found - truth.neighbours[name]).T)
+        assert len(gaps) and gaps.min() < tolerance, f"{name} not found within {tolerance} m"
+
+
+@pytest.mark.parametrize("name", ["lab6x5", "room10x8", "small4x4"])
+def test_the_lab_scenes_give_heading_column_and_the_visible_cars(name):
+    scene = load_scene(name)
+    truth = ground_truth(scene, "a")
+    for seed in range(3):
+        result = perceive(*scan_of(scene, seed=seed))
+        assert result.status == "ok"
+        assert abs(math.degrees(wrap(result.heading - truth.heading))) < 1.0
+        np.testing.assert_allclose(result.column, truth.column, atol=0.05)
+        matched(result, truth, [n for n in truth.visible_neighbours(0.5)
+                                if np.hypot(*truth.neighbours[n]) < 6.0], tolerance=0.1)
+        assert {w.side for w in result.walls} >= {"north", "east"}
+
+
+def test_a_car_facing_anywhere_gets_its_heading():
+    scene = load_scene("lab6x5")
+    for yaw in np.linspace(-math.pi, math.pi, 13)[:-1]:
+        scene.set_pose("a", (3.0, 2.4, yaw))
+        result = perceive(*scan_of(scene))
+        assert result.ok and abs(math.degrees(wrap(result.heading - yaw))) < 1.0
+
+
+def test_a_mounting_yaw_is_taken_out_at_the_edge():
+    scene = load_scene("lab6x5")
+    sensor = A1M8(A1M8Config(mount_yaw=math.pi / 2))
+    result = perceive(*scan_of(scene, sensor=sensor))
+    assert result.ok and abs(math.degrees(wrap(result.heading - 0.0))) < 1.0
+
+
+def test_the_column_hidden_is_no_heading():
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [2.0, 2.0, 0.3]}],
+                             "boxes": [{"centre": [4.6, 3.8], "size": [0.8, 0.2], "yaw": -0.8}]})
+    assert ground_truth(scene, "a").column_visible == 0.0
+    result = perceive(*scan_of(scene))
+    assert result.status == "no_column" and result.heading is None and result.neighbours == ()
+
+
+@pytest.mark.parametrize("angle, distance, quality, status", [
+    ([], [], [], "too_few_points"),
+    (np.linspace(0, 6, 360), np.zeros(360), np.zeros(360), "too_few_points"),
+    (np.full(360, np.nan), np.full(360, np.nan), np.full(360, 15), "too_few_points"),
+    (np.linspace(100, 200, 360), np.full(360, 2.0), np.full(360, 15), "too_few_points"),
+    ([0.5], [2.0], [15], "too_few_points"),
+    ([0.5, 1.0], [2.0], [15], "bad_scan"),
+    (["a"], [2.0], [15], "bad_scan"),
+])
+def test_a_bad_scan_is_a_status_never_an_exception(angle, distance, quality, status):
+    result = perceive(angle, distance, quality)
+    assert result.status == status and result.heading is None
+    assert result.reason == STATUSES[status]
+
+
+def test_a_scan_of_noise_gives_no_heading():
+    rng = np.random.default_rng(1)
+    result = perceive(rng.uniform(-np.pi, np.pi, 360), rng.uniform(1, 5, 360), np.full(360, 15))
+    assert result.status in ("no_walls", "no_column") and result.heading is None
+
+
+def test_noise_samples_do_not_break_a_scan():
+    angle, distance, quality = scan_of(load_scene("lab6x5"))
+    distance = distance.copy()
+    distance[::7] = np.nan
+    distance[3::11] = -1.0
+    assert perceive(angle, distance, quality).ok
+
+
+LAB = load_scene("lab6x5")
+LAB_SCAN = scan_of(LAB)
+LAB_RESULT = perceive(*LAB_SCAN)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.randoms(use_true_random=False))
+def test_the_order_of_the_samples_does_not_matter(random):
+    order = list(range(len(LAB_SCAN[0])))
+    random.shuffle(order)
+    result = perceive(*(np.asarray(a)[order] for a in LAB_SCAN))
+    assert result == LAB_RESULT
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(-math.pi, math.pi))
+def test_turning_the_car_turns_the_heading_and_nothing_else(turn):
+    # The car turned by `turn` sees everything `turn` further clockwise.
+    angle, distance, quality = LAB_SCAN
+    result = perceive(angle - turn, distance, quality)
+    assert result.ok
+    assert abs(wrap(result.heading - (LAB_RESULT.heading + turn))) < math.radians(0.05)
+    np.testing.assert_allclose(result.column, LAB_RESULT.column, atol=0.01)
+    assert len(result.neighbours) == len(LAB_RESULT.neighbours)
+    for turned, still in zip(sorted((n.x, n.y) for n in result.neighbours),
+                             sorted((n.x, n.y) for n in LAB_RESULT.neighbours)):
+        np.testing.assert_allclose(turned, still, atol=0.05)  # the yaw grid is fixed in the body frame
+
+
+def test_the_defaults_are_design_section_1():
+    config = PerceptionConfig()
+    assert (config.car_length, config.car_width, config.column_size) == (0.45, 0.30, 0.30)
+    assert (config.column_from_north, config.column_from_east) == (0.50, 0.50)
+    assert (config.range_min, config.range_max, config.mount_yaw) == (0.15, 12.0, 0.0)
