@@ -36,9 +36,9 @@ _CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
 FIT_FLOOR = 0.01       # m added to the noise: the yaw grid and a car's rounded corners
 OUTLIER = 3.0          # returns farther than this many sigmas from the outline count no more (mixed pixels)
 MAX_RESIDUAL = 1.2     # mean squared distance to the outline, in sigmas^2, of a car
-ANGLE_SIGMA = 0.3      # of a sample step: the precision of a silhouette edge (beam width, jitter)
+ANGLE_SIGMA = 0.5      # of a sample step: the precision of a silhouette edge (beam width, jitter)
 MAX_OVERHANG = 0.8     # of a sample step: the most a car's outline may reach past a free end's return
-MAX_SHORT = 0.3        # of a sample step: the most a car's outline may fall short of its own returns
+MAX_SHORT = 0.5        # of a sample step: the most a car may fall short of its returns (a mixed pixel: half a beam)
 MIN_COVERAGE = 0.45    # the least share of a car's silhouette (in angle) its returns must cover
 
 

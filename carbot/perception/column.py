@@ -66,16 +66,26 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
 
 def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarray, centre: np.ndarray,
                            half: float, sigma: float, config: PerceptionConfig) -> bool:
-    """The returns lie on the column's faces that face the lidar and cover enough of its silhouette.
+    """The returns lie on the column's faces that face the lidar, cover enough of its silhouette, and
+    the surface stops at its edges.
 
     A piece of clutter or a car that happens to stand where the column would
-    be in another corner has returns off those faces, or too few of them.
+    be in another corner has returns off those faces, too few of them, or
+    goes on beyond the square.
     """
     side = np.sign(centre)
     off = np.abs(points - (centre - side * half)).min(axis=1)  # to the nearer facing face's line
     on_faces = np.count_nonzero(off <= 3 * sigma + 0.01)
     if on_faces < max(config.column_min_points, 0.8 * len(points)):
         return False
+    # Standing in front of its background: past either end the surface does not go on at its depth for
+    # two more returns (one may be a mixed pixel, at any depth in between).
+    n = len(segs.distance)
+    same_depth = min(0.1 + 3 * np.sqrt(2) * sigma, 0.25)
+    for end, step in ((inside[0], -1), (inside[-1], 1)):
+        beyond = segs.distance[(end + step * np.arange(1, 3)) % n]
+        if np.all(np.abs(beyond - segs.distance[end]) < same_depth):
+            return False
     corners = centre + half * np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])
     bearing = np.arctan2(corners[:, 1], corners[:, 0])
     width = np.ptp(np.unwrap(bearing))

@@ -45,10 +45,9 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
     cx, cy = _rotation(heading + room.orientation) @ column.centre
 
     cars = find_cars(segs, _car_candidates(segs, room, column, config), config)
+    cars = [car for car, inside in zip(cars, _inside(room, cars, config)) if inside]
     neighbours = []
     for car in cars:
-        if not _inside(room, car.centre, config):
-            continue
         x, y = to_global @ car.centre
         distance_ = float(np.hypot(x, y))
         if distance_ <= config.neighbour_range:
@@ -78,12 +77,14 @@ def _car_candidates(segs, room, column, config: PerceptionConfig) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
-def _inside(room, centre: np.ndarray, config: PerceptionConfig) -> bool:
-    """Whether a car's centre is far enough inside every wall found for its outline not to cross it."""
-    u, v = room.to_room(centre[None])[0]
-    reach = np.array([u, v, -u, -v])
-    limit = room.offsets - config.car_width / 2 + 3 * float(config.noise(np.hypot(u, v)))
-    return bool(np.all(~np.isfinite(room.offsets) | (reach <= limit)))
+def _inside(room, cars, config: PerceptionConfig) -> np.ndarray:
+    """Which cars' centres are far enough inside every wall found for their outlines not to cross it."""
+    if not cars:
+        return np.empty(0, dtype=bool)
+    uv = room.to_room(np.array([car.centre for car in cars]))
+    reach = np.column_stack([uv, -uv])
+    limit = room.offsets - config.car_width / 2 + 3 * config.noise(np.hypot(*uv.T))[:, None]
+    return np.all(~np.isfinite(room.offsets) | (reach <= limit), axis=1)
 
 
 def _rotation(angle: float) -> np.ndarray:

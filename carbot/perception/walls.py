@@ -2,7 +2,7 @@
 
 A rectangular room's walls are all parallel or perpendicular, so their
 direction is known modulo 90°. Every short run of returns (a window of
-`WINDOW` neighbours) that lies on a straight line votes for
+neighbours spanning a few degrees) that lies on a straight line votes for
 its direction modulo 90°, weighted by how precisely it gives it; the peak of
 the votes is the room's orientation, robust to clutter and cars, which are
 short and point anywhere. Windows along that orientation are wall
@@ -22,7 +22,8 @@ from carbot.angles import wrap
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.segment import Segments
 
-WINDOW = 5              # returns per local line window
+WINDOW_ANGLE = np.radians(4.0)  # a local line window spans about this angle...
+MIN_WINDOW = 5                   # ...and at least this many returns
 VOTE_BIN = np.radians(1.0)
 ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
 WALL_BIN = 0.10         # m: histogram bin of line offsets
@@ -52,7 +53,7 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
     window = _line_windows(segs, config)
     if window is None:
         return None
-    start, direction, precision = window
+    start, direction, precision, size = window
     orientation = _vote(direction, precision)
     if orientation is None:
         return None
@@ -61,10 +62,17 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
     along = np.round(wrap(2 * (direction - orientation)) / np.pi).astype(int) % 2
     n = len(segs.distance)
     member = np.full(n, -1)
-    for offset in range(WINDOW):
-        member[(start[aligned] + offset) % n] = along[aligned]
+    for kind in (0, 1):  # mark the returns of every aligned window of this kind (a running count of windows)
+        first = start[aligned & (along == kind)]
+        count = np.zeros(n + size + 1)
+        np.add.at(count, first, 1)
+        np.add.at(count, first + size, -1)
+        covered = np.cumsum(count)[:n + size] > 0
+        ring = covered[:n].copy()
+        ring[:size] |= covered[n:]  # windows running past the last return wrap round to the first
+        member[ring] = kind
 
-    for _ in range(2):  # the second pass re-selects the inliers in the refined frame
+    for _ in range(2):  # least-squares steps from the vote's orientation, the inliers again in each frame
         room = _outer_walls(segs, member, orientation, config)
         if room is None:
             return None
@@ -73,34 +81,35 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
 
 
 def _line_windows(segs: Segments, config: PerceptionConfig):
-    """Windows of WINDOW consecutive returns lying on a line: (first index, direction, 1/variance of it).
+    """Windows of consecutive returns lying on a line: (first index, direction, 1/variance of it, size).
 
     Windows run across segment cuts (the scan wraps round too): a wall seen
     at a slant far away is cut into short segments, but its returns still lie
     on a line, while a window across a real jump in depth does not.
     """
     n = len(segs.distance)
-    if n < WINDOW:
+    size = max(MIN_WINDOW, int(round(WINDOW_ANGLE / max(segs.step, 1e-6))))
+    if n < 2 * size:
         return None
-    ring = np.concatenate([segs.xy, segs.xy[:WINDOW - 1]])
+    ring = np.concatenate([segs.xy, segs.xy[:size - 1]])
     x, y = ring.T
     sums = [np.concatenate([[0.0], np.cumsum(v)]) for v in (x, y, x * x, y * y, x * y)]
     start = np.arange(n)
-    sx, sy, sxx, syy, sxy = (c[start + WINDOW] - c[start] for c in sums)
-    mx, my = sx / WINDOW, sy / WINDOW
-    cxx, cyy, cxy = sxx / WINDOW - mx * mx, syy / WINDOW - my * my, sxy / WINDOW - mx * my
+    sx, sy, sxx, syy, sxy = (c[start + size] - c[start] for c in sums)
+    mx, my = sx / size, sy / size
+    cxx, cyy, cxy = sxx / size - mx * mx, syy / size - my * my, sxy / size - mx * my
     spread = np.hypot(cxx - cyy, 2 * cxy) / 2
     major, minor = (cxx + cyy) / 2 + spread, (cxx + cyy) / 2 - spread
-    sigma = config.noise(segs.distance[(start + WINDOW // 2) % n])
-    angle = np.concatenate([segs.angle, segs.angle[:WINDOW - 1] + 2 * np.pi])
-    contiguous = angle[start + WINDOW - 1] - angle[start] <= (WINDOW + 1) * segs.step
+    sigma = config.noise(segs.distance[(start + size // 2) % n])
+    angle = np.concatenate([segs.angle, segs.angle[:size - 1] + 2 * np.pi])
+    contiguous = angle[start + size - 1] - angle[start] <= (size + 1) * segs.step
     straight = contiguous & (np.sqrt(np.maximum(minor, 0.0)) < 2.5 * sigma) & (major > 0)
     if not straight.any():
         return None
     direction = 0.5 * np.arctan2(2 * cxy, cxx - cyy)
     # Variance of a fitted line's direction: sigma^2 / (n * variance along it).
-    precision = WINDOW * major / sigma ** 2
-    return start[straight], direction[straight], precision[straight]
+    precision = size * major / sigma ** 2
+    return start[straight], direction[straight], precision[straight], size
 
 
 def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
@@ -139,7 +148,7 @@ def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config:
             inliers.append(np.empty(0, dtype=int))
             continue
         close = candidates[np.abs(coordinate[candidates] - found) < WALL_BIN + 3 * sigma[candidates]]
-        offset = float(np.median(coordinate[close]))
+        offset = float(np.mean(coordinate[close]))
         close = candidates[np.abs(coordinate[candidates] - offset) < 0.02 + 3 * sigma[candidates]]
         along = uv[close, 1 - axis]
         if len(close) < config.wall_min_points or np.ptp(along) < MIN_WALL_LENGTH:

@@ -1,0 +1,55 @@
+"""Benchmark of perception: one scan of a room with 7 other cars and clutter -> heading and neighbours.
+
+    python tools/bench_perception.py [--scene room10x8] [--car a] [--samples 360 1500] [--repeats 300]
+
+Prints the median time of `perceive` on one revolution of each size (the
+scan is made once by the world's A1M8 model; only perception is timed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from carbot.config import load
+from carbot.perception import body_frame, perceive
+from carbot.world import A1M8, A1M8Config, load_scene
+
+
+def median_seconds(run, repeats: int) -> float:
+    run()  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", default="room10x8", help="scene name in config/scenes or a path")
+    parser.add_argument("--car", default="a", help="the sensing car")
+    parser.add_argument("--samples", type=int, nargs="+", default=[360, 1500], help="samples per revolution")
+    parser.add_argument("--repeats", type=int, default=300)
+    args = parser.parse_args()
+
+    scene = load_scene(args.scene)
+    for samples in args.samples:
+        # A revolution of exactly `samples` samples: the rate that gives them, no rate wander.
+        rate = A1M8Config().sample_rate_hz / samples
+        sensor = A1M8(load(A1M8Config, {"rate_hz": rate, "rate_jitter": 0.0}, source="bench"))
+        raw = sensor.revolution(scene, args.car, np.random.default_rng(0))
+        angle, distance = body_frame(raw.angle_deg, raw.distance_mm)
+        result = perceive(angle, distance, raw.quality)
+        seconds = median_seconds(lambda: perceive(angle, distance, raw.quality), args.repeats)
+        print(f"{args.scene}, {len(scene.car_names) - 1} other cars, {len(raw)} samples: "
+              f"median {seconds * 1e3:.2f} ms per scan (status {result.status}, "
+              f"{len(result.neighbours)} neighbours)")
+
+
+if __name__ == "__main__":
+    main()
