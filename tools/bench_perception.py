@@ -3,7 +3,9 @@
     python tools/bench_perception.py [--scene room10x8] [--car a] [--samples 360 1500] [--repeats 300]
 
 Prints the median time of `perceive` on one revolution of each size (the
-scan is made once by the world's A1M8 model; only perception is timed).
+scan is made once by the world's A1M8 model; only perception is timed):
+wall-clock time, and the process's CPU time, which other jobs sharing the
+machine's cores disturb less.
 """
 
 from __future__ import annotations
@@ -19,14 +21,16 @@ from carbot.perception import body_frame, perceive
 from carbot.world import A1M8, A1M8Config, load_scene
 
 
-def median_seconds(run, repeats: int) -> float:
+def median_seconds(run, repeats: int) -> tuple[float, float]:
+    """Median wall-clock and CPU seconds of one run."""
     run()  # warm-up
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         run()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def main() -> None:
@@ -45,10 +49,9 @@ def main() -> None:
         raw = sensor.revolution(scene, args.car, np.random.default_rng(0))
         angle, distance = body_frame(raw.angle_deg, raw.distance_mm)
         result = perceive(angle, distance, raw.quality)
-        seconds = median_seconds(lambda: perceive(angle, distance, raw.quality), args.repeats)
-        print(f"{args.scene}, {len(scene.car_names) - 1} other cars, {len(raw)} samples: "
-              f"median {seconds * 1e3:.2f} ms per scan (status {result.status}, "
-              f"{len(result.neighbours)} neighbours)")
+        wall, cpu = median_seconds(lambda: perceive(angle, distance, raw.quality), args.repeats)
+        print(f"{args.scene}, {len(scene.car_names)} cars, {len(raw)} samples: median {wall * 1e3:.2f} ms "
+              f"per scan (CPU {cpu * 1e3:.2f} ms); status {result.status}, {len(result.neighbours)} neighbours")
 
 
 if __name__ == "__main__":

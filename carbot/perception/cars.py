@@ -62,23 +62,27 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     sigma = config.noise(segs.distance[starts + sizes // 2]) + FIT_FLOOR  # per segment
     size = np.array([config.car_length, config.car_width])
 
-    # Every yaw of the grid, then a parabola through the best and its two neighbours for the yaw between.
+    # Every yaw of the grid; a parabola through the best and its two neighbours gives the yaw between,
+    # and the centre moves along the same parabola.
     yaw = np.broadcast_to(_YAW, (len(candidates), len(_YAW)))
-    cost, _ = _fit(segs, candidates, xy, owner, first, sigma, size, yaw)
-    best = np.argmin(cost, axis=1)
+    cost, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, owner, first, sigma, size, yaw)
     rows = np.arange(len(candidates))
-    below, here, above = (cost[rows, (best + k) % len(_YAW)] for k in (-1, 0, 1))
+    best = np.argmin(cost, axis=1)
+    around = (best[:, None] + np.arange(-1, 2)) % len(_YAW)
+    below, here, above = cost[rows[:, None], around].T
     curvature = below - 2 * here + above
-    shift = np.where(curvature > 0, 0.5 * (below - above) / np.where(curvature > 0, curvature, 1.0), 0.0)
-    refined = (_YAW[best] + np.clip(shift, -0.5, 0.5) * YAW_STEP)[:, None]
-    _, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, owner, first, sigma, size, refined)
+    shift = np.clip(np.where(curvature > 0, 0.5 * (below - above) / np.where(curvature > 0, curvature, 1.0), 0.0),
+                    -0.5, 0.5)
+    c, s = np.cos(yaw[rows[:, None], around]), np.sin(yaw[rows[:, None], around])
+    u, v = centre[0][rows[:, None], around], centre[1][rows[:, None], around]
+    body = np.stack([c * u - s * v, s * u + c * v], axis=-1)  # candidates x 3 yaws x 2
+    weights = np.stack([shift * (shift - 1) / 2, 1 - shift ** 2, shift * (shift + 1) / 2], axis=1)
+    centres = np.einsum("ck,ckd->cd", weights, body)
 
-    cars = []
-    car = (residual[:, 0] <= MAX_RESIDUAL) & (overhang[:, 0] <= MAX_OVERHANG) & (coverage[:, 0] >= MIN_COVERAGE)
-    for row in np.flatnonzero(car):
-        u, v, angle = centre[0][row, 0], centre[1][row, 0], refined[row, 0]
-        body = np.array([np.cos(angle) * u - np.sin(angle) * v, np.sin(angle) * u + np.cos(angle) * v])
-        cars.append(CarFit(body, float(wrap(angle)), int(sizes[row])))
+    car = ((residual[rows, best] <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
+           & (coverage[rows, best] >= MIN_COVERAGE))
+    cars = [CarFit(centres[row], float(wrap(_YAW[best[row]] + shift[row] * YAW_STEP)), int(sizes[row]))
+            for row in np.flatnonzero(car)]
     return _merge_duplicates(cars, config)
 
 

@@ -73,9 +73,11 @@ def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarra
     be in another corner has returns off those faces, too few of them, or
     goes on beyond the square.
     """
+    if inside[-1] - inside[0] + 1 != len(inside):
+        return False  # the scan saw past something between its returns: two objects, not one column
     side = np.sign(centre)
     off = np.abs(points - (centre - side * half)).min(axis=1)  # to the nearer facing face's line
-    on_faces = np.count_nonzero(off <= 3 * sigma + 0.01)
+    on_faces = np.count_nonzero(off <= 2.5 * sigma + 0.01)
     if on_faces < max(config.column_min_points, 0.8 * len(points)):
         return False
     # Standing in front of its background: past either end the surface does not go on at its depth for

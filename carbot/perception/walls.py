@@ -8,7 +8,7 @@ the votes is the room's orientation, robust to clutter and cars, which are
 short and point anywhere. Windows along that orientation are wall
 candidates; along each of the four directions the wall is the outermost line
 with enough returns (nothing is seen beyond a wall). Each wall's offset is the
-median of its inliers, and the orientation is refined by least squares over
+mean of its inliers, and the orientation is refined by least squares over
 all the walls' inliers jointly (a rotation that makes every wall straightest).
 """
 
@@ -154,7 +154,7 @@ def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config:
         if len(close) < config.wall_min_points or np.ptp(along) < MIN_WALL_LENGTH:
             inliers.append(np.empty(0, dtype=int))
             continue
-        offsets[k] = float(np.median(coordinate[close]))
+        offsets[k] = float(np.mean(coordinate[close]))  # the inliers are within the noise: no outliers left
         inliers.append(close)
     if np.count_nonzero(np.isfinite(offsets)) < 2:
         return None
@@ -187,12 +187,13 @@ def _rotation_correction(segs: Segments, room: Room, config: PerceptionConfig) -
             continue
         w = 1.0 / config.noise(segs.distance[idx]) ** 2
         u, v = uv[idx, 0], uv[idx, 1]
-        u = u - np.average(u, weights=w)
-        v = v - np.average(v, weights=w)
+        u = u - (w @ u) / w.sum()
+        v = v - (w @ v) / w.sum()
+        wu = w * u
         if k % 2:  # across +v or -v: a wall of constant v
-            numerator += np.sum(w * u * v)
-            denominator += np.sum(w * u * u)
+            numerator += wu @ v
+            denominator += wu @ u
         else:
-            numerator -= np.sum(w * u * v)
-            denominator += np.sum(w * v * v)
+            numerator -= wu @ v
+            denominator += (w * v) @ v
     return numerator / denominator if denominator > 0 else 0.0
