@@ -92,7 +92,7 @@ def _fit(segs, candidates, xy, owner, first, sigma, size, yaw):
     # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shapes: returns x yaws.
     c, s = np.cos(yaw)[owner], np.sin(yaw)[owner]
     coords = (xy[:, :1] * c + xy[:, 1:] * s, -xy[:, :1] * s + xy[:, 1:] * c)
-    centre = [_centre_along(coords, axis, owner, first, size[axis], sigma) for axis in range(2)]
+    centre = _centres(coords, owner, first, size, sigma)
 
     # Cost 1: distance of each return to the outline (signed distance to the rectangle), in sigmas.
     q = [np.abs(coords[a] - centre[a][owner]) - size[a] / 2 for a in range(2)]
@@ -110,26 +110,27 @@ def _fit(segs, candidates, xy, owner, first, sigma, size, yaw):
     return residual + (overhang / ANGLE_SIGMA) ** 2, (centre, residual, overhang, coverage)
 
 
-def _centre_along(coords, axis: int, owner: np.ndarray, first: np.ndarray, length: float,
-                  sigma: np.ndarray) -> np.ndarray:
-    """The outline's centre coordinate along `axis` for every segment and yaw (segments x yaws).
+def _centres(coords, owner: np.ndarray, first: np.ndarray, size: np.ndarray, sigma: np.ndarray):
+    """The outline's centre coordinates along both axes for every segment and yaw (segments x yaws each).
 
-    The side facing the lidar (at coordinate 0) is the low side if all
-    returns lie above 0, the high side if all lie below; it sits at the mean
-    of the returns nearer to it than to the other axis' facing side.
+    On each axis the side facing the lidar (at coordinate 0) is the low side
+    if all returns lie above 0, the high side if all lie below; it sits at
+    the mean of the returns nearer to it than to the other axis' facing side.
     """
-    here, other = coords[axis], coords[1 - axis]
-    lo, hi = np.minimum.reduceat(here, first), np.maximum.reduceat(here, first)
-    facing = np.where(lo > 0, -1, np.where(hi < 0, 1, 0))
-    gap = np.where(facing[owner] != 0, np.abs(here - np.where(facing < 0, lo, hi)[owner]), np.inf)
-    lo_o, hi_o = np.minimum.reduceat(other, first), np.maximum.reduceat(other, first)
-    facing_o = np.where(lo_o > 0, -1, np.where(hi_o < 0, 1, 0))
-    gap_o = np.where(facing_o[owner] != 0, np.abs(other - np.where(facing_o < 0, lo_o, hi_o)[owner]), np.inf)
-    mine = (gap <= gap_o) & (gap < OUTLIER * sigma[owner, None])
-    count = np.add.reduceat(mine.astype(float), first)
-    side = np.add.reduceat(np.where(mine, here, 0.0), first) / np.maximum(count, 1.0)
-    side = np.where(count > 0, side, np.where(facing < 0, lo, hi))
-    return np.where(facing != 0, side - facing * length / 2, (lo + hi) / 2)
+    lo = [np.minimum.reduceat(c, first) for c in coords]
+    hi = [np.maximum.reduceat(c, first) for c in coords]
+    facing = [np.where(l > 0, -1, np.where(h < 0, 1, 0)) for l, h in zip(lo, hi)]
+    near = [np.where(f < 0, l, h) for f, l, h in zip(facing, lo, hi)]
+    gap = [np.where(f[owner] != 0, np.abs(c - m[owner]), np.inf) for f, c, m in zip(facing, coords, near)]
+    centres = []
+    for axis in range(2):
+        mine = (gap[axis] <= gap[1 - axis]) & (gap[axis] < OUTLIER * sigma[owner, None])
+        count = np.add.reduceat(mine.astype(float), first)
+        side = np.add.reduceat(np.where(mine, coords[axis], 0.0), first) / np.maximum(count, 1.0)
+        side = np.where(count > 0, side, near[axis])
+        centres.append(np.where(facing[axis] != 0, side - facing[axis] * size[axis] / 2,
+                                (lo[axis] + hi[axis]) / 2))
+    return centres
 
 
 def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray,
@@ -142,7 +143,9 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     x, y = c * u - s * v, s * u + c * v
     starts, last = segs.starts[candidates], segs.ends[candidates] - 1
     mid = ((segs.angle[starts] + segs.angle[last]) / 2)[:, None]
-    relative = wrap(np.arctan2(y, x) - mid[:, :, None])
+    # Corner bearings relative to the segment's middle: rotate by -mid, then no wrapping is needed.
+    cm, sm = np.cos(mid)[:, :, None], np.sin(mid)[:, :, None]
+    relative = np.arctan2(y * cm - x * sm, x * cm + y * sm)
     low, high = relative.min(axis=2), relative.max(axis=2)
     first, final = segs.angle[starts, None] - mid, segs.angle[last, None] - mid
 

@@ -64,20 +64,20 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
     member = np.full(n, -1)
     for kind in (0, 1):  # mark the returns of every aligned window of this kind (a running count of windows)
         first = start[aligned & (along == kind)]
-        count = np.zeros(n + size + 1)
-        np.add.at(count, first, 1)
-        np.add.at(count, first + size, -1)
+        count = np.bincount(first, minlength=n + size + 1) - np.bincount(first + size, minlength=n + size + 1)
         covered = np.cumsum(count)[:n + size] > 0
         ring = covered[:n].copy()
         ring[:size] |= covered[n:]  # windows running past the last return wrap round to the first
         member[ring] = kind
 
+    room = None
     for _ in range(2):  # least-squares steps from the vote's orientation, the inliers again in each frame
         room = _outer_walls(segs, member, orientation, config)
         if room is None:
             return None
         orientation = room.orientation + _rotation_correction(segs, room, config)
-    return _outer_walls(segs, member, orientation, config)
+    # The last step is a small fraction of a degree: the same inliers, the offsets hardly move.
+    return Room(float(orientation), room.offsets, room.inliers)
 
 
 def _line_windows(segs: Segments, config: PerceptionConfig):
