@@ -78,13 +78,17 @@ def _car_candidates(segs, room, column, config: PerceptionConfig) -> np.ndarray:
 
 
 def _inside(room, cars, config: PerceptionConfig) -> np.ndarray:
-    """Which cars' centres are far enough inside every wall found for their outlines not to cross it."""
+    """Which cars' fitted outlines lie inside every wall found (a piece of wall fitted as a car crosses it)."""
     if not cars:
         return np.empty(0, dtype=bool)
-    uv = room.to_room(np.array([car.centre for car in cars]))
-    reach = np.column_stack([uv, -uv])
-    limit = room.offsets - config.car_width / 2 + 3 * config.noise(np.hypot(*uv.T))[:, None]
-    return np.all(~np.isfinite(room.offsets) | (reach <= limit), axis=1)
+    half = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * (config.car_length / 2, config.car_width / 2)
+    yaw = np.array([car.yaw for car in cars])[:, None]
+    x = np.array([car.centre[0] for car in cars])[:, None] + half[:, 0] * np.cos(yaw) - half[:, 1] * np.sin(yaw)
+    y = np.array([car.centre[1] for car in cars])[:, None] + half[:, 0] * np.sin(yaw) + half[:, 1] * np.cos(yaw)
+    uv = room.to_room(np.column_stack([x.ravel(), y.ravel()])).reshape(len(cars), 4, 2)
+    reach = np.concatenate([uv, -uv], axis=2)  # corners x directions 0..3 (+u, +v, -u, -v)
+    limit = room.offsets + 3 * config.noise(np.hypot(uv[..., 0], uv[..., 1]))[..., None]
+    return np.all(~np.isfinite(room.offsets) | (reach <= limit), axis=(1, 2))
 
 
 def _rotation(angle: float) -> np.ndarray:
