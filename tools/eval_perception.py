@@ -43,7 +43,8 @@ def main() -> None:
     else:
         print(f"{summary['scans']} scans (seeds {args.first_seed}..{args.first_seed + args.scans - 1}); "
               f"statuses: {summary['statuses']}")
-        print(f"column completely hidden in {summary['column_hidden_scans']} scans")
+        print(f"column completely hidden in {summary['column_hidden_scans']} scans; status ok in "
+              f"{summary['ok_rate_column_half_visible']:.1%} of the scans with at least half of it visible")
         print(f"neighbours expected (within {RECALL_RANGE} m, at least half visible, ok scans): "
               f"{summary['expected_neighbours']}; matched within {MATCH_DISTANCE} m")
         for key, (sense, target) in TARGETS.items():

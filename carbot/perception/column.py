@@ -76,8 +76,16 @@ def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarra
     if inside[-1] - inside[0] + 1 != len(inside):
         return False  # the scan saw past something between its returns: two objects, not one column
     side = np.sign(centre)
-    off = np.abs(points - (centre - side * half)).min(axis=1)  # to the nearer facing face's line
-    on_faces = np.count_nonzero(off <= 2.5 * sigma + 0.01)
+    gaps = np.abs(points - (centre - side * half))  # to each facing face's line
+    face = np.argmin(gaps, axis=1)
+    rows = np.arange(len(points))
+    # Across a face the distance noise decides; along it the angle, which is precise: no return lies
+    # past the column's end by more than a sample's spacing.
+    along = np.abs(points[rows, 1 - face] - centre[1 - face])
+    spacing = float(np.mean(segs.distance[inside])) * segs.step
+    if np.any(along > half + 0.03 + spacing + sigma):  # the walls place the column to about sigma
+        return False
+    on_faces = np.count_nonzero(gaps[rows, face] <= 2.5 * sigma + 0.01)
     if on_faces < max(config.column_min_points, 0.8 * len(points)):
         return False
     # Standing in front of its background: past either end the surface does not go on at its depth for

@@ -3,8 +3,9 @@
 Each scan is one random scene (`carbot.world.generate.random_scene(seed)`),
 seen by its car "me" through the A1M8 model with its noise, and compared with
 the ground truth:
-- heading error, over the scans whose status is ok; and how often the status
-  is ok although the column is completely hidden (it must never be);
+- heading error, over the scans whose status is ok; how often the status
+  is ok although the column is completely hidden (it must never be), and how
+  often it is ok when at least half the column is visible (availability);
 - recall: of the cars within `RECALL_RANGE` and at least half visible, the
   share reported within `MATCH_DISTANCE` of their true centre (scans with
   status ok);
@@ -35,6 +36,8 @@ class Figures:
     statuses: Counter = field(default_factory=Counter)
     heading_errors: list = field(default_factory=list)   # degrees, ok scans
     hidden: int = 0                                      # scans with the column completely hidden
+    column_seen: int = 0                                 # scans with at least half the column visible
+    ok_when_seen: int = 0                                # ... whose status is ok
     ok_while_hidden: int = 0
     expected: int = 0                                    # cars perception must find
     found: int = 0
@@ -56,6 +59,7 @@ class Figures:
             "heading_p99_deg": float(np.percentile(h, 99)) if len(h) else None,
             "heading_max_deg": float(h.max()) if len(h) else None,
             "column_hidden_scans": self.hidden,
+            "ok_rate_column_half_visible": self.ok_when_seen / self.column_seen if self.column_seen else None,
             "ok_while_column_hidden": self.ok_while_hidden,
             "recall": self.found / self.expected if self.expected else None,
             "expected_neighbours": self.expected,
@@ -84,9 +88,13 @@ def _score(figures: Figures, seed: int, result, truth) -> None:
     figures.statuses[result.status] += 1
     hidden = truth.column_visible == 0.0
     figures.hidden += hidden
+    figures.column_seen += truth.column_visible >= 0.5
     if not result.ok:
         return
+    figures.ok_when_seen += truth.column_visible >= 0.5
     figures.ok_while_hidden += hidden
+    if hidden:
+        figures.failures.append((seed, "ok although the column is hidden"))
     error = abs(np.degrees(wrap(result.heading - truth.heading)))
     figures.heading_errors.append(error)
     if error > 3:
