@@ -34,7 +34,8 @@ def test_the_lab_scenes_give_heading_column_and_the_visible_cars(name):
         result = perceive(*scan_of(scene, seed=seed))
         assert result.status == "ok"
         assert abs(math.degrees(wrap(result.heading - truth.heading))) < 1.0
-        np.testing.assert_allclose(result.column, truth.column, atol=0.05)
+        # The column stands up to 5.7 m away here: a few returns with 1 % distance noise each.
+        np.testing.assert_allclose(result.column, truth.column, atol=0.1)
         matched(result, truth, [n for n in truth.visible_neighbours(0.5)
                                 if np.hypot(*truth.neighbours[n]) < 6.0], tolerance=0.1)
         assert {w.side for w in result.walls} >= {"north", "east"}

@@ -19,26 +19,24 @@ def figures():
     return evaluate(SCANS)
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet over these 100: seed 20 (wrong corner) is 1 of 68 ok scans")
 def test_the_heading_is_within_a_degree_and_its_99th_percentile_within_three(figures):
     summary = figures.summary()
     assert summary["heading_median_deg"] <= 1.0
     assert summary["heading_p99_deg"] <= 3.0
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet: seed 20, column hidden, another corner taken for it")
 def test_no_heading_when_the_column_is_hidden(figures):
     assert figures.hidden > 0
     assert figures.ok_while_hidden == 0
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet: recall measured 0.95 over 300 scans")
+@pytest.mark.xfail(strict=True, reason="not met yet: recall 0.950 over 1000 scans (tools/eval_perception.py)")
 def test_recall_of_cars_within_6_m_and_half_visible(figures):
     assert figures.summary()["recall"] >= 0.98
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet: ghosts in 0.25 of ok scans over 300 (boxes partly hidden, "
-                                       "people's legs)")
+@pytest.mark.xfail(strict=True, reason="not met yet: ghosts in 0.228 of ok scans over 1000 (boxes partly "
+                                       "hidden, people's legs; docs/perception.md)")
 def test_ghosts_in_at_most_one_scan_in_a_hundred(figures):
     assert figures.summary()["ghost_scan_rate"] <= 0.01
 
