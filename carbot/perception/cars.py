@@ -59,7 +59,7 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     first = np.concatenate([[0], np.cumsum(sizes)[:-1]])  # each segment's first row in `index`
     owner = np.repeat(np.arange(len(candidates)), sizes)
     xy = segs.xy[index]
-    sigma = config.noise(segs.distance[starts + sizes // 2]) + FIT_FLOOR  # per segment
+    sigma = segs.sigma[starts + sizes // 2] + FIT_FLOOR  # per segment
     size = np.array([config.car_length, config.car_width])
 
     # Every yaw of the grid; a parabola through the best and its two neighbours gives the yaw between,
@@ -81,8 +81,8 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
 
     car = ((residual[rows, best] <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
            & (coverage[rows, best] >= MIN_COVERAGE))
-    cars = [CarFit(centres[row], float(wrap(_YAW[best[row]] + shift[row] * YAW_STEP)), int(sizes[row]))
-            for row in np.flatnonzero(car)]
+    yaws = wrap(_YAW[best] + shift * YAW_STEP)
+    cars = [CarFit(centres[row], float(yaws[row]), int(sizes[row])) for row in np.flatnonzero(car)]
     return _merge_duplicates(cars, config)
 
 

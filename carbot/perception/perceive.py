@@ -47,12 +47,14 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
     cars = find_cars(segs, _car_candidates(segs, room, column, config), config)
     cars = [car for car, inside in zip(cars, _inside(room, cars, config)) if inside]
     neighbours = []
-    for car in cars:
-        x, y = to_global @ car.centre
-        distance_ = float(np.hypot(x, y))
-        if distance_ <= config.neighbour_range:
-            neighbours.append(Neighbour(float(x), float(y), distance_, float(np.arctan2(y, x)),
-                                        float(wrap(car.yaw + heading)), car.points))
+    if cars:
+        where = np.array([car.centre for car in cars]) @ to_global.T
+        distances = np.hypot(where[:, 0], where[:, 1])
+        bearings = np.arctan2(where[:, 1], where[:, 0])
+        yaws = wrap(np.array([car.yaw for car in cars]) + heading)
+        neighbours = [Neighbour(float(x), float(y), float(r), float(b), float(yaw), car.points)
+                      for car, (x, y), r, b, yaw in zip(cars, where, distances, bearings, yaws)
+                      if r <= config.neighbour_range]
     walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), len(room.inliers[k]))
                   for k in range(4) if np.isfinite(room.offsets[k]))
     return Perception("ok", float(heading), (float(cx), float(cy)), tuple(neighbours), walls, n)
@@ -61,7 +63,7 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
 def _car_candidates(segs, room, column, config: PerceptionConfig) -> np.ndarray:
     """Segments that could be a car: enough returns, compact, near enough, off the walls, not the column."""
     uv = room.to_room(segs.xy)
-    sigma = config.noise(segs.distance)
+    sigma = segs.sigma
     on_wall = np.zeros(len(segs.distance), dtype=bool)
     for k in np.flatnonzero(np.isfinite(room.offsets)):
         # On the wall's line, or beyond it (a car is inside the room): a piece of wall between two objects.

@@ -43,7 +43,8 @@ class Segments:
     label: np.ndarray
     before: np.ndarray
     after: np.ndarray
-    step: float  # the typical angle between two samples (rad)
+    sigma: np.ndarray  # each return's distance noise (m), from the config's model
+    step: float        # the typical angle between two samples (rad)
 
     @property
     def sizes(self) -> np.ndarray:
@@ -82,4 +83,4 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     last = ends - 1
     after = np.where(gap_missing[last], np.inf, distance[ends % n])
     before = np.where(gap_missing[starts - 1], np.inf, distance[starts - 1])
-    return Segments(angle, distance, xy, starts, ends, label, before, after, step)
+    return Segments(angle, distance, xy, starts, ends, label, before, after, config.noise(distance), step)

@@ -100,7 +100,7 @@ def _line_windows(segs: Segments, config: PerceptionConfig):
     cxx, cyy, cxy = sxx / size - mx * mx, syy / size - my * my, sxy / size - mx * my
     spread = np.hypot(cxx - cyy, 2 * cxy) / 2
     major, minor = (cxx + cyy) / 2 + spread, (cxx + cyy) / 2 - spread
-    sigma = config.noise(segs.distance[(start + size // 2) % n])
+    sigma = segs.sigma[(start + size // 2) % n]
     angle = np.concatenate([segs.angle, segs.angle[:size - 1] + 2 * np.pi])
     contiguous = angle[start + size - 1] - angle[start] <= (size + 1) * segs.step
     straight = contiguous & (np.sqrt(np.maximum(minor, 0.0)) < 2.5 * sigma) & (major > 0)
@@ -135,7 +135,7 @@ def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config:
     """The outermost line of aligned returns in each of the room frame's four directions."""
     c, s = np.cos(orientation), np.sin(orientation)
     uv = segs.xy @ np.array([[c, -s], [s, c]])
-    sigma = config.noise(segs.distance)
+    sigma = segs.sigma
     offsets = np.full(4, np.nan)
     inliers: list[np.ndarray] = []
     for k in range(4):
@@ -185,7 +185,7 @@ def _rotation_correction(segs: Segments, room: Room, config: PerceptionConfig) -
     for k, idx in enumerate(room.inliers):
         if len(idx) < 2:
             continue
-        w = 1.0 / config.noise(segs.distance[idx]) ** 2
+        w = 1.0 / segs.sigma[idx] ** 2
         u, v = uv[idx, 0], uv[idx, 1]
         u = u - (w @ u) / w.sum()
         v = v - (w @ v) / w.sum()
