@@ -151,7 +151,9 @@ def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config:
         offset = float(np.mean(coordinate[close]))
         close = candidates[np.abs(coordinate[candidates] - offset) < 0.02 + 3 * sigma[candidates]]
         along = uv[close, 1 - axis]
-        if len(close) < config.wall_min_points or np.ptp(along) < MIN_WALL_LENGTH:
+        # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
+        beyond = np.count_nonzero(coordinate > offset + 0.1 + 3 * sigma)
+        if len(close) < config.wall_min_points or np.ptp(along) < MIN_WALL_LENGTH or beyond >= config.wall_min_points:
             inliers.append(np.empty(0, dtype=int))
             continue
         offsets[k] = float(np.mean(coordinate[close]))  # the inliers are within the noise: no outliers left
