@@ -30,7 +30,7 @@ from carbot.angles import wrap
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.segment import Segments
 
-YAW_STEP = np.radians(3.0)
+YAW_STEP = np.radians(5.0)
 _YAW = np.arange(0.0, np.pi, YAW_STEP)
 _CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
 FIT_FLOOR = 0.01       # m added to the noise: the yaw grid and a car's rounded corners
