@@ -25,6 +25,7 @@ from carbot.perception.segment import Segments
 WINDOW_ANGLE = np.radians(4.0)  # a local line window spans about this angle...
 MIN_WINDOW = 5                   # ...and at least this many returns
 VOTE_BIN = np.radians(1.0)
+_SMOOTH = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
 ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
 WALL_BIN = 0.10         # m: histogram bin of line offsets
 MIN_WALL_LENGTH = 0.5   # m of wall seen, at least
@@ -122,7 +123,8 @@ def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
     folded = np.mod(direction, np.pi / 2)
     weight = np.log1p(precision)  # precise windows count more, but no single one decides
     votes = np.bincount((folded / VOTE_BIN).astype(int) % bins, weights=weight, minlength=bins)
-    smooth = votes + np.roll(votes, 1) + np.roll(votes, -1) + 0.5 * (np.roll(votes, 2) + np.roll(votes, -2))
+    # Smoothed over +-2 bins, round the circle (the votes are modulo 90°).
+    smooth = np.convolve(np.concatenate([votes[-2:], votes, votes[:2]]), _SMOOTH, mode="valid")
     peak = (np.argmax(smooth) + 0.5) * VOTE_BIN
     near = np.abs(wrap(4 * (folded - peak)) / 4) < 3 * VOTE_BIN
     if not near.any():
