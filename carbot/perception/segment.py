@@ -52,6 +52,7 @@ class Segments:
 
 
 def segment(points: Points, config: PerceptionConfig) -> Segments:
+    """Cut the scan (Points sorted by angle) into segments, round the full circle."""
     n = len(points)
     angle, distance, xy = points.angle, points.distance, points.xy
     # Gap from each point to the next, the last wrapping round to the first.
@@ -63,24 +64,22 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     spacing = near * gap_angle
     threshold = (3.0 * np.sqrt(2.0) * config.noise(near) + spacing
                  + np.minimum(SLANT_FACTOR * spacing, SLANT_ALLOWANCE))
-    cut = (gap > threshold) | (gap_angle > MISSING_STEPS * max(step, 1e-6))
+    missing = gap_angle > MISSING_STEPS * max(step, 1e-6)
+    cut = (gap > threshold) | missing
 
     if cut.any():
-        # Roll so that the first point starts a segment; angles stay increasing.
+        # Roll so that the first point starts a segment; angles past the wrap go on above 2 pi.
         first = int(np.flatnonzero(cut)[-1] + 1) % n
         order = np.roll(np.arange(n), -first)
-        angle = np.where(order < first, angle[order] + TWO_PI, angle[order]) if first else angle
-        distance, xy, cut, gap_missing = distance[order], xy[order], cut[order], (
-            gap_angle > MISSING_STEPS * max(step, 1e-6))[order]
+        angle = np.where(order < first, angle[order] + TWO_PI, angle[order])
+        distance, xy, cut, missing = distance[order], xy[order], cut[order], missing[order]
         ends = np.flatnonzero(cut) + 1
     else:  # one surface all round: a single segment
-        gap_missing = np.zeros(n, dtype=bool)
         ends = np.array([n])
     starts = np.concatenate([[0], ends[:-1]])
     label = np.repeat(np.arange(len(starts)), ends - starts)
 
     # The returns just outside each segment, inf across a gap of missing samples.
-    last = ends - 1
-    after = np.where(gap_missing[last], np.inf, distance[ends % n])
-    before = np.where(gap_missing[starts - 1], np.inf, distance[starts - 1])
+    after = np.where(missing[ends - 1], np.inf, distance[ends % n])
+    before = np.where(missing[starts - 1], np.inf, distance[starts - 1])
     return Segments(angle, distance, xy, starts, ends, label, before, after, config.noise(distance), step)
