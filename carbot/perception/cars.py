@@ -149,12 +149,16 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     low, high = relative.min(axis=2), relative.max(axis=2)
     first, final = segs.angle[starts, None] - mid, segs.angle[last, None] - mid
 
-    # Free end: the scan sees past it there, through where the outline would be.
+    # Free end: the scan sees past it there, through where the outline would be; or a run of samples
+    # without returns (nothing within range) follows, from the next sample's angle on.
     n = len(segs.angle)
+    gap_before, gap_after = np.isinf(segs.before[candidates])[:, None], np.isinf(segs.after[candidates])[:, None]
     before = np.where(starts > 0, segs.angle[starts - 1], segs.angle[-1] - 2 * np.pi)[:, None] - mid
     after = np.where(last + 1 < n, segs.angle[(last + 1) % n], segs.angle[0] + 2 * np.pi)[:, None] - mid
-    free_before = _free(segs, starts, (starts - 1) % n, centre, size, sigma, yaw)
-    free_after = _free(segs, last, (last + 1) % n, centre, size, sigma, yaw)
+    before = np.where(gap_before, first - segs.step, before)
+    after = np.where(gap_after, final + segs.step, after)
+    free_before = gap_before | _free(segs, starts, (starts - 1) % n, centre, size, sigma, yaw)
+    free_after = gap_after | _free(segs, last, (last + 1) % n, centre, size, sigma, yaw)
     # The silhouette must hold its own returns' angles (they are precise), and may reach a little past a
     # free end's return (a beam is 0.6° wide and may see the edge's mixed depth), no more.
     short = np.maximum(low - first, final - high)
