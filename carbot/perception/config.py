@@ -26,7 +26,7 @@ class PerceptionConfig:
     min_car_points: int = setting(3, minimum=2, doc="fewest returns that make a car")
     neighbour_range: float = setting(8.0, above=0.0, doc="cars farther than this (m) are not reported")
     wall_min_points: int = setting(5, minimum=3, doc="fewest returns that make a wall")
-    column_min_points: int = setting(2, minimum=1, doc="fewest returns that make the column")
+    column_min_points: int = setting(3, minimum=1, doc="fewest returns that make the column")
 
     def __post_init__(self) -> None:
         if self.range_min >= self.range_max:
