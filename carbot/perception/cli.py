@@ -56,7 +56,7 @@ def _lines(path: str):
 def _parse(line: str, where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One scan line -> (quality, angle_deg, distance_mm); a line that is no scan is a UserError."""
     try:
-        scan = json.loads(line)
+        scan = json.loads(line.strip())
     except json.JSONDecodeError as exc:
         raise UserError(f"{where}: not JSON ({exc.msg} at column {exc.colno})") from None
     points = scan.get("points") if isinstance(scan, dict) else None
