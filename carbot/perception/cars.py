@@ -16,8 +16,9 @@ The yaw of least cost wins; a segment whose best fit still leaves returns off
 the outline (a round bin, a curved leg), or overhangs a free end (a chair
 leg, a person's leg, a post: too narrow for any car seen whole), or is longer
 than a car, is clutter; so is one covering less than `MIN_COVERAGE` of the
-fitted car's silhouette: a small piece beside an object that hides the rest
-could be anything, and a car at least half visible covers more.
+fitted car's silhouette (a small piece beside an object that hides the rest
+could be anything, and a car at least half visible covers more), and one the
+scan sees past at neither end (a piece between two things in front of it).
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     centres = np.einsum("ck,ckd->cd", weights, body)
 
     car = ((residual[rows, best] <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
-           & (coverage[rows, best] >= MIN_COVERAGE))
+           & (coverage[rows, best] >= MIN_COVERAGE) & _seen_past(segs, candidates, sigma))
     yaws = wrap(_YAW[best] + shift * YAW_STEP)
     cars = [CarFit(centres[row], float(yaws[row]), int(sizes[row])) for row in np.flatnonzero(car)]
     return _merge_duplicates(cars, config)
@@ -189,6 +190,14 @@ def _free(segs: Segments, end: np.ndarray, outside: np.ndarray, centre, size: np
         far = np.minimum(far, np.fmax(t1, t2))
     crosses = (near <= far) & (far > 0)
     return crosses & (segs.distance[outside, None] > near + OUTLIER * sigma[:, None])
+
+
+def _seen_past(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """Whether the scan sees past at least one end of each segment: a car at least half visible shows
+    one of its silhouette's edges; a piece of something between two objects in front of it shows none."""
+    starts, last = segs.starts[candidates], segs.ends[candidates] - 1
+    margin = 3 * np.sqrt(2) * sigma
+    return (segs.before[candidates] > segs.distance[starts] + margin) | (segs.after[candidates] > segs.distance[last] + margin)
 
 
 def _merge_duplicates(cars: list[CarFit], config: PerceptionConfig) -> list[CarFit]:
