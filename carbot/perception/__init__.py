@@ -16,5 +16,7 @@ from carbot.perception.config import PerceptionConfig
 from carbot.perception.perceive import perceive
 from carbot.perception.result import STATUSES, Neighbour, Perception, Wall
 from carbot.perception.scan import body_frame
+from carbot.perception.tracking import HeadingTracker
 
-__all__ = ["STATUSES", "Neighbour", "Perception", "PerceptionConfig", "Wall", "body_frame", "perceive"]
+__all__ = ["STATUSES", "HeadingTracker", "Neighbour", "Perception", "PerceptionConfig", "Wall", "body_frame",
+           "perceive"]

@@ -14,6 +14,7 @@ STATUSES = {
     "no_walls": "no two straight walls of a rectangular room are seen",
     "no_column": "the walls are seen, but the reference column is in none of the room's corners",
     "walls_ambiguous": "the column would fit in more than one corner: north cannot be told",
+    "heading_jump": "the heading jumped away from the last scans' (HeadingTracker): an outlier, rejected",
 }
 
 
