@@ -127,3 +127,24 @@ def test_the_defaults_are_design_section_1():
     assert (config.car_length, config.car_width, config.column_size) == (0.45, 0.30, 0.30)
     assert (config.column_from_north, config.column_from_east) == (0.50, 0.50)
     assert (config.range_min, config.range_max, config.mount_yaw) == (0.15, 12.0, 0.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.floats(allow_nan=True, allow_infinity=True, width=32),
+                          st.floats(allow_nan=True, allow_infinity=True, width=32),
+                          st.integers(0, 63)), max_size=400))
+def test_no_scan_whatever_its_numbers_raises(samples):
+    angle, distance, quality = (np.array(column, dtype=float) for column in zip(*samples)) if samples else ([], [], [])
+    assert perceive(angle, distance, quality).status in STATUSES
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 10_000), st.integers(20, 800))
+def test_no_room_like_scan_raises(seed, samples):
+    # Plausible but odd scans: few, clustered, repeated angles, a wall or two, a box.
+    rng = np.random.default_rng(seed)
+    angle = np.sort(rng.choice([rng.uniform(-np.pi, np.pi, samples), np.round(rng.uniform(-1, 1, samples), 1)]))
+    walls = 1.0 / np.maximum(np.abs(np.cos(angle)), 0.1)
+    distance = rng.choice([np.full(samples, 2.0), rng.uniform(0.1, 13, samples), walls])
+    quality = rng.integers(0, 2, samples) * 15
+    assert perceive(angle, distance, quality).status in STATUSES
