@@ -197,7 +197,8 @@ def _seen_past(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> np.
     one of its silhouette's edges; a piece of something between two objects in front of it shows none."""
     starts, last = segs.starts[candidates], segs.ends[candidates] - 1
     margin = 3 * np.sqrt(2) * sigma
-    return (segs.before[candidates] > segs.distance[starts] + margin) | (segs.after[candidates] > segs.distance[last] + margin)
+    past_first = segs.before[candidates] > segs.distance[starts] + margin
+    return past_first | (segs.after[candidates] > segs.distance[last] + margin)
 
 
 def _merge_duplicates(cars: list[CarFit], config: PerceptionConfig) -> list[CarFit]:

@@ -21,7 +21,8 @@ class PerceptionConfig:
     range_max: float = setting(12.0, above=0.0, doc="farther returns are ignored (m)")
     near_range: float = setting(1.5, minimum=0.0, doc="below this distance (m) the noise is near_noise")
     near_noise: float = setting(0.0005, minimum=0.0, doc="standard deviation of a distance below near_range (m)")
-    far_noise: float = setting(0.01, minimum=0.0, doc="standard deviation beyond near_range, a fraction of the distance")
+    far_noise: float = setting(0.01, minimum=0.0,
+                               doc="standard deviation beyond near_range, a fraction of the distance")
     min_points: int = setting(20, minimum=1, doc="fewer valid returns than this: too_few_points")
     min_car_points: int = setting(3, minimum=2, doc="fewest returns that make a car")
     neighbour_range: float = setting(8.0, above=0.0, doc="cars farther than this (m) are not reported")

@@ -16,7 +16,8 @@ from carbot.perception.result import Perception, failed
 
 class HeadingTracker:
     def __init__(self, max_jump: float = 0.17, confirm: int = 3):
-        """`max_jump`: the most (rad) a heading may differ from the expected one; `confirm`: scans to believe a new one."""
+        """`max_jump`: the most (rad) a heading may differ from the expected one;
+        `confirm`: how many scans in a row must agree on a new heading to believe it."""
         self.max_jump = max_jump
         self.confirm = confirm
         self.heading: float | None = None   # the heading believed, after the last update
