@@ -182,22 +182,21 @@ def _rotation_correction(segs: Segments, room: Room, config: PerceptionConfig) -
     """The small rotation (rad) that makes the walls' inliers straightest, by weighted least squares.
 
     Rotating the frame by d moves a return on a wall of constant v to
-    v - d·u, and one on a wall of constant u to u + d·v.
+    v - d·u, and one on a wall of constant u to u + d·v. All walls at once:
+    each return is centred on its own wall's weighted mean.
     """
-    uv = room.to_room(segs.xy)
-    numerator = denominator = 0.0
-    for k, idx in enumerate(room.inliers):
-        if len(idx) < 2:
-            continue
-        w = 1.0 / segs.sigma[idx] ** 2
-        u, v = uv[idx, 0], uv[idx, 1]
-        u = u - (w @ u) / w.sum()
-        v = v - (w @ v) / w.sum()
-        wu = w * u
-        if k % 2:  # across +v or -v: a wall of constant v
-            numerator += wu @ v
-            denominator += wu @ u
-        else:
-            numerator -= wu @ v
-            denominator += (w * v) @ v
-    return numerator / denominator if denominator > 0 else 0.0
+    sizes = [len(idx) for idx in room.inliers]
+    if sum(sizes) < 2:
+        return 0.0
+    idx = np.concatenate(room.inliers)
+    wall = np.repeat(np.arange(4), sizes)
+    uv = room.to_room(segs.xy[idx])
+    w = 1.0 / segs.sigma[idx] ** 2
+    total = np.bincount(wall, weights=w, minlength=4)
+    mean_u = np.bincount(wall, weights=w * uv[:, 0], minlength=4) / np.maximum(total, 1e-12)
+    mean_v = np.bincount(wall, weights=w * uv[:, 1], minlength=4) / np.maximum(total, 1e-12)
+    u, v = uv[:, 0] - mean_u[wall], uv[:, 1] - mean_v[wall]
+    constant_v = wall % 2 == 1  # walls across +v or -v
+    numerator = np.sum(np.where(constant_v, w * u * v, -w * u * v))
+    denominator = np.sum(np.where(constant_v, w * u * u, w * v * v))
+    return float(numerator / denominator) if denominator > 0 else 0.0
