@@ -3,7 +3,9 @@
     python tools/bench_perception.py [--scene room10x8] [--car a] [--samples 360 1500] [--repeats 300]
 
 Prints the median time of `perceive` on one revolution of each size (the
-scan is made once by the world's A1M8 model; only perception is timed):
+scan is made once by the world's A1M8 model; only perception is timed; the
+first revolution, by seed, in which the whole pipeline runs to status ok,
+so that the car fits are timed too):
 wall-clock time, and the process's CPU time, which other jobs sharing the
 machine's cores disturb less.
 """
@@ -46,12 +48,16 @@ def main() -> None:
         # A revolution of exactly `samples` samples: the rate that gives them, no rate wander.
         rate = A1M8Config().sample_rate_hz / samples
         sensor = A1M8(load(A1M8Config, {"rate_hz": rate, "rate_jitter": 0.0}, source="bench"))
-        raw = sensor.revolution(scene, args.car, np.random.default_rng(0))
-        angle, distance = body_frame(raw.angle_deg, raw.distance_mm)
-        result = perceive(angle, distance, raw.quality)
+        for seed in range(100):
+            raw = sensor.revolution(scene, args.car, np.random.default_rng(seed))
+            angle, distance = body_frame(raw.angle_deg, raw.distance_mm)
+            result = perceive(angle, distance, raw.quality)
+            if result.ok:
+                break
         wall, cpu = median_seconds(lambda: perceive(angle, distance, raw.quality), args.repeats)
         print(f"{args.scene}, {len(scene.car_names)} cars, {len(raw)} samples: median {wall * 1e3:.2f} ms "
-              f"per scan (CPU {cpu * 1e3:.2f} ms); status {result.status}, {len(result.neighbours)} neighbours")
+              f"per scan (CPU {cpu * 1e3:.2f} ms); seed {seed}, status {result.status}, "
+              f"{len(result.neighbours)} neighbours")
 
 
 if __name__ == "__main__":
