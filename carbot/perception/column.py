@@ -1,0 +1,116 @@
+"""The reference column, and from it which wall is north.
+
+The column stands `column_from_north` from the north wall and
+`column_from_east` from the east wall, east being north turned clockwise by
+90°. Each of the room frame's four directions is tried as north: the walls
+found then say where the column would be, and the returns inside that square
+(the column is a compact object standing in front of the corner, 0.35 m
+clear of both walls by default) say whether it is there. Exactly one corner
+holds it; none seen is `no_column`, two is `walls_ambiguous`. The returns
+must lie on the faces the column turns to the lidar and span a good part of
+its silhouette: a car or a box standing about where the column would be in
+another corner does not pass for it.
+
+The column's centre is then fitted to the faces the lidar sees: a face's
+position is the median of its returns, the centre half a side behind it; a
+face with no returns keeps the position the walls predict.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from carbot.perception.config import PerceptionConfig
+from carbot.perception.segment import Segments
+from carbot.perception.walls import Room
+
+_AXES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # room frame directions k = 0..3
+MAX_TOLERANCE = 0.12  # m: the square searched is never grown by more, so walls behind stay out
+MIN_COVERAGE = 0.4    # the least share of the column's silhouette (in angle) its returns must span
+
+
+@dataclass(frozen=True, eq=False)
+class Column:
+    north: int             # the room frame direction (0..3) that is north
+    centre: np.ndarray     # room frame (m)
+    members: np.ndarray    # indices of its returns
+
+
+def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column | str:
+    """The column, or the status saying why it cannot be told: 'no_column' or 'walls_ambiguous'."""
+    uv = room.to_room(segs.xy)
+    half = config.column_size / 2
+    found = []
+    for north in range(4):
+        east = (north - 1) % 4
+        if not (np.isfinite(room.offsets[north]) and np.isfinite(room.offsets[east])):
+            continue
+        centre = ((room.offsets[north] - config.column_from_north) * _AXES[north]
+                  + (room.offsets[east] - config.column_from_east) * _AXES[east])
+        sigma = float(config.noise(np.array(np.hypot(*centre))))
+        tolerance = min(2 * sigma, MAX_TOLERANCE) + 0.02
+        inside = np.flatnonzero(np.all(np.abs(uv - centre) <= half + tolerance, axis=1))
+        if len(inside) < config.column_min_points:
+            continue
+        fitted = _fit(uv[inside], centre, half)
+        if _looks_like_the_column(segs, uv[inside], inside, fitted, half, sigma, config):
+            found.append(Column(north, fitted, inside))
+    if not found:
+        return "no_column"
+    if len(found) > 1:
+        return "walls_ambiguous"
+    return found[0]
+
+
+def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarray, centre: np.ndarray,
+                           half: float, sigma: float, config: PerceptionConfig) -> bool:
+    """The returns lie on the column's faces that face the lidar, cover enough of its silhouette, and
+    the surface stops at its edges.
+
+    A piece of clutter or a car that happens to stand where the column would
+    be in another corner has returns off those faces, too few of them, or
+    goes on beyond the square.
+    """
+    if inside[-1] - inside[0] + 1 != len(inside):
+        return False  # the scan saw past something between its returns: two objects, not one column
+    side = np.sign(centre)
+    gaps = np.abs(points - (centre - side * half))  # to each facing face's line
+    face = np.argmin(gaps, axis=1)
+    rows = np.arange(len(points))
+    # Across a face the distance noise decides; along it the angle, which is precise: no return lies
+    # past the column's end by more than a sample's spacing.
+    along = np.abs(points[rows, 1 - face] - centre[1 - face])
+    spacing = float(np.mean(segs.distance[inside])) * segs.step
+    if np.any(along > half + 0.03 + spacing + sigma):  # the walls place the column to about sigma
+        return False
+    on_faces = np.count_nonzero(gaps[rows, face] <= 2.5 * sigma + 0.01)
+    if on_faces < max(config.column_min_points, 0.8 * len(points)):
+        return False
+    # Standing in front of its background: past either end the surface does not go on at its depth for
+    # two more returns (one may be a mixed pixel, at any depth in between).
+    n = len(segs.distance)
+    same_depth = min(0.1 + 3 * np.sqrt(2) * sigma, 0.25)
+    for end, step in ((inside[0], -1), (inside[-1], 1)):
+        beyond = segs.distance[(end + step * np.arange(1, 3)) % n]
+        if np.all(np.abs(beyond - segs.distance[end]) < same_depth):
+            return False
+    corners = centre + half * np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])
+    bearing = np.arctan2(corners[:, 1], corners[:, 0])
+    width = np.ptp(np.unwrap(bearing))
+    seen = np.ptp(np.unwrap(segs.angle[inside] - segs.angle[inside[0]])) + segs.step
+    return seen >= MIN_COVERAGE * width
+
+
+def _fit(points: np.ndarray, predicted: np.ndarray, half: float) -> np.ndarray:
+    """The centre from the visible faces: each face's median position, half a side further away."""
+    centre = predicted.copy()
+    side = np.sign(predicted)  # the visible face on each axis is the one nearer the lidar
+    # Each return belongs to the face it is nearer to (distance to the face's line).
+    gaps = np.abs(points - (predicted - side * half))
+    on_face = [gaps[:, 0] <= gaps[:, 1], gaps[:, 1] < gaps[:, 0]]
+    for axis in range(2):
+        if on_face[axis].any() and abs(predicted[axis]) > half:
+            centre[axis] = np.median(points[on_face[axis], axis]) + side[axis] * half
+    return centre

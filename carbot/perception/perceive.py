@@ -1,0 +1,98 @@
+"""One scan -> heading, column, walls and neighbours: the pipeline.
+
+prepare (valid returns, sorted) -> segment -> walls (room orientation) ->
+column (which wall is north) -> heading -> cars (outline fits) -> global frame.
+Every failure on the way is a status, never an exception.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from carbot.angles import wrap
+from carbot.perception.cars import find_cars
+from carbot.perception.column import find_column
+from carbot.perception.config import PerceptionConfig
+from carbot.perception.result import Neighbour, Perception, Wall, failed
+from carbot.perception.scan import prepare
+from carbot.perception.segment import segment
+from carbot.perception.walls import find_walls
+
+_DEFAULT = PerceptionConfig()
+_SIDES = ("north", "west", "south", "east")  # counter-clockwise from north
+
+
+def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -> Perception:
+    """Perceive one scan given in the body frame: angle (rad, CCW), distance (m), quality (0 = no return)."""
+    config = config or _DEFAULT
+    points = prepare(angle, distance, quality, config)
+    if isinstance(points, str):
+        return failed(points)
+    n = len(points)
+    segs = segment(points, config)
+    room = find_walls(segs, config)
+    if room is None:
+        return failed("no_walls", n)
+    column = find_column(segs, room, config)
+    if isinstance(column, str):
+        return failed(column, n)
+
+    # North is room direction `column.north`: body angle orientation + north * 90°.
+    north = room.orientation + column.north * np.pi / 2
+    heading = wrap(np.pi / 2 - north)
+    # Body frame -> global frame is a rotation by the heading; room frame -> global by heading + orientation.
+    to_global = _rotation(heading)
+    cx, cy = _rotation(heading + room.orientation) @ column.centre
+
+    cars = find_cars(segs, _car_candidates(segs, room, column, config), config)
+    cars = [car for car, inside in zip(cars, _inside(room, cars, config)) if inside]
+    neighbours = []
+    if cars:
+        where = np.array([car.centre for car in cars]) @ to_global.T
+        distances = np.hypot(where[:, 0], where[:, 1])
+        bearings = np.arctan2(where[:, 1], where[:, 0])
+        yaws = wrap(np.array([car.yaw for car in cars]) + heading)
+        neighbours = [Neighbour(float(x), float(y), float(r), float(b), float(yaw), car.points)
+                      for car, (x, y), r, b, yaw in zip(cars, where, distances, bearings, yaws)
+                      if r <= config.neighbour_range]
+    walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), len(room.inliers[k]))
+                  for k in range(4) if np.isfinite(room.offsets[k]))
+    return Perception("ok", float(heading), (float(cx), float(cy)), tuple(neighbours), walls, n)
+
+
+def _car_candidates(segs, room, column, config: PerceptionConfig) -> np.ndarray:
+    """Segments that could be a car: enough returns, compact, near enough, off the walls, not the column."""
+    uv = room.to_room(segs.xy)
+    sigma = segs.sigma
+    on_wall = np.zeros(len(segs.distance), dtype=bool)
+    for k in np.flatnonzero(np.isfinite(room.offsets)):
+        # On the wall's line, or beyond it (a car is inside the room): a piece of wall between two objects.
+        axis, sign = k % 2, (1.0 if k < 2 else -1.0)
+        on_wall |= sign * uv[:, axis] > room.offsets[k] - 3 * sigma - 0.03
+    on_wall[column.members] = True  # the column's returns are no car either
+    wall_share = np.bincount(segs.label, weights=on_wall, minlength=len(segs.starts)) / segs.sizes
+    span = np.hypot(*(segs.xy[segs.ends - 1] - segs.xy[segs.starts]).T)
+    closest = np.minimum.reduceat(segs.distance, segs.starts)
+    diagonal = np.hypot(config.car_length, config.car_width)
+    keep = ((segs.sizes >= config.min_car_points) & (span <= diagonal + 0.2) & (wall_share < 0.5)
+            & (closest <= config.neighbour_range + config.car_length))
+    return np.flatnonzero(keep)
+
+
+def _inside(room, cars, config: PerceptionConfig) -> np.ndarray:
+    """Which cars' fitted outlines lie inside every wall found (a piece of wall fitted as a car crosses it)."""
+    if not cars:
+        return np.empty(0, dtype=bool)
+    half = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * (config.car_length / 2, config.car_width / 2)
+    yaw = np.array([car.yaw for car in cars])[:, None]
+    x = np.array([car.centre[0] for car in cars])[:, None] + half[:, 0] * np.cos(yaw) - half[:, 1] * np.sin(yaw)
+    y = np.array([car.centre[1] for car in cars])[:, None] + half[:, 0] * np.sin(yaw) + half[:, 1] * np.cos(yaw)
+    uv = room.to_room(np.column_stack([x.ravel(), y.ravel()])).reshape(len(cars), 4, 2)
+    reach = np.concatenate([uv, -uv], axis=2)  # corners x directions 0..3 (+u, +v, -u, -v)
+    limit = room.offsets + 3 * config.noise(np.hypot(uv[..., 0], uv[..., 1]))[..., None]
+    return np.all(~np.isfinite(room.offsets) | (reach <= limit), axis=(1, 2))
+
+
+def _rotation(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])

@@ -1,0 +1,202 @@
+"""The room's walls: its orientation, and the outermost wall in each of its four directions.
+
+A rectangular room's walls are all parallel or perpendicular, so their
+direction is known modulo 90°. Every short run of returns (a window of
+neighbours spanning a few degrees) that lies on a straight line votes for
+its direction modulo 90°, weighted by how precisely it gives it; the peak of
+the votes is the room's orientation, robust to clutter and cars, which are
+short and point anywhere. Windows along that orientation are wall
+candidates; along each of the four directions the wall is the outermost line
+with enough returns (nothing is seen beyond a wall). Each wall's offset is the
+mean of its inliers, and the orientation is refined by least squares over
+all the walls' inliers jointly (a rotation that makes every wall straightest).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from carbot.angles import wrap
+from carbot.perception.config import PerceptionConfig
+from carbot.perception.segment import Segments
+
+WINDOW_ANGLE = np.radians(4.0)  # a local line window spans about this angle...
+MIN_WINDOW = 5                   # ...and at least this many returns
+VOTE_BIN = np.radians(1.0)
+_SMOOTH = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
+ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
+WALL_BIN = 0.10         # m: histogram bin of line offsets
+MIN_WALL_LENGTH = 0.5   # m of wall seen, at least
+
+
+@dataclass(frozen=True, eq=False)
+class Room:
+    """The room frame: u along `orientation` (body frame, rad), v 90° CCW from it.
+
+    `offsets[k]` is the distance (m) from the lidar to the wall in direction
+    orientation + k·90° (k = 0..3), NaN where none was found; `inliers[k]` the
+    indices of its returns.
+    """
+
+    orientation: float
+    offsets: np.ndarray
+    inliers: tuple[np.ndarray, ...]
+
+    def to_room(self, xy: np.ndarray) -> np.ndarray:
+        c, s = np.cos(self.orientation), np.sin(self.orientation)
+        return xy @ np.array([[c, -s], [s, c]])
+
+
+def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
+    """The room frame and its walls, or None if no straight walls are seen."""
+    window = _line_windows(segs, config)
+    if window is None:
+        return None
+    start, direction, precision, size = window
+    orientation = _vote(direction, precision)
+    if orientation is None:
+        return None
+    aligned = np.abs(wrap(4 * (direction - orientation)) / 4) < ALIGN_TOLERANCE + 2 / np.sqrt(precision)
+    # Which points lie in an aligned window, and which way that window runs (0: along u, 1: along v).
+    along = np.round(wrap(2 * (direction - orientation)) / np.pi).astype(int) % 2
+    n = len(segs.distance)
+    member = np.full(n, -1)
+    for kind in (0, 1):  # mark the returns of every aligned window of this kind (a running count of windows)
+        first = start[aligned & (along == kind)]
+        count = np.bincount(first, minlength=n + size + 1) - np.bincount(first + size, minlength=n + size + 1)
+        covered = np.cumsum(count)[:n + size] > 0
+        ring = covered[:n].copy()
+        ring[:size] |= covered[n:]  # windows running past the last return wrap round to the first
+        member[ring] = kind
+
+    room = None
+    for _ in range(2):  # least-squares steps from the vote's orientation, the inliers again in each frame
+        room = _outer_walls(segs, member, orientation, config)
+        if room is None:
+            return None
+        orientation = room.orientation + _rotation_correction(segs, room, config)
+    # The last step is a small fraction of a degree: the same inliers, the offsets hardly move.
+    return Room(float(orientation), room.offsets, room.inliers)
+
+
+def _line_windows(segs: Segments, config: PerceptionConfig):
+    """Windows of consecutive returns lying on a line: (first index, direction, 1/variance of it, size).
+
+    Windows run across segment cuts (the scan wraps round too): a wall seen
+    at a slant far away is cut into short segments, but its returns still lie
+    on a line, while a window across a real jump in depth does not.
+    """
+    n = len(segs.distance)
+    size = max(MIN_WINDOW, int(round(WINDOW_ANGLE / max(segs.step, 1e-6))))
+    if n < 2 * size:
+        return None
+    ring = np.concatenate([segs.xy, segs.xy[:size - 1]])
+    x, y = ring.T
+    sums = [np.concatenate([[0.0], np.cumsum(v)]) for v in (x, y, x * x, y * y, x * y)]
+    start = np.arange(n)
+    sx, sy, sxx, syy, sxy = (c[start + size] - c[start] for c in sums)
+    mx, my = sx / size, sy / size
+    cxx, cyy, cxy = sxx / size - mx * mx, syy / size - my * my, sxy / size - mx * my
+    spread = np.hypot(cxx - cyy, 2 * cxy) / 2
+    major, minor = (cxx + cyy) / 2 + spread, (cxx + cyy) / 2 - spread
+    sigma = segs.sigma[(start + size // 2) % n]
+    angle = np.concatenate([segs.angle, segs.angle[:size - 1] + 2 * np.pi])
+    contiguous = angle[start + size - 1] - angle[start] <= (size + 1) * segs.step
+    straight = contiguous & (np.sqrt(np.maximum(minor, 0.0)) < 2.5 * sigma) & (major > 0)
+    if not straight.any():
+        return None
+    direction = 0.5 * np.arctan2(2 * cxy, cxx - cyy)
+    # Variance of a fitted line's direction: sigma^2 / (n * variance along it).
+    precision = size * major / sigma ** 2
+    return start[straight], direction[straight], precision[straight], size
+
+
+def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
+    """The direction modulo 90° with the most weight, refined by the weighted mean around it.
+
+    Only roughly right is needed (to pick the walls' inliers); the walls' least
+    squares refine it, so no single precise window, a car's side close by, may sway it.
+    """
+    bins = int(round(np.pi / 2 / VOTE_BIN))
+    folded = np.mod(direction, np.pi / 2)
+    weight = np.log1p(precision)  # precise windows count more, but no single one decides
+    votes = np.bincount((folded / VOTE_BIN).astype(int) % bins, weights=weight, minlength=bins)
+    # Smoothed over +-2 bins, round the circle (the votes are modulo 90°).
+    smooth = np.convolve(np.concatenate([votes[-2:], votes, votes[:2]]), _SMOOTH, mode="valid")
+    peak = (np.argmax(smooth) + 0.5) * VOTE_BIN
+    near = np.abs(wrap(4 * (folded - peak)) / 4) < 3 * VOTE_BIN
+    if not near.any():
+        return None
+    mean = np.angle(np.sum(weight[near] * np.exp(4j * folded[near]))) / 4
+    return float(mean)
+
+
+def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config: PerceptionConfig) -> Room | None:
+    """The outermost line of aligned returns in each of the room frame's four directions."""
+    c, s = np.cos(orientation), np.sin(orientation)
+    uv = segs.xy @ np.array([[c, -s], [s, c]])
+    sigma = segs.sigma
+    offsets = np.full(4, np.nan)
+    inliers: list[np.ndarray] = []
+    for k in range(4):
+        # Direction k: +u, +v, -u, -v. A wall across +u runs along v (member 1), and so on.
+        axis, sign = k % 2, 1.0 if k < 2 else -1.0
+        coordinate = sign * uv[:, axis]
+        candidates = np.flatnonzero((member == 1 - axis) & (coordinate > 0))
+        found = _outermost_line(coordinate[candidates], config.wall_min_points)
+        if found is None:
+            inliers.append(np.empty(0, dtype=int))
+            continue
+        close = candidates[np.abs(coordinate[candidates] - found) < WALL_BIN + 3 * sigma[candidates]]
+        offset = float(np.mean(coordinate[close]))
+        close = candidates[np.abs(coordinate[candidates] - offset) < 0.02 + 3 * sigma[candidates]]
+        along = uv[close, 1 - axis]
+        # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
+        beyond = np.count_nonzero(coordinate > offset + 0.1 + 3 * sigma)
+        if len(close) < config.wall_min_points or np.ptp(along) < MIN_WALL_LENGTH or beyond >= config.wall_min_points:
+            inliers.append(np.empty(0, dtype=int))
+            continue
+        offsets[k] = float(np.mean(coordinate[close]))  # the inliers are within the noise: no outliers left
+        inliers.append(close)
+    if np.count_nonzero(np.isfinite(offsets)) < 2:
+        return None
+    return Room(float(orientation), offsets, tuple(inliers))
+
+
+def _outermost_line(coordinate: np.ndarray, min_points: int) -> float | None:
+    """The largest offset at which at least `min_points` returns lie within a bin or two."""
+    if len(coordinate) < min_points:
+        return None
+    bins = np.floor(coordinate / WALL_BIN).astype(int)
+    counts = np.bincount(bins)
+    pairs = counts + np.append(counts[1:], 0)  # a wall straddling two bins counts whole
+    enough = np.flatnonzero(pairs >= min_points)
+    if len(enough) == 0:
+        return None
+    return float((enough[-1] + 1) * WALL_BIN)  # the middle of the two bins
+
+
+def _rotation_correction(segs: Segments, room: Room, config: PerceptionConfig) -> float:
+    """The small rotation (rad) that makes the walls' inliers straightest, by weighted least squares.
+
+    Rotating the frame by d moves a return on a wall of constant v to
+    v - d·u, and one on a wall of constant u to u + d·v. All walls at once:
+    each return is centred on its own wall's weighted mean.
+    """
+    sizes = [len(idx) for idx in room.inliers]
+    if sum(sizes) < 2:
+        return 0.0
+    idx = np.concatenate(room.inliers)
+    wall = np.repeat(np.arange(4), sizes)
+    uv = room.to_room(segs.xy[idx])
+    w = 1.0 / segs.sigma[idx] ** 2
+    total = np.bincount(wall, weights=w, minlength=4)
+    mean_u = np.bincount(wall, weights=w * uv[:, 0], minlength=4) / np.maximum(total, 1e-12)
+    mean_v = np.bincount(wall, weights=w * uv[:, 1], minlength=4) / np.maximum(total, 1e-12)
+    u, v = uv[:, 0] - mean_u[wall], uv[:, 1] - mean_v[wall]
+    constant_v = wall % 2 == 1  # walls across +v or -v
+    numerator = np.sum(np.where(constant_v, w * u * v, -w * u * v))
+    denominator = np.sum(np.where(constant_v, w * u * u, w * v * v))
+    return float(numerator / denominator) if denominator > 0 else 0.0
