@@ -94,8 +94,7 @@ def _run_trials(scenario, args) -> int:
     assignments = _choices(args.assignments, {"greedy", "joint"}, "--assignments")
     kernels = _choices(args.kernels or scenario.params.kernel, {"paper", "convolved"}, "--kernels")
     for name in formations:  # report a bad formation or start here, not from a worker process
-        build(replace(scenario, formation=name, start=replace(scenario.start, positions=None)),
-              source=args.scenario or "scenario")
+        build(replace(scenario, formation=name), source=args.scenario or "scenario", trial=0)
     rows = run_trials(scenario, args.trials, formations, dynamics, assignments, kernels, args.jobs,
                       progress=True)
     if args.json:

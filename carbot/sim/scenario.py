@@ -68,24 +68,26 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
     return replace(scenario, params=load(Params, {**current, **values}, source="--set"))
 
 
-def build(scenario: Scenario, base: Path | None = None, source: str = "scenario",
+def build(scenario: Scenario, base: Path | None = None, source: str = "scenario", trial: int | None = None,
           ) -> tuple[Formation, np.ndarray, Sensing]:
     """The formation, the start positions and the sensing the scenario describes.
 
     `base` is where relative formation paths are looked up first; `source`
-    names the scenario in error messages.
+    names the scenario in error messages; `trial` draws that trial's own
+    random start (seeded by the scenario's seed and the trial number).
     """
     formation = Formation.load(formation_path(scenario.formation, base), sensing_radius=scenario.target_radius)
     formation.check(scenario.params)
-    if scenario.start.positions is not None:
+    if scenario.start.positions is not None and trial is None:
         start = np.array(scenario.start.positions, dtype=float)
         if len(start) != len(formation):
             raise ConfigError(source, "start.positions",
                               f"{len(start)} start positions for a formation of {len(formation)}")
     else:
         try:
+            seed = scenario.start.seed if trial is None else [scenario.start.seed, trial]
             start = random_start(len(formation), scenario.start.side, scenario.start.min_spacing,
-                                 np.random.default_rng(scenario.start.seed))
+                                 np.random.default_rng(seed))
         except ValueError as exc:
             raise ConfigError(source, "start", str(exc)) from None
     for pair in scenario.hidden_pairs:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from carbot.formation import Params
-from carbot.sim.points import random_start, simulate
+from carbot.sim.points import simulate
 from carbot.sim.scenario import FORMATIONS_DIR, Scenario, build
 
 
@@ -34,9 +34,7 @@ def run_trial(trial: Trial) -> dict:
     scenario = replace(trial.scenario, formation=trial.cell.formation, dynamics=trial.cell.dynamics,
                        params=replace(trial.scenario.params, assignment=trial.cell.assignment,
                                       kernel=trial.cell.kernel))
-    formation, _, sensing = build(replace(scenario, start=replace(scenario.start, positions=None)), None)
-    start = random_start(len(formation), scenario.start.side, scenario.start.min_spacing,
-                         np.random.default_rng([scenario.start.seed, trial.seed]))
+    formation, start, sensing = build(scenario, trial=trial.seed)
     result = simulate(formation, scenario.params, start, scenario.dynamics, scenario.iterations, sensing)
     return {"cell": trial.cell, "converged": result.converged, "iterations": result.success_iteration,
             "min_distance": result.min_distance, "collisions": result.collisions,
