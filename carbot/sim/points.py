@@ -26,8 +26,8 @@ class SimResult:
     targets: np.ndarray            # T x N, index of each agent's target (-1 while escaping)
     success_iteration: int | None  # first iteration after which the formation was held
     min_distance: float            # smallest distance between two agents over the run
-    final_costs: np.ndarray        # N: D of each agent to the target it holds at the end
-    final_assignment: list[int]    # the permutation of Definition 2.3 at the end
+    final_costs: np.ndarray        # N: D of each agent to the target it holds at the end (empty after a collision)
+    final_assignment: list[int]    # the permutation of Definition 2.3 at the end (empty after a collision)
     shape_error: float             # final RMS distance to the formation, metres
     collisions: int                # iterations in which some pair was within r_d
     modes: dict[str, int]          # how often plans were "move", "hold", "escape"
@@ -133,26 +133,24 @@ def simulate(formation: Formation, params: Params, start, dynamics: Dynamics = "
         if all(p.speed == 0.0 for p in plans) and all(m.speed == 0.0 for m in previous):
             stalled = True  # nobody moved, nor will: the same state gives the same plans
             break
-    final = _true_costs(pos, targets, params, sensing)
-    rows, cols = _best_assignment(final)
+    if _min_pair_distance(pos) > params.r_d:
+        final = _true_costs(pos, targets, params, sensing)
+        rows, cols = linear_sum_assignment(final)
+        final_costs, final_assignment = final[rows, cols], [int(c) for c in cols]
+    else:  # views do not exist inside r_d
+        final_costs, final_assignment = np.array([]), []
     return SimResult(
         positions=np.array(history), speeds=np.array(speeds), costs=np.array(costs),
         targets=np.array(chosen), success_iteration=success, min_distance=float(min_distance),
-        final_costs=final[rows, cols], final_assignment=[int(c) for c in cols],
+        final_costs=final_costs, final_assignment=final_assignment,
         shape_error=shape_error(pos, formation.positions), collisions=collisions, modes=modes,
         definition_iteration=first_definition, shape_error_at_definition=shape_at_definition, stalled=stalled)
 
 
 def _true_costs(pos, targets: Targets, params, sensing: Sensing) -> np.ndarray:
-    if _min_pair_distance(pos) <= params.r_d:
-        return np.full((len(pos), len(targets)), np.inf)
+    """D of every agent's true view to every target; no pair may be within r_d."""
     views = np.stack([view(sensing.neighbours(pos, i), params) for i in range(len(pos))])
     return cost_matrix(views, targets.views, params)
-
-
-def _best_assignment(costs):
-    finite = np.where(np.isfinite(costs), costs, 1e300)
-    return linear_sum_assignment(finite)
 
 
 def _min_pair_distance(pos: np.ndarray) -> float:
