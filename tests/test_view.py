@@ -87,3 +87,8 @@ def test_a_neighbour_within_r_d_has_no_view(r):
 
 def test_no_neighbours_is_an_empty_view():
     assert not view(np.zeros((0, 2)), P).any()
+
+
+def test_non_finite_neighbours_have_no_view():
+    with pytest.raises(ValueError, match="finite"):
+        view([[float("inf"), 0.0]], P)

@@ -35,6 +35,8 @@ def kappa(r, params: Params):
 def collision_weights(r, params: Params):
     """alpha_j of eq. (6); r must be greater than r_d everywhere."""
     r = np.asarray(r, dtype=float)
+    if not np.isfinite(r).all():
+        raise ValueError("neighbour distances must be finite numbers")
     if np.any(r <= params.r_d):
         raise CollisionError(f"a neighbour is within r_d = {params.r_d} m (closest at {r.min():.3f} m)")
     # r_d < r means the denominator is positive; np.maximum keeps it so under rounding.
