@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,17 +28,17 @@ def assign(relative_positions, targets: Targets, params: Params) -> Assignment:
     paper's greedy choice. The agent's own neighbours must be beyond r_d.
     """
     rel = np.asarray(relative_positions, dtype=float).reshape(-1, 2)
-    own_costs = cost_matrix(view(rel, params), targets.views, params)[0]
     if params.assignment == "joint" and len(rel) + 1 == len(targets):
         try:
-            return Assignment(_joint_target(rel, targets, params), own_costs, "joint")
+            return _joint(rel, targets, params)
         except CollisionError:
             pass  # two neighbours within r_d of each other: their views do not exist
+    own_costs = cost_matrix(view(rel, params), targets.views, params)[0]
     return Assignment(int(np.argmin(own_costs)), own_costs, "greedy")
 
 
-def _joint_target(rel: np.ndarray, targets: Targets, params: Params) -> int:
-    """Solve the whole assignment from this agent's measurements and return its own place.
+def _joint(rel: np.ndarray, targets: Targets, params: Params) -> Assignment:
+    """Solve the whole assignment from this agent's measurements and take its own place.
 
     Every agent that sees all others sees the same point set up to translation, so
     they all solve the same problem; ordering the points by their position about
@@ -50,14 +51,24 @@ def _joint_target(rel: np.ndarray, targets: Targets, params: Params) -> int:
     self_row = int(np.flatnonzero(order == 0)[0])
     count = len(points)
     if targets.sensing_radius is None:
-        # All views in one batch: row k holds the others as seen from point k.
-        others = np.array([[m for m in range(count) if m != k] for k in range(count)])
-        views = views_of(points[others] - points[:, None, :], params)
-    else:  # each point sees a different number of the others
+        # All views in one batch: row k holds the others as seen from point k (row
+        # self_row is this agent's own view).
+        views = views_of(points[_others(count)] - points[:, None, :], params)
+        costs = cost_matrix(views, targets.views, params)
+        own_costs = costs[self_row]
+    else:  # each point sees a different number of the others; the agent itself sees them all
         views = np.stack([view(_within(np.delete(points, k, axis=0) - points[k], targets.sensing_radius), params)
                           for k in range(count)])
-    rows, cols = linear_sum_assignment(cost_matrix(views, targets.views, params))
-    return int(cols[rows == self_row][0])
+        costs = cost_matrix(views, targets.views, params)
+        own_costs = cost_matrix(view(rel, params), targets.views, params)[0]
+    rows, cols = linear_sum_assignment(costs)
+    return Assignment(int(cols[rows == self_row][0]), own_costs, "joint")
+
+
+@functools.lru_cache(maxsize=16)
+def _others(count: int) -> np.ndarray:
+    """Row k: the indices 0..count-1 without k."""
+    return np.array([[m for m in range(count) if m != k] for k in range(count)])
 
 
 def _within(rel: np.ndarray, radius: float) -> np.ndarray:
