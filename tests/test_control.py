@@ -60,8 +60,11 @@ def test_agents_stepping_at_once_never_come_within_r_d(pos, dynamics, speed, hea
 @given(swarms(4), st.floats(0.01, 1.0), st.floats(0, 2 * math.pi))
 def test_double_integrator_turns_and_accelerates_within_its_limits(pos, speed, heading):
     assume(min(pair_gaps(pos)) > FAST.r_d)
-    plan = plan_step(others(pos, 0), SQUARE.targets(FAST), FAST, "double", Motion(speed, heading))
+    rel = others(pos, 0)
+    plan = plan_step(rel, SQUARE.targets(FAST), FAST, "double", Motion(speed, heading))
+    safe = 0.999 * (np.hypot(rel[:, 0], rel[:, 1]).min() - FAST.r_d) / 2  # the cap, with its rounding margin
     assert plan.speed <= speed + FAST.accel_limit + 1e-12
+    assert plan.speed >= min(speed - FAST.accel_limit, safe) - 1e-12  # brakes harder only to stay safe
     if plan.speed > 0:
         assert abs(wrap(plan.direction - heading)) <= FAST.turn_limit + 1e-9
 

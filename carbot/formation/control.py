@@ -103,17 +103,21 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     spacing = min(_STENCIL, (nearest - params.r_d) / 4.0)
     stencil = costs_of_configurations(rel[None] - spacing * _STENCIL_OFFSETS[:, None, :], target, params)
     now = float(stencil[0])
-    hi = min(radial_speed(now, params), (nearest - params.r_d) / 2.0 * _SAFETY_MARGIN / params.step_time)
+    safe = (nearest - params.r_d) / 2.0 * _SAFETY_MARGIN / params.step_time
+    wanted = radial_speed(now, params)
     lo = 0.0
     directions = np.arange(params.candidates) * (TWO_PI / params.candidates)
     if dynamics == "double":
-        # Eq. (12): the speed changes by at most accel_limit (braking harder only for the safe
-        # step), and a moving agent turns by at most turn_limit; one at rest may set off anywhere.
-        hi = min(hi, motion.speed + params.accel_limit)
-        lo = min(max(0.0, motion.speed - params.accel_limit), hi)
+        # Eq. (12): the speed of (11) with its change limited to accel_limit either way (braking
+        # harder only for the safe step); a moving agent turns by at most turn_limit, one at
+        # rest may set off in any direction.
+        slowest = max(0.0, motion.speed - params.accel_limit)
+        wanted = min(max(wanted, slowest), motion.speed + params.accel_limit)
+        lo = min(slowest, safe)
         if motion.speed > 0.0:
             near_heading = np.abs(wrap(directions - motion.direction)) <= params.turn_limit
             directions = np.append(directions[near_heading], motion.direction % TWO_PI)
+    hi = min(wanted, safe)
     if not hi > 0.0:
         return Plan(chosen.target, now, now, 0.0, motion.direction, "hold", params.step_time)
 
