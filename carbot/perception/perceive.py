@@ -15,7 +15,7 @@ from carbot.perception.column import find_column
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.result import Neighbour, Perception, Wall, failed
 from carbot.perception.scan import prepare
-from carbot.perception.segment import segment
+from carbot.perception.segment import segment, split
 from carbot.perception.walls import find_walls
 
 _DEFAULT = PerceptionConfig()
@@ -44,7 +44,8 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
     to_global = _rotation(heading)
     cx, cy = _rotation(heading + room.orientation) @ column.centre
 
-    cars = find_cars(segs, _car_candidates(segs, room, column, config), config)
+    pieces, candidates = _car_candidates(segs, room, column, config)
+    cars = find_cars(pieces, candidates, config)
     cars = [car for car, inside in zip(cars, _inside(room, cars, config)) if inside]
     neighbours = []
     if cars:
@@ -60,8 +61,13 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
     return Perception("ok", float(heading), (float(cx), float(cy)), tuple(neighbours), walls, n)
 
 
-def _car_candidates(segs, room, column, config: PerceptionConfig) -> np.ndarray:
-    """Segments that could be a car: enough returns, compact, near enough, off the walls, not the column."""
+def _car_candidates(segs, room, column, config: PerceptionConfig):
+    """Segments that could be a car: enough returns, compact, near enough, off the walls, not the column.
+
+    A segment is first cut where it goes on or off a wall: a car a few decimetres in front of a wall
+    far away is one segment with it (`segment.py`), and its returns are the ones off the wall.
+    Returns the segments so cut, and the candidates' indices among them.
+    """
     uv = room.to_room(segs.xy)
     sigma = segs.sigma
     on_wall = np.zeros(len(segs.distance), dtype=bool)
@@ -70,13 +76,14 @@ def _car_candidates(segs, room, column, config: PerceptionConfig) -> np.ndarray:
         axis, sign = k % 2, (1.0 if k < 2 else -1.0)
         on_wall |= sign * uv[:, axis] > room.offsets[k] - 3 * sigma - 0.03
     on_wall[column.members] = True  # the column's returns are no car either
+    segs = split(segs, on_wall != np.roll(on_wall, -1))
     wall_share = np.bincount(segs.label, weights=on_wall, minlength=len(segs.starts)) / segs.sizes
     span = np.hypot(*(segs.xy[segs.ends - 1] - segs.xy[segs.starts]).T)
     closest = np.minimum.reduceat(segs.distance, segs.starts)
     diagonal = np.hypot(config.car_length, config.car_width)
     keep = ((segs.sizes >= config.min_car_points) & (span <= diagonal + 0.2) & (wall_share < 0.5)
             & (closest <= config.neighbour_range + config.car_length))
-    return np.flatnonzero(keep)
+    return segs, np.flatnonzero(keep)
 
 
 def _inside(room, cars, config: PerceptionConfig) -> np.ndarray:

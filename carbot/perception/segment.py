@@ -83,3 +83,17 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     after = np.where(missing[ends - 1], np.inf, distance[ends % n])
     before = np.where(missing[starts - 1], np.inf, distance[starts - 1])
     return Segments(angle, distance, xy, starts, ends, label, before, after, config.noise(distance), step)
+
+
+def split(segs: Segments, cut: np.ndarray) -> Segments:
+    """The segments cut further after every point where `cut` is True (the points stay as they are)."""
+    n = len(segs.distance)
+    ends = np.union1d(segs.ends, np.flatnonzero(cut[:-1]) + 1)
+    starts = np.concatenate([[0], ends[:-1]])
+    label = np.repeat(np.arange(len(starts)), ends - starts)
+    # A new end's outside return is its neighbour on the same surface; an old end keeps its own (inf across a gap).
+    after, before = segs.distance[ends % n], segs.distance[starts - 1]
+    old_end, old_start = np.isin(ends, segs.ends), np.isin(starts, segs.starts)
+    after[old_end] = segs.after[np.searchsorted(segs.ends, ends[old_end])]
+    before[old_start] = segs.before[np.searchsorted(segs.starts, starts[old_start])]
+    return Segments(segs.angle, segs.distance, segs.xy, starts, ends, label, before, after, segs.sigma, segs.step)
