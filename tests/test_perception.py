@@ -148,3 +148,19 @@ def test_no_room_like_scan_raises(seed, samples):
     distance = rng.choice([np.full(samples, 2.0), rng.uniform(0.1, 13, samples), walls])
     quality = rng.integers(0, 2, samples) * 15
     assert perceive(angle, distance, quality).status in STATUSES
+
+
+@pytest.mark.parametrize("seed, car", [(15, "car0"), (204, "car0")])
+def test_a_car_a_few_decimetres_before_a_far_wall_is_found(seed, car):
+    # Random scenes whose car stands 0.3-0.5 m in front of a wall 4.8-5.6 m away: one segment with it.
+    from carbot.sim.perception import MATCH_DISTANCE
+    from carbot.world.generate import SENSING_CAR, random_scene
+
+    scene = random_scene(seed)
+    sensor = A1M8()
+    scan = sensor.revolution(scene, SENSING_CAR, np.random.default_rng(seed))
+    result = perceive(*body_frame(scan.angle_deg, scan.distance_mm, sensor.config.mount_yaw), scan.quality)
+    truth = ground_truth(scene, SENSING_CAR)
+    assert result.ok
+    assert min(math.hypot(n.x - truth.neighbours[car][0], n.y - truth.neighbours[car][1])
+               for n in result.neighbours) <= MATCH_DISTANCE

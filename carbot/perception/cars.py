@@ -19,6 +19,9 @@ than a car, is clutter; so is one covering less than `MIN_COVERAGE` of the
 fitted car's silhouette (a small piece beside an object that hides the rest
 could be anything, and a car at least half visible covers more), and one the
 scan sees past at neither end (a piece between two things in front of it).
+Within `CLOSE_RANGE`, fewer than `CLOSE_MIN_POINTS` returns are clutter: a car
+that near and at least half visible shows more, and three noisy returns fit
+a piece of anything.
 """
 
 from __future__ import annotations
@@ -40,6 +43,8 @@ MAX_RESIDUAL = 1.2     # mean squared distance to the outline, in sigmas^2, of a
 ANGLE_SIGMA = 0.5      # of a sample step: the precision of a silhouette edge (beam width, jitter)
 MAX_OVERHANG = 0.8     # of a sample step: the most a car's outline may reach past a free end's return
 MAX_SHORT = 0.5        # of a sample step: the most a car may fall short of its returns (a mixed pixel: half a beam)
+CLOSE_RANGE = 4.5      # m: within it a car needs CLOSE_MIN_POINTS returns (measured: no half-visible car lost)
+CLOSE_MIN_POINTS = 4
 MIN_COVERAGE = 0.45    # the least share of a car's silhouette (in angle) its returns must cover
 
 
@@ -83,6 +88,8 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     car = ((residual[rows, best] <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
            & (coverage[rows, best] >= MIN_COVERAGE) & _seen_past(segs, candidates, sigma))
     yaws = wrap(_YAW[best] + shift * YAW_STEP)
+    # Nearby, three returns are too few to tell a car from clutter; a car at least half visible shows more.
+    car &= (sizes >= CLOSE_MIN_POINTS) | (np.hypot(*centres.T) > CLOSE_RANGE)
     cars = [CarFit(centres[row], float(yaws[row]), int(sizes[row])) for row in np.flatnonzero(car)]
     return _merge_duplicates(cars, config)
 

@@ -76,7 +76,9 @@ def _car_candidates(segs, room, column, config: PerceptionConfig):
         axis, sign = k % 2, (1.0 if k < 2 else -1.0)
         on_wall |= sign * uv[:, axis] > room.offsets[k] - 3 * sigma - 0.03
     on_wall[column.members] = True  # the column's returns are no car either
-    segs = split(segs, on_wall != np.roll(on_wall, -1))
+    # Only at a step in depth: a box standing against the wall runs into it and stays whole.
+    step = np.abs(segs.distance - np.roll(segs.distance, -1)) > 3 * np.sqrt(2) * sigma
+    segs = split(segs, (on_wall != np.roll(on_wall, -1)) & step)
     wall_share = np.bincount(segs.label, weights=on_wall, minlength=len(segs.starts)) / segs.sizes
     span = np.hypot(*(segs.xy[segs.ends - 1] - segs.xy[segs.starts]).T)
     closest = np.minimum.reduceat(segs.distance, segs.starts)
