@@ -1,7 +1,6 @@
 import json
 
 import numpy as np
-import pytest
 
 from carbot.cli import main
 from carbot.formation import Formation, Params
