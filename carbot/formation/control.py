@@ -51,6 +51,7 @@ class Motion:
 
     speed: float = 0.0       # q_r, m/s, never negative
     direction: float = 0.0   # q_theta, rad
+    steered: bool = False    # a car: even at rest it sets off only near `direction`, its heading
 
 
 @dataclass(frozen=True)
@@ -110,11 +111,11 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     if dynamics == "double":
         # Eq. (12): the speed of (11) with its change limited to accel_limit either way (braking
         # harder only for the safe step); a moving agent turns by at most turn_limit, one at
-        # rest may set off in any direction.
+        # rest may set off in any direction unless it is steered (a car cannot turn in place).
         slowest = max(0.0, motion.speed - params.accel_limit)
         wanted = min(max(wanted, slowest), motion.speed + params.accel_limit)
         lo = min(slowest, safe)
-        if motion.speed > 0.0:
+        if motion.speed > 0.0 or motion.steered:
             near_heading = np.abs(wrap(directions - motion.direction)) <= params.turn_limit
             directions = np.append(directions[near_heading], motion.direction % TWO_PI)
     hi = min(wanted, safe)

@@ -1,0 +1,1 @@
+"""The carbot service: lidar -> perception -> formation controller -> drive, as one asyncio daemon."""

@@ -1,0 +1,365 @@
+"""The control loop of one car: scan at rest, perceive, plan, drive one step, settle, repeat.
+
+Safety outranks the algorithm: whenever the lidar, the heading or pigpio is
+lost, or an e-stop comes, the throttle goes to neutral first and the car
+holds until the cause is gone. Every state is logged and published.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from carbot.angles import wrap
+from carbot.daemon.config import Loaded
+from carbot.daemon.decide import Decision, decide, own_view
+from carbot.daemon.neighbours import NeighbourMemory
+from carbot.daemon.ports import DrivePort, NullTelemetry, ScanPort, TelemetrySink
+from carbot.drivers.drive import DriveError, DriveState, DriveUnavailable
+from carbot.drivers.lidar import Scan
+from carbot.perception import HeadingTracker, Perception, perceive
+from carbot.world.bicycle import Bicycle
+from carbot.world.geometry import Pose
+
+log = logging.getLogger("carbot.daemon")
+
+State = Literal["starting", "arming", "scanning", "planning", "moving", "settling", "converged", "holding",
+                "stopping"]
+
+
+class _Fault(Exception):
+    """Something the car must stop and hold for; the message says what."""
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """What one control cycle saw and did, for telemetry and the dry run's summary."""
+
+    t: float
+    scan: Scan
+    seen: Perception
+    decision: Decision | None
+    latency: float  # s from the scan's end to the step commanded (or the decision made)
+
+
+class Controller:
+    def __init__(self, loaded: Loaded, lidar: ScanPort, drive: DrivePort,
+                 telemetry: TelemetrySink | None = None):
+        self.config = loaded.config
+        self.lidar = lidar
+        self.drive = drive
+        self.telemetry = telemetry or NullTelemetry()
+        self.params = self.config.params
+        self.targets = loaded.formation.targets(self.params)
+        self.bicycle = Bicycle(self.config.vehicle)
+        self.tracker = HeadingTracker()
+        self.memory = NeighbourMemory(car_width=self.config.perception.car_width)
+        self.state: State = "starting"
+        self.reason = ""
+        self.steps = 0
+        self.speed = 0.0           # the double integrator's speed: the last step's
+        self.in_place = False      # converged, holding in its place
+        self.last_cycle: Cycle | None = None
+        self.progress = 0.0        # loop time of the last sign of life (the watchdog's food)
+        self.listeners: list[Callable[[Controller], None]] = []  # called on every state change
+        self.ready = asyncio.Event()  # armed, and the lidar has given a complete scan
+        self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
+        self._said: list[str] = []
+        self._estop = asyncio.Event()
+        self._resume = asyncio.Event()
+
+    # ---- commands ---------------------------------------------------------------
+
+    def estop(self) -> None:
+        """Stop now and hold until resume(); from telemetry or a signal."""
+        self._resume.clear()
+        self._estop.set()
+
+    def resume(self) -> None:
+        self._estop.clear()
+        self._resume.set()
+
+    # ---- the loop -----------------------------------------------------------------
+
+    async def run(self) -> None:
+        self._beat()
+        try:
+            await self._arm()
+            if self.config.controller.mode == "stepwise":
+                await self._stepwise()
+            else:
+                await self._continuous()
+        finally:
+            self._set_state("stopping")
+            await asyncio.shield(self._neutral())
+
+    async def _arm(self) -> None:
+        while True:
+            self._set_state("arming")
+            try:
+                await self.drive.start()
+                break
+            except DriveUnavailable as exc:
+                await self._hold(f"pigpio lost: {exc}")
+                await asyncio.sleep(self.config.safety.retry_s)
+        await self._scan(started_after=None)
+        self.ready.set()
+
+    async def _stepwise(self) -> None:
+        rest_since = _now()
+        while True:
+            self._beat()
+            try:
+                await self._check_faults()
+                self._set_state("scanning")
+                scan = await self._scan(started_after=rest_since)
+                cycle = self._plan(scan)
+                if cycle.decision is None:
+                    raise _Fault(f"heading lost: {cycle.seen.status}")
+                decision = cycle.decision
+                if decision.kind == "converged":
+                    self.in_place, self.speed = True, 0.0
+                    self._set_state("converged", decision.reason)
+                    continue
+                self.in_place = False
+                if decision.step is None:
+                    self.speed = 0.0
+                    self._set_state("holding", decision.reason)
+                    continue
+                await self._step(decision, cycle.seen.heading)
+                self._set_state("settling")
+                await asyncio.sleep(self.config.controller.settle_s)
+                rest_since = _now()
+            except _Fault as fault:
+                await self._hold(str(fault))
+                rest_since = _now()
+
+    async def _continuous(self) -> None:
+        """Plan on every scan while moving; the keepalive feeds the drive's deadman in between."""
+        cruise = 0.0
+        steering = 0.0
+
+        async def keepalive() -> None:
+            while True:
+                if cruise > 0.0:
+                    await self.drive.set_speed(cruise)
+                await asyncio.sleep(self.config.drive.refresh_s)
+
+        feeder = asyncio.create_task(keepalive())
+        try:
+            while True:
+                self._beat()
+                try:
+                    if feeder.done():
+                        feeder.result()  # the keepalive's DriveUnavailable
+                    await self._check_faults()
+                    scan = await self._scan(started_after=None)
+                    self._turned += math.tan(steering) * cruise * (scan.end - scan.start) / self.bicycle.config.wheelbase
+                    cycle = self._plan(scan)
+                    decision = cycle.decision
+                    if decision is None:
+                        raise _Fault(f"heading lost: {cycle.seen.status}")
+                    if decision.step is None:
+                        cruise = 0.0
+                        await self.drive.stop()
+                        self.in_place = decision.kind == "converged"
+                        self._set_state("converged" if self.in_place else "holding", decision.reason)
+                        continue
+                    self.in_place = False
+                    steering = decision.step.steering
+                    await self.drive.steer(steering)
+                    cruise = self.config.controller.step_speed
+                    self._set_state("moving", decision.reason)
+                except (_Fault, DriveUnavailable) as fault:
+                    cruise = 0.0
+                    if feeder.done():
+                        feeder = asyncio.create_task(keepalive())
+                    await self._hold(str(fault))
+        finally:
+            feeder.cancel()
+
+    # ---- one cycle ----------------------------------------------------------------
+
+    def _plan(self, scan: Scan) -> Cycle:
+        self._set_state("planning")
+        seen = self.tracker.update(perceive(scan.angle, scan.distance, scan.quality, self.config.perception),
+                                   self._turned)
+        self._turned = 0.0
+        decision = None
+        if seen.ok:
+            seen = self.memory.update(seen, scan.angle, scan.distance, _now())
+            decision = decide(seen, self.targets, self.params, self.speed, self.in_place,
+                              self.config.controller, self.config.safety, self.bicycle,
+                              reverse=self.config.drive.throttle.reverse != "disabled")
+        cycle = Cycle(_now(), scan, seen, decision, _now() - scan.end)
+        self.last_cycle = cycle
+        self._publish(cycle)
+        said = _describe(self.steps, cycle)
+        if said != self._said:  # a car holding in place would say the same every scan
+            for line in said:
+                log.info("%s", line)
+            self._said = said
+        return cycle
+
+    async def _step(self, decision: Decision, heading: float) -> None:
+        """Drive the decision's step; stop at once if the lidar goes quiet or an e-stop comes."""
+        step = decision.step
+        speed = math.copysign(self.config.controller.step_speed, step.distance)
+        duration = min(step.length / abs(speed), self.config.safety.max_step_s)
+        self.speed = decision.speed
+        self._set_state("moving", decision.reason)
+        self.telemetry.publish("control", {"steering": step.steering, "speed": speed, "duration": duration,
+                                           "direction": step.direction, "distance": step.distance,
+                                           "mode": decision.kind})
+        motion = asyncio.ensure_future(self.drive.drive_step(step.steering, speed, duration))
+        deadline = _now() + duration + self.config.safety.retry_s
+        try:
+            while True:
+                done, _ = await asyncio.wait({motion}, timeout=0.02)
+                if done:
+                    motion.result()  # DriveUnavailable: pigpio lost mid-step
+                    break
+                problem = self._motion_fault() or (_now() > deadline and "the drive does not end its step")
+                if problem:
+                    await self._neutral()
+                    await asyncio.gather(motion, return_exceptions=True)
+                    raise _Fault(problem)
+        except DriveUnavailable as exc:
+            raise _Fault(f"pigpio lost: {exc}") from None
+        except BaseException:
+            self.memory.forget()  # a step cut short: where the car stands is not known
+            if not motion.done():
+                await asyncio.shield(self._neutral())
+            raise
+        self.steps += 1
+        end = self.bicycle.advance(Pose(0.0, 0.0, heading), step.steering, step.distance)
+        self.memory.moved((end.x, end.y))
+        self._turned += wrap(end.yaw - heading)
+
+    def _motion_fault(self) -> str | None:
+        if self._estop.is_set():
+            return "e-stop"
+        latest = self.lidar.latest
+        age = math.inf if latest is None else _now() - latest.end
+        if self.lidar.state != "ok" or age > self.config.safety.max_scan_age_s:
+            return f"lidar lost (state {self.lidar.state}, last scan {age:.2f} s ago)"
+        return None
+
+    # ---- faults -------------------------------------------------------------------
+
+    async def _check_faults(self) -> None:
+        if self._estop.is_set():
+            await self._hold("e-stop")
+            while not self._resume.is_set():
+                self._beat()
+                await _wait(self._resume, self.config.safety.retry_s)
+        if self.drive.state in (DriveState.PIGPIO_LOST, DriveState.DISCONNECTED):
+            await self._recover_drive()
+
+    async def _recover_drive(self) -> None:
+        while True:
+            try:
+                await self.drive.start()
+                return
+            except DriveUnavailable as exc:
+                await self._hold(f"pigpio lost: {exc}")
+                self._beat()
+                await asyncio.sleep(self.config.safety.retry_s)
+
+    async def _scan(self, started_after: float | None) -> Scan:
+        """The next complete scan (started after `started_after`); holds while the lidar is lost."""
+        while True:
+            self._beat()
+            if self.lidar.state != "ok":
+                await self._hold(f"lidar lost (state {self.lidar.state})")
+                try:
+                    await asyncio.wait_for(self.lidar.wait_state("ok"), self.config.safety.retry_s)
+                except asyncio.TimeoutError:
+                    continue
+                self._set_state("scanning")
+            try:
+                return await asyncio.wait_for(self.lidar.next_scan(started_after=started_after),
+                                              self.config.safety.retry_s)
+            except asyncio.TimeoutError:
+                continue
+
+    async def _hold(self, reason: str) -> None:
+        await self._neutral()
+        self.speed = 0.0
+        self._set_state("holding", reason)
+
+    async def _neutral(self) -> None:
+        try:
+            await self.drive.stop()
+        except DriveError:
+            pass  # pigpiod is gone: the motion script's deadman has put the throttle at neutral
+
+    # ---- reporting ----------------------------------------------------------------
+
+    def _beat(self) -> None:
+        self.progress = _now()
+
+    def _set_state(self, state: State, reason: str = "") -> None:
+        if (state, reason) == (self.state, self.reason):
+            return
+        self.state, self.reason = state, reason
+        log.info("state %s%s", state, f" ({reason})" if reason else "")
+        self.telemetry.publish("state", {"state": state, "reason": reason, "step": self.steps, "t": _now()})
+        for listener in self.listeners:
+            listener(self)
+
+    def _publish(self, cycle: Cycle) -> None:
+        publish = self.telemetry.publish
+        scan, seen = cycle.scan, cycle.seen
+        publish("scan", {"seq": scan.seq, "start": scan.start, "end": scan.end, "angle": scan.angle,
+                         "distance": scan.distance, "quality": scan.quality})
+        publish("perception", perception_message(seen))
+        if cycle.decision is not None:
+            psi = own_view(cycle.decision, self.params)
+            index = cycle.decision.target
+            publish("view", {"psi": psi, "target": None if index is None else self.targets.views[index],
+                             "target_index": index, "cost": cycle.decision.cost})
+        publish("health", {"lidar": self.lidar.state, "drive": self.drive.state.value,
+                           "latency_ms": cycle.latency * 1000.0})
+
+
+def perception_message(seen: Perception) -> dict:
+    return {"status": seen.status, "reason": seen.reason, "heading": seen.heading,
+            "column": None if seen.column is None else list(seen.column),
+            "neighbours": [{"x": n.x, "y": n.y, "range": n.range, "bearing": n.bearing, "yaw": n.yaw,
+                            "points": n.points} for n in seen.neighbours],
+            "walls": [{"side": w.side, "distance": w.distance, "points": w.points} for w in seen.walls],
+            "points": seen.points}
+
+
+def _describe(steps: int, cycle: Cycle) -> list[str]:
+    """The cycle in words: what the car saw, and what it does about it."""
+    seen, decision = cycle.seen, cycle.decision
+    if not seen.ok:
+        return [f"{seen.status}: {seen.reason}"]
+    cars = ", ".join(f"({n.x:+.2f}, {n.y:+.2f})" for n in seen.neighbours) or "none"
+    saw = f"heading {np.degrees(seen.heading):.0f}°, {len(seen.neighbours)} cars at {cars}"
+    cost = "-" if decision.cost is None else f"{decision.cost:.3f}"
+    if decision.step is None:
+        return [saw, f"place {decision.target}, D {cost}: {decision.kind}, {decision.reason}"]
+    step = decision.step
+    return [saw, f"step {steps + 1}: place {decision.target}, D {cost} -> {decision.predicted_cost:.3f}: "
+                 f"{step.distance:+.2f} m at steering {step.steering:+.2f} rad, towards "
+                 f"{np.degrees(step.direction):.0f}°"]
+
+
+def _now() -> float:
+    return asyncio.get_running_loop().time()
+
+
+async def _wait(event: asyncio.Event, timeout: float) -> None:
+    try:
+        await asyncio.wait_for(event.wait(), timeout)
+    except asyncio.TimeoutError:
+        pass

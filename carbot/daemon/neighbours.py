@@ -1,0 +1,72 @@
+"""The other cars: those in this scan, plus those hidden behind nearer ones since they were last seen.
+
+Cars shade each other: from most places one car is behind another, and a
+planner that forgets it wants the wrong place. Cars stand still while they
+are planned around (the paper's assumption), so a car last seen where the
+scan now shows something nearer along the same bearing is still there; one
+whose place lies in plain view without being seen has moved, and is
+dropped. Positions are relative to this car, global frame; the car's own
+steps (odometry) shift the remembered ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from carbot.angles import wrap
+from carbot.perception import Neighbour, Perception
+
+MATCH_RADIUS = 0.35   # m: a car seen this close to a remembered one is the same car
+SHADE_MARGIN = 0.3    # m: what hides a car must be at least this much nearer than it
+
+
+@dataclass(frozen=True)
+class _Remembered:
+    neighbour: Neighbour
+    seen_at: float
+
+
+class NeighbourMemory:
+    def __init__(self, keep_s: float = 60.0, car_width: float = 0.30):
+        self.keep_s = keep_s
+        self.car_width = car_width
+        self._cars: list[_Remembered] = []
+
+    def moved(self, displacement: tuple[float, float]) -> None:
+        """This car moved by `displacement` (global frame, m): everything else shifts the other way."""
+        dx, dy = displacement
+        self._cars = [replace(c, neighbour=_at(c.neighbour, c.neighbour.x - dx, c.neighbour.y - dy))
+                      for c in self._cars]
+
+    def forget(self) -> None:
+        self._cars = []
+
+    def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
+        """`seen` with the remembered cars that the scan shows hidden added (`seen` must be ok);
+        scan_angle/distance: the scan in the body frame."""
+        kept = [_Remembered(n, now) for n in seen.neighbours]
+        if len(seen.neighbours):
+            here = np.array([(n.x, n.y) for n in seen.neighbours])
+        else:
+            here = np.empty((0, 2))
+        body_bearing = wrap(np.asarray(scan_angle) + seen.heading)  # scan angles in the global frame
+        for old in self._cars:
+            n = old.neighbour
+            if len(here) and np.hypot(*(here - (n.x, n.y)).T).min() < MATCH_RADIUS:
+                continue  # seen again: the fresh measurement is in `kept`
+            if now - old.seen_at <= self.keep_s and self._hidden(n, body_bearing, np.asarray(scan_distance)):
+                kept.append(old)
+        self._cars = kept
+        return replace(seen, neighbours=tuple(c.neighbour for c in kept))
+
+    def _hidden(self, n: Neighbour, bearing: np.ndarray, distance: np.ndarray) -> bool:
+        """Does something nearer cover the car's whole width, as the scan sees it?"""
+        half = np.arctan2(self.car_width / 2, max(n.range, 1e-6))
+        within = np.abs(wrap(bearing - n.bearing)) <= half
+        return bool(within.any() and (distance[within] < n.range - SHADE_MARGIN).all())
+
+
+def _at(n: Neighbour, x: float, y: float) -> Neighbour:
+    return replace(n, x=float(x), y=float(y), range=float(np.hypot(x, y)), bearing=float(np.arctan2(y, x)))
