@@ -8,7 +8,9 @@ backwards, as long as the speed law (11) allows (its change per step limited
 as in the double integrator (12)) and shorter. The target is chosen as in the
 formation library (`assign`), the others are assumed still, every arc is
 checked for clearance, and the clear arc with the lowest predicted D is
-driven, if it lowers D.
+driven, if it lowers D. If none does while D still falls in some direction
+(the car faces away from its place and cannot reverse), the car turns: the
+clear arc that leaves it facing most nearly that way.
 """
 
 from __future__ import annotations
@@ -20,12 +22,13 @@ import numpy as np
 
 from carbot.daemon.config import ControllerConfig, SafetyConfig
 from carbot.daemon.motion import CarStep, arcs, obstruction, path
-from carbot.formation import Params, Targets, assign, radial_speed
+from carbot.angles import wrap
+from carbot.formation import Params, Targets, assign, plan_step, radial_speed
 from carbot.formation.view import CollisionError, costs_of_configurations, view
 from carbot.perception import Perception
 from carbot.world.bicycle import Bicycle
 
-Kind = Literal["step", "converged", "blocked"]
+Kind = Literal["step", "turn", "converged", "blocked"]
 
 REVERSE_PENALTY = 1.02  # reversing must be a little better than going forward to be chosen
 
@@ -82,7 +85,26 @@ def decide(seen: Perception, targets: Targets, params: Params, speed: float, con
             return Decision("step", chosen.target, cost, float(predicted[k]), wanted * step.length / length,
                             step, "towards its place", rel)
         blocked = f"the steps that lower D are blocked by {why}"
+    turn = _turn(rel, targets, params, seen, safety, bicycle, heading, candidates)
+    if turn is not None:
+        k, direction = turn
+        return Decision("turn", chosen.target, cost, float(predicted[k]), 0.0, candidates[k],
+                        f"{blocked}: turning towards {np.degrees(direction):.0f}°", rel)
     return Decision("blocked", chosen.target, cost, cost, 0.0, None, blocked, rel)
+
+
+def _turn(rel, targets, params, seen, safety, bicycle, heading, candidates) -> tuple[int, float] | None:
+    """No arc lowers D, yet D falls in some direction (the car faces away from its place): the
+    clear arc that leaves the car facing most nearly that way (its index), and the direction."""
+    free = plan_step(rel, targets, params, "single", sensing_radius=targets.sensing_radius)
+    if free.mode != "move":
+        return None
+    order = sorted(range(len(candidates)),
+                   key=lambda k: (abs(wrap(free.direction - candidates[k].end.yaw)), -candidates[k].length))
+    for k in order:
+        if obstruction(path(bicycle, heading, candidates[k]), seen, safety) is None:
+            return k, free.direction
+    return None
 
 
 def own_view(decision: Decision, params: Params) -> np.ndarray | None:
