@@ -1,0 +1,128 @@
+"""systemd/carbot.service: systemd accepts it, it keeps its hardening, and carbot's libraries live with it."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+SYSTEMD_ANALYZE = shutil.which("systemd-analyze")
+needs_systemd_analyze = pytest.mark.skipif(SYSTEMD_ANALYZE is None, reason="systemd-analyze is not installed")
+MAX_EXPOSURE = 15  # `systemd-analyze security` reports 1.5 (systemd 252, Raspberry Pi OS Bookworm's)
+
+# What nobody may drop without noticing: the service protocol and the sandbox.
+REQUIRED = {
+    "Type": ["notify"],
+    "NotifyAccess": ["main"],
+    "WatchdogSec": ["2"],
+    "Restart": ["on-failure"],
+    "User": ["carbot"],
+    "DevicePolicy": ["closed"],
+    "DeviceAllow": ["char-ttyUSB rw"],
+    "NoNewPrivileges": ["yes"],
+    "CapabilityBoundingSet": [""],
+    "AmbientCapabilities": [""],
+    "ProtectSystem": ["strict"],
+    "ProtectHome": ["yes"],
+    "PrivateTmp": ["yes"],
+    "ProtectKernelTunables": ["yes"],
+    "ProtectKernelModules": ["yes"],
+    "ProtectKernelLogs": ["yes"],
+    "ProtectControlGroups": ["yes"],
+    "ProtectClock": ["yes"],
+    "ProtectHostname": ["yes"],
+    "ProtectProc": ["invisible"],
+    "ProcSubset": ["pid"],
+    "RestrictAddressFamilies": ["AF_UNIX AF_INET AF_INET6 AF_NETLINK"],
+    "RestrictNamespaces": ["yes"],
+    "LockPersonality": ["yes"],
+    "MemoryDenyWriteExecute": ["yes"],
+    "RestrictRealtime": ["yes"],
+    "RestrictSUIDSGID": ["yes"],
+    "SystemCallArchitectures": ["native"],
+    "SystemCallFilter": ["@system-service", "~@privileged @resources"],
+    "UMask": ["0077"],
+    "StateDirectory": ["carbot"],
+}
+
+
+@pytest.fixture
+def unit(root):
+    return root / "systemd" / "carbot.service"
+
+
+def service_section(path) -> dict[str, list[str]]:
+    """Every value of each key of [Service], in order (a key may be given more than once)."""
+    values: dict[str, list[str]] = {}
+    section = None
+    for line in path.read_text().splitlines():
+        line = line.strip()
+        if not line or line.startswith(("#", ";")):
+            continue
+        if line.startswith("["):
+            section = line
+        elif section == "[Service]":
+            key, _, value = line.partition("=")
+            values.setdefault(key.strip(), []).append(value.strip())
+    return values
+
+
+def test_the_unit_keeps_its_protocol_and_hardening(unit):
+    service = service_section(unit)
+    missing = {key: want for key, want in REQUIRED.items() if service.get(key) != want}
+    assert not missing, f"changed or dropped in {unit.name}: {missing}"
+    assert "PrivateDevices" not in service  # it would hide /dev/ttyUSB0 from carbot
+
+
+@needs_systemd_analyze
+def test_systemd_accepts_the_unit_without_a_word(unit, tmp_path):
+    # verify insists that ExecStart's program exists; the installed one is not here, so
+    # a copy of the unit runs a program that is.
+    copy = tmp_path / unit.name
+    copy.write_text(unit.read_text().replace("/opt/carbot/venv/bin/carbot", shutil.which("true")))
+    result = subprocess.run([SYSTEMD_ANALYZE, "verify", "--man=no", str(copy)],
+                            capture_output=True, text=True, timeout=60)
+    # verify exits 0 after "Unknown key ..., ignoring" too: any word about our unit is a fault.
+    about_ours = [line for line in (result.stdout + result.stderr).splitlines() if unit.name in line]
+    assert result.returncode == 0 and not about_ours, result.stdout + result.stderr
+
+
+@needs_systemd_analyze
+def test_the_exposure_score_does_not_grow(unit):
+    result = subprocess.run([SYSTEMD_ANALYZE, "security", "--offline=yes", f"--threshold={MAX_EXPOSURE}",
+                             "--no-pager", str(unit)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stdout.splitlines()[-1:] + result.stderr.splitlines()
+
+
+CHILD_UNDER_MDWE = """
+import ctypes, errno, importlib.util, json, sys
+libc = ctypes.CDLL(None, use_errno=True)
+if libc.prctl(65, 1, 0, 0, 0) != 0:  # PR_SET_MDWE, PR_MDWE_REFUSE_EXEC_GAIN (Linux >= 6.3)
+    sys.exit(77)
+libc.mmap.restype = ctypes.c_void_p
+assert libc.mmap(None, 4096, 7, 0x22, -1, 0) == ctypes.c_void_p(-1).value, "MDWE is not in force"
+
+import numpy, pigpio, rplidar, serial, yaml
+from scipy.optimize import linear_sum_assignment
+import carbot.formation
+linear_sum_assignment(numpy.random.default_rng(0).random((50, 50)))
+assert ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_int)(lambda x: x + 1)(1) == 2  # a libffi closure
+if importlib.util.find_spec("zenoh"):  # telemetry's Rust library
+    import zenoh
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps("peer"))
+    with zenoh.open(config) as session:
+        session.put("carbot/test", b"x")
+"""
+
+
+def test_carbots_libraries_work_without_writable_executable_memory(root):
+    # MemoryDenyWriteExecute=yes amounts to the kernel's PR_SET_MDWE, which a child can set on itself.
+    child = subprocess.run([sys.executable, "-c", CHILD_UNDER_MDWE], capture_output=True, text=True,
+                           env={**os.environ, "PYTHONPATH": str(root)}, timeout=60)
+    if child.returncode == 77:
+        pytest.skip("the kernel has no PR_SET_MDWE (Linux < 6.3)")
+    assert child.returncode == 0, child.stderr
