@@ -23,6 +23,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Self
 
 NOTIFY_BUFFER_MAX = 4096  # PIPE_BUF: systemd's receive buffer; a datagram filling it is refused
 _UCRED = struct.Struct("iII")  # struct ucred: pid, uid, gid
@@ -79,11 +80,11 @@ class FakeNotifySocket:
         self._rejected: list[bytes] = []
         self._stop = threading.Event()
 
-    def __enter__(self) -> FakeNotifySocket:
+    def __enter__(self) -> Self:
         self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_PASSCRED, 1)
         if self._abstract:
-            self._sock.bind("\0carbot-test-notify-%d-%d" % (os.getpid(), id(self)))
+            self._sock.bind(f"\0carbot-test-notify-{os.getpid()}-{id(self)}")
             self._dir = None
         else:
             self._dir = tempfile.TemporaryDirectory(prefix="carbot-notify-")  # short: sun_path holds 108 bytes

@@ -88,7 +88,7 @@ def test_verbosity_sets_the_level(stderr, verbosity, shown):
 
 
 def test_a_second_setup_replaces_the_first_and_keeps_other_handlers(stderr, tmp_path):
-    other = logging.StreamHandler(open(tmp_path / "other", "w"))
+    other = logging.NullHandler()
     logging.getLogger().addHandler(other)
     with open(tmp_path / "first", "w+") as first:
         setup_logging(0, environ={}, stream=first)
@@ -97,4 +97,3 @@ def test_a_second_setup_replaces_the_first_and_keeps_other_handlers(stderr, tmp_
         assert lines(first) == []
     assert lines(stderr) == ["<6>carbot.test: once"]
     assert other in logging.getLogger().handlers
-    other.close()

@@ -122,6 +122,15 @@ def test_a_long_status_is_shortened_and_still_delivered(fake):
     assert notifier.failures == 0 and not fake.rejected
 
 
+def test_a_message_over_systemds_limit_is_counted_not_sent(fake):
+    notifier = Notifier.from_environment(fake.env())
+    notifier.notify(STATUS="é" * 1000, X_A="é" * 1000, X_B="é" * 1000)  # 6 kB: systemd would drop it
+    notifier.ready()
+    assert fake.wait_for(lambda m: m.ready, timeout=2)
+    assert [m.fields for m in fake.messages] == [{"READY": "1"}] and not fake.rejected
+    assert notifier.failures == 1
+
+
 def test_several_fields_go_in_one_datagram_and_bad_names_are_refused(fake):
     notifier = Notifier.from_environment(fake.env())
     notifier.notify(READY=1, STATUS="ready", MAINPID=os.getpid())
