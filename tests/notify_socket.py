@@ -1,12 +1,14 @@
 """A stand-in for systemd's notification socket, to test what a service tells the manager.
 
-It reads datagrams as systemd does: a datagram of 4096 bytes or more, or one
-holding a NUL, is dropped whole (kept in `rejected`); the rest is split into
-newline-separated KEY=VALUE lines, lines without '=' are ignored, and the
-first line of a key wins. Every message keeps its receive time
-(time.monotonic()) and the sender's pid (from SCM_CREDENTIALS, which systemd
-checks for NotifyAccess=main). Unknown keys are kept, as systemd ignores them
-without complaint.
+It reads datagrams as systemd does: one of 4096 bytes or more, one without
+the sender's credentials or one with a NUL before its last byte is dropped
+whole (kept in `rejected`); the rest is split into lines at '\n' and '\r'.
+Like systemd, a Message tests for whole lines (READY=1, WATCHDOG=1,
+WATCHDOG=trigger all count, wherever they are), and takes a value such as
+STATUS= from the first line that sets it. Unknown lines are kept: systemd
+ignores them without complaint. Every message has its receive time
+(time.monotonic()) and the sender's pid (SCM_CREDENTIALS), which systemd
+checks for NotifyAccess=main.
 
     with FakeNotifySocket(watchdog_usec=2_000_000) as fake:
         child = subprocess.Popen(cmd, env={**os.environ, **fake.env()})
@@ -32,40 +34,51 @@ _UCRED = struct.Struct("iII")  # struct ucred: pid, uid, gid
 @dataclass(frozen=True)
 class Message:
     t: float  # time.monotonic() when it was received
-    pid: int | None  # the sender, or None if the kernel sent no credentials
-    fields: dict[str, str]
+    pid: int  # the sender
+    lines: tuple[str, ...]
+
+    def has(self, line: str) -> bool:
+        return line in self.lines
+
+    def value(self, key: str) -> str | None:
+        """What the first `KEY=` line sets, or None."""
+        return next((line[len(key) + 1:] for line in self.lines if line.startswith(key + "=")), None)
+
+    @property
+    def fields(self) -> dict[str, str]:
+        """KEY=VALUE lines as a dict, the first line of a key winning; lines without '=' left out."""
+        fields: dict[str, str] = {}
+        for key, sep, value in (line.partition("=") for line in self.lines):
+            if sep:
+                fields.setdefault(key, value)
+        return fields
 
     @property
     def ready(self) -> bool:
-        return self.fields.get("READY") == "1"
+        return self.has("READY=1")
 
     @property
     def stopping(self) -> bool:
-        return self.fields.get("STOPPING") == "1"
+        return self.has("STOPPING=1")
 
     @property
     def watchdog(self) -> bool:
         """A ping that resets the watchdog timer (WATCHDOG=1)."""
-        return self.fields.get("WATCHDOG") == "1"
+        return self.has("WATCHDOG=1")
 
     @property
     def watchdog_trigger(self) -> bool:
-        """A request to treat the watchdog as expired now (WATCHDOG=trigger)."""
-        return self.fields.get("WATCHDOG") == "trigger"
+        """A request to act as if the watchdog had expired (WATCHDOG=trigger)."""
+        return self.has("WATCHDOG=trigger")
 
     @property
     def status(self) -> str | None:
-        return self.fields.get("STATUS")
+        return self.value("STATUS")
 
 
-def parse(data: bytes) -> dict[str, str]:
-    """KEY=VALUE lines as systemd reads them: lines without '=' are skipped, the first of a key wins."""
-    fields: dict[str, str] = {}
-    for line in data.decode("utf-8", errors="replace").split("\n"):
-        key, sep, value = line.partition("=")
-        if sep and key not in fields:
-            fields[key] = value
-    return fields
+def split_lines(data: bytes) -> tuple[str, ...]:
+    text = data.decode("utf-8", errors="replace")
+    return tuple(line for line in text.replace("\r", "\n").split("\n") if line)
 
 
 class FakeNotifySocket:
@@ -161,8 +174,8 @@ class FakeNotifySocket:
                 if level == socket.SOL_SOCKET and kind == socket.SCM_CREDENTIALS:
                     pid = _UCRED.unpack(payload[: _UCRED.size])[0]
             with self._arrived:
-                if len(data) >= NOTIFY_BUFFER_MAX or flags & socket.MSG_TRUNC or b"\0" in data:
+                if pid is None or len(data) >= NOTIFY_BUFFER_MAX or flags & socket.MSG_TRUNC or b"\0" in data[:-1]:
                     self._rejected.append(data)
                 else:
-                    self._messages.append(Message(t, pid, parse(data)))
+                    self._messages.append(Message(t, pid, split_lines(data.rstrip(b"\0"))))
                 self._arrived.notify_all()

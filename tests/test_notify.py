@@ -163,10 +163,14 @@ def test_an_unusable_notify_socket_disables_notifying(value):
 
 
 def test_the_fake_reads_datagrams_as_systemd_does(fake):
+    rejected = [b"READY=1\0STATUS=x", b"STATUS=" + b"x" * 4089]  # a NUL inside; 4096 bytes
+    accepted = [b"STATUS=a\r\nSTATUS=b\nnonsense\nX_NEW=1\nWATCHDOG=trigger\nWATCHDOG=1", b"STOPPING=1\0"]
     with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as sender:
-        for data in [b"READY=1\0", b"STATUS=" + b"x" * 4089, b"WATCHDOG=trigger\nnonsense\nX_NEW=1\nWATCHDOG=1"]:
+        for data in rejected + accepted:
             sender.sendto(data, fake.address)
-    message = fake.wait_for(lambda m: True, timeout=2)
-    assert message.fields == {"WATCHDOG": "trigger", "X_NEW": "1"}  # the first WATCHDOG= counts
-    assert message.watchdog_trigger and not message.watchdog and fake.pings() == []
-    assert fake.rejected == [b"READY=1\0", b"STATUS=" + b"x" * 4089]  # a NUL; 4096 bytes
+    assert fake.wait_for(lambda m: m.stopping, timeout=2)
+    first, _ = fake.messages
+    assert first.lines == ("STATUS=a", "STATUS=b", "nonsense", "X_NEW=1", "WATCHDOG=trigger", "WATCHDOG=1")
+    assert first.status == "a" and first.fields == {"STATUS": "a", "X_NEW": "1", "WATCHDOG": "trigger"}
+    assert first.watchdog_trigger and first.watchdog and fake.pings() == [first.t]
+    assert fake.rejected == rejected
