@@ -1,4 +1,4 @@
-"""systemd/carbot.service: systemd accepts it, it keeps its hardening, and carbot's libraries live with it."""
+"""systemd/carbot.service: systemd accepts it, it keeps its hardening, and carbot works inside its sandbox."""
 
 from __future__ import annotations
 
@@ -97,19 +97,53 @@ def test_the_exposure_score_does_not_grow(unit):
     assert result.returncode == 0, result.stdout.splitlines()[-1:] + result.stderr.splitlines()
 
 
-CHILD_UNDER_MDWE = """
-import ctypes, errno, importlib.util, json, sys
+# Applies the unit's system call filter (an allow list, EPERM for the rest) and
+# MemoryDenyWriteExecute (the kernel's PR_SET_MDWE), then execs the workload, as systemd does.
+SANDBOX = """
+import ctypes, errno, os, sys
 libc = ctypes.CDLL(None, use_errno=True)
 if libc.prctl(65, 1, 0, 0, 0) != 0:  # PR_SET_MDWE, PR_MDWE_REFUSE_EXEC_GAIN (Linux >= 6.3)
     sys.exit(77)
+try:
+    seccomp = ctypes.CDLL("libseccomp.so.2")
+except OSError:
+    sys.exit(78)
+seccomp.seccomp_init.restype = ctypes.c_void_p
+ctx = ctypes.c_void_p(seccomp.seccomp_init(ctypes.c_uint32(0x00050000 | errno.EPERM)))  # SCMP_ACT_ERRNO
+for name in sys.argv[1].split():
+    nr = seccomp.seccomp_syscall_resolve_name(name.encode())
+    if nr != -1:  # -1: no such call on this architecture
+        assert seccomp.seccomp_rule_add(ctx, ctypes.c_uint32(0x7FFF0000), nr, 0) == 0, name  # SCMP_ACT_ALLOW
+assert seccomp.seccomp_load(ctx) == 0
+os.execv(sys.executable, [sys.executable, "-c", sys.argv[2]])
+"""
+
+# What carbot does: its libraries, a serial port (a pty), TCP to localhost (pigpiod), zenoh.
+WORKLOAD = """
+import ctypes, importlib.util, json, os, socket
+libc = ctypes.CDLL(None, use_errno=True)
 libc.mmap.restype = ctypes.c_void_p
-assert libc.mmap(None, 4096, 7, 0x22, -1, 0) == ctypes.c_void_p(-1).value, "MDWE is not in force"
+assert libc.mmap(None, 4096, 7, 0x22, -1, 0) == ctypes.c_void_p(-1).value, "W+X memory was allowed"
+try:
+    os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0))  # harmless, but in @resources
+except PermissionError:
+    pass
+else:
+    raise AssertionError("the system call filter is not in force")
 
 import numpy, pigpio, rplidar, serial, yaml
 from scipy.optimize import linear_sum_assignment
 import carbot.formation
 linear_sum_assignment(numpy.random.default_rng(0).random((50, 50)))
 assert ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_int)(lambda x: x + 1)(1) == 2  # a libffi closure
+
+controller, device = os.openpty()
+with serial.Serial(os.ttyname(device), 115200, timeout=1) as port:
+    os.write(controller, b"scan")
+    assert port.read(4) == b"scan"
+with socket.create_server(("127.0.0.1", 0)) as server:
+    with socket.create_connection(server.getsockname(), timeout=1):
+        server.accept()[0].close()
 if importlib.util.find_spec("zenoh"):  # telemetry's Rust library
     import zenoh
     config = zenoh.Config()
@@ -119,10 +153,20 @@ if importlib.util.find_spec("zenoh"):  # telemetry's Rust library
 """
 
 
-def test_carbots_libraries_work_without_writable_executable_memory(root):
-    # MemoryDenyWriteExecute=yes amounts to the kernel's PR_SET_MDWE, which a child can set on itself.
-    child = subprocess.run([sys.executable, "-c", CHILD_UNDER_MDWE], capture_output=True, text=True,
-                           env={**os.environ, "PYTHONPATH": str(root)}, timeout=60)
-    if child.returncode == 77:
-        pytest.skip("the kernel has no PR_SET_MDWE (Linux < 6.3)")
+def syscalls(group: str) -> set[str]:
+    """The system calls in a systemd group such as @system-service, nested groups expanded."""
+    listing = subprocess.run([SYSTEMD_ANALYZE, "syscall-filter", group], capture_output=True, text=True,
+                             check=True, timeout=60).stdout.splitlines()[1:]
+    names = {line.strip() for line in listing if line.strip() and not line.strip().startswith("#")}
+    return set().union(*(syscalls(n) if n.startswith("@") else {n} for n in names))
+
+
+@needs_systemd_analyze
+def test_carbots_libraries_work_in_the_units_sandbox(unit, root):
+    allow, deny = service_section(unit)["SystemCallFilter"]
+    allowed = set().union(*map(syscalls, allow.split())) - set().union(*map(syscalls, deny[1:].split()))
+    child = subprocess.run([sys.executable, "-c", SANDBOX, " ".join(sorted(allowed)), WORKLOAD],
+                           capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(root)}, timeout=60)
+    if child.returncode in (77, 78):
+        pytest.skip("needs PR_SET_MDWE (Linux >= 6.3)" if child.returncode == 77 else "needs libseccomp")
     assert child.returncode == 0, child.stderr
