@@ -97,10 +97,12 @@ def test_the_exposure_score_does_not_grow(unit):
     assert result.returncode == 0, result.stdout.splitlines()[-1:] + result.stderr.splitlines()
 
 
-# Applies the unit's system call filter (an allow list, EPERM for the rest) and
-# MemoryDenyWriteExecute (the kernel's PR_SET_MDWE), then execs the workload, as systemd does.
+# Applies the unit's system call filter (an allow list, EPERM for the rest), its
+# RestrictAddressFamilies= (socket() for those families only) and MemoryDenyWriteExecute=
+# (the kernel's PR_SET_MDWE), then execs the workload, as systemd does.
+# Arguments: allowed calls, allowed address families, the workload.
 SANDBOX = """
-import ctypes, errno, os, sys
+import ctypes, errno, os, socket, sys
 libc = ctypes.CDLL(None, use_errno=True)
 if libc.prctl(65, 1, 0, 0, 0) != 0:  # PR_SET_MDWE, PR_MDWE_REFUSE_EXEC_GAIN (Linux >= 6.3)
     sys.exit(77)
@@ -108,28 +110,38 @@ try:
     seccomp = ctypes.CDLL("libseccomp.so.2")
 except OSError:
     sys.exit(78)
+
+class ArgCmp(ctypes.Structure):  # struct scmp_arg_cmp
+    _fields_ = [("arg", ctypes.c_uint), ("op", ctypes.c_int), ("a", ctypes.c_uint64), ("b", ctypes.c_uint64)]
+
+ALLOW, EQ = ctypes.c_uint32(0x7FFF0000), 4  # SCMP_ACT_ALLOW, SCMP_CMP_EQ
 seccomp.seccomp_init.restype = ctypes.c_void_p
 ctx = ctypes.c_void_p(seccomp.seccomp_init(ctypes.c_uint32(0x00050000 | errno.EPERM)))  # SCMP_ACT_ERRNO
-for name in sys.argv[1].split():
+for name in set(sys.argv[1].split()) - {"socket"}:
     nr = seccomp.seccomp_syscall_resolve_name(name.encode())
     if nr != -1:  # -1: no such call on this architecture
-        assert seccomp.seccomp_rule_add(ctx, ctypes.c_uint32(0x7FFF0000), nr, 0) == 0, name  # SCMP_ACT_ALLOW
+        assert seccomp.seccomp_rule_add(ctx, ALLOW, nr, 0) == 0, name
+nr = seccomp.seccomp_syscall_resolve_name(b"socket")
+for family in sys.argv[2].split():
+    cmp = ArgCmp(0, EQ, getattr(socket, family), 0)
+    assert seccomp.seccomp_rule_add_array(ctx, ALLOW, nr, 1, ctypes.byref(cmp)) == 0, family
 assert seccomp.seccomp_load(ctx) == 0
-os.execv(sys.executable, [sys.executable, "-c", sys.argv[2]])
+os.execv(sys.executable, [sys.executable, "-c", sys.argv[3]])
 """
 
-# What carbot does: its libraries, a serial port (a pty), TCP to localhost (pigpiod), zenoh.
+# What carbot does: its libraries, a serial port (a pty), TCP to localhost (pigpiod).
 WORKLOAD = """
-import ctypes, importlib.util, json, os, socket
+import ctypes, os, socket
 libc = ctypes.CDLL(None, use_errno=True)
 libc.mmap.restype = ctypes.c_void_p
 assert libc.mmap(None, 4096, 7, 0x22, -1, 0) == ctypes.c_void_p(-1).value, "W+X memory was allowed"
-try:
-    os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0))  # harmless, but in @resources
-except PermissionError:
-    pass
-else:
-    raise AssertionError("the system call filter is not in force")
+for forbidden in [lambda: os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0)),  # @resources
+                  lambda: socket.socket(socket.AF_PACKET, socket.SOCK_DGRAM).close()]:
+    try:
+        forbidden()
+    except PermissionError:
+        continue
+    raise AssertionError("the sandbox is not in force")
 
 import numpy, pigpio, rplidar, serial, yaml
 from scipy.optimize import linear_sum_assignment
@@ -144,12 +156,29 @@ with serial.Serial(os.ttyname(device), 115200, timeout=1) as port:
 with socket.create_server(("127.0.0.1", 0)) as server:
     with socket.create_connection(server.getsockname(), timeout=1):
         server.accept()[0].close()
-if importlib.util.find_spec("zenoh"):  # telemetry's Rust library
-    import zenoh
+"""
+
+# Telemetry, when zenoh is installed: two peers find each other by scouting, as two cars do,
+# and one hears the other; exit 3 if not. Scouting needs the interfaces' addresses (netlink).
+ZENOH_PEERS_MEET = """
+import importlib.util, json, sys, threading, time
+if importlib.util.find_spec("zenoh") is None:
+    sys.exit(0)
+import zenoh
+
+def peer():
     config = zenoh.Config()
     config.insert_json5("mode", json.dumps("peer"))
-    with zenoh.open(config) as session:
-        session.put("carbot/test", b"x")
+    return zenoh.open(config)
+
+heard = threading.Event()
+with peer() as a, peer() as b:
+    b.declare_subscriber("carbot/test", lambda sample: heard.set())
+    deadline = time.monotonic() + 3
+    while not heard.is_set() and time.monotonic() < deadline:
+        a.put("carbot/test", b"x")
+        heard.wait(0.1)
+sys.exit(0 if heard.is_set() else 3)
 """
 
 
@@ -163,10 +192,18 @@ def syscalls(group: str) -> set[str]:
 
 @needs_systemd_analyze
 def test_carbots_libraries_work_in_the_units_sandbox(unit, root):
-    allow, deny = service_section(unit)["SystemCallFilter"]
+    service = service_section(unit)
+    allow, deny = service["SystemCallFilter"]
     allowed = set().union(*map(syscalls, allow.split())) - set().union(*map(syscalls, deny[1:].split()))
-    child = subprocess.run([sys.executable, "-c", SANDBOX, " ".join(sorted(allowed)), WORKLOAD],
+    (families,) = service["RestrictAddressFamilies"]
+    child = subprocess.run([sys.executable, "-c", SANDBOX, " ".join(sorted(allowed)), families,
+                            WORKLOAD + ZENOH_PEERS_MEET],
                            capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(root)}, timeout=60)
     if child.returncode in (77, 78):
         pytest.skip("needs PR_SET_MDWE (Linux >= 6.3)" if child.returncode == 77 else "needs libseccomp")
+    if child.returncode == 3:
+        outside = subprocess.run([sys.executable, "-c", ZENOH_PEERS_MEET], capture_output=True, timeout=60)
+        if outside.returncode == 3:
+            pytest.skip("zenoh peers do not find each other here even outside the sandbox (no multicast?)")
+        pytest.fail("zenoh peers find each other, but not inside the sandbox")
     assert child.returncode == 0, child.stderr
