@@ -33,9 +33,6 @@ class ControllerConfig:
                               doc="after a step, wait this long for the car to come to rest before scanning")
     resume_factor: float = setting(2.0, minimum=1.0,
                                    doc="converged cars resume once their cost D exceeds resume_factor x delta")
-    turn_step: float = setting(0.3, above=0.0, maximum=1.0,
-                               doc="length (m) of a turning step at full lock, when the place lies outside "
-                                   "the steering cone")
     max_step: float = setting(0.5, above=0.0, maximum=2.0,
                               doc="longest step (m): the paper's cars moved in steps of a few decimetres")
     min_step: float = setting(0.02, minimum=0.0, doc="steps shorter than this (m) are not driven")

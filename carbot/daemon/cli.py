@@ -1,0 +1,116 @@
+"""`carbot run` (the daemon, on a car or as a dry run) and `carbot config check`."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import faulthandler
+import logging
+import sys
+
+from carbot.errors import UserError
+
+log = logging.getLogger("carbot.daemon")
+DEFAULT_CONFIG = "/etc/carbot/carbot.yaml"
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="the daemon: lidar -> perception -> formation -> servos",
+                       description="Run the car. With --dry-run, the same service drives a simulated car in a "
+                                   "simulated room (no hardware needed) and ends once the car is in its place.")
+    p.add_argument("--config", help=f"config file (default: built-in defaults; the service passes {DEFAULT_CONFIG})")
+    p.add_argument("--dry-run", action="store_true", help="simulated lidar and drive in the config's dry_run scene")
+    p.add_argument("--fast", action="store_true", help="dry run on a simulated clock, as fast as the CPU allows")
+    p.add_argument("--lidar", metavar="PORT", help="the lidar's serial port (overrides lidar.port)")
+    p.add_argument("--pigpio", metavar="HOST:PORT", help="pigpiod's address (overrides drive.host and drive.port)")
+    p.add_argument("--max-steps", type=int, default=200, help="dry run: stop after this many steps (default 200)")
+    p.add_argument("--keep-running", action="store_true", help="dry run: go on after converging")
+    p.add_argument("--plot", metavar="PNG", help="dry run: draw the run into this picture")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
+    p.set_defaults(run=run)
+
+    check = sub.add_parser("config", help="check a config file",
+                           description="carbot config check FILE: validate a config file and say what is wrong.")
+    check_sub = check.add_subparsers(dest="action", required=True, metavar="ACTION")
+    c = check_sub.add_parser("check", help="validate FILE and print the settings it gives")
+    c.add_argument("file")
+    c.set_defaults(run=check_config)
+
+
+def check_config(args: argparse.Namespace) -> int:
+    from carbot.daemon.config import load_config
+
+    loaded = load_config(args.file)
+    cfg = loaded.config
+    print(f"{args.file}: ok")
+    print(f"  car {cfg.car!r}, lidar {cfg.lidar.port}, pigpiod {cfg.drive.host or 'localhost'}:"
+          f"{cfg.drive.port or 8888}, formation {loaded.formation.name} ({len(loaded.formation)} places), "
+          f"{cfg.controller.mode} control, reverse {cfg.drive.throttle.reverse}")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    from carbot.daemon.config import load_config
+    from carbot.daemon.logs import setup_logging
+
+    setup_logging(args.verbose)
+    faulthandler.enable()  # a watchdog's SIGABRT then leaves a traceback of where the loop hung
+    loaded = _with_overrides(load_config(args.config), args)
+    if args.fast and not args.dry_run:
+        raise UserError("--fast needs --dry-run: a real car runs on the real clock")
+    try:
+        return _dry_run(loaded, args) if args.dry_run else _on_the_car(loaded)
+    except UserError:
+        raise
+    except Exception as exc:  # a bug: the car is already at neutral (the service's finally)
+        log.error("carbot crashed: %s: %s", type(exc).__name__, exc, exc_info=args.verbose > 0)
+        return 1
+
+
+def _with_overrides(loaded, args):
+    cfg = loaded.config
+    lidar, drive = cfg.lidar, cfg.drive
+    if args.lidar:
+        lidar = dataclasses.replace(lidar, port=args.lidar)
+    if args.pigpio:
+        host, _, port = args.pigpio.rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise UserError(f"--pigpio: expected HOST:PORT, e.g. localhost:8888, got {args.pigpio!r}")
+        drive = dataclasses.replace(drive, host=host, port=int(port))
+    return dataclasses.replace(loaded, config=dataclasses.replace(cfg, lidar=lidar, drive=drive))
+
+
+def _on_the_car(loaded) -> int:
+    from carbot.daemon.notify import Notifier
+    from carbot.daemon.ports import NullTelemetry, ThreadedDrive
+    from carbot.daemon.service import Service
+    from carbot.drivers.lidar import Lidar
+    from carbot.drivers.servos import PigpioDrive
+
+    cfg = loaded.config
+    log.info("carbot %s: lidar %s, pigpiod %s:%s, formation %s", cfg.car, cfg.lidar.port,
+             cfg.drive.host or "localhost", cfg.drive.port or 8888, loaded.formation.name)
+    service = Service(loaded, Lidar(cfg.lidar), ThreadedDrive(PigpioDrive(cfg.drive)), NullTelemetry(),
+                      Notifier.from_environment())
+    asyncio.run(service.run())
+    return 0
+
+
+def _dry_run(loaded, args) -> int:
+    from carbot.daemon import virtual_time
+    from carbot.daemon.dryrun import dry_run, load_world, plot
+    from carbot.daemon.notify import Notifier
+    from carbot.daemon.ports import NullTelemetry
+
+    world, car = load_world(loaded)
+    log.info("dry run: car %s in %s, formation %s", car, loaded.config.dry_run.scene, loaded.formation.name)
+    main = dry_run(loaded, world, car, NullTelemetry(), Notifier.from_environment(), args.max_steps,
+                   args.keep_running, timeout=None)
+    fast = args.fast or not loaded.config.dry_run.realtime
+    result = virtual_time.run(main) if fast else asyncio.run(main)
+    print(result.summary(), flush=True)
+    if args.plot:
+        plot(world, car, loaded, result, args.plot)
+        print(f"picture: {args.plot}", file=sys.stderr)
+    return 0 if result.state == "converged" or args.keep_running else 1
