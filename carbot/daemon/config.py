@@ -36,6 +36,9 @@ class ControllerConfig:
     max_step: float = setting(0.5, above=0.0, maximum=2.0,
                               doc="longest step (m): the paper's cars moved in steps of a few decimetres")
     min_step: float = setting(0.02, minimum=0.0, doc="steps shorter than this (m) are not driven")
+    turn_above: float = setting(0.5, minimum=0.0,
+                                doc="a car whose every arc raises D turns to face its place only while D is "
+                                    "above this; below, it is as close as it can get and holds")
     step_speed: float = setting(0.5, above=0.0, doc="speed (m/s) a step is driven at; its length sets its time")
 
 
@@ -46,6 +49,10 @@ class SafetyConfig:
                                         "car's: two 0.45 x 0.30 m bodies cannot touch beyond 0.54 m")
     wall_clearance: float = setting(0.35, above=0.0,
                                     doc="closest the car's centre may come to a wall (m)")
+    point_clearance: float = setting(0.35, above=0.0,
+                                     doc="closest the car's centre may come to any lidar return (m): what "
+                                         "perception took for no car (a missed car, a person, a box) is no "
+                                         "less solid")
     column_clearance: float = setting(0.55, above=0.0,
                                       doc="closest the car's centre may come to the column's centre (m)")
     max_scan_age_s: float = setting(0.25, above=0.0,

@@ -59,7 +59,8 @@ class Controller:
         self.targets = loaded.formation.targets(self.params)
         self.bicycle = Bicycle(self.config.vehicle)
         self.tracker = HeadingTracker()
-        self.memory = NeighbourMemory(car_width=self.config.perception.car_width)
+        self.memory = NeighbourMemory(car_length=self.config.perception.car_length,
+                                      car_width=self.config.perception.car_width)
         self.state: State = "starting"
         self.reason = ""
         self.steps = 0
@@ -70,7 +71,7 @@ class Controller:
         self.listeners: list[Callable[[Controller], None]] = []  # called on every state change
         self.ready = asyncio.Event()  # armed, and the lidar has given a complete scan
         self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
-        self._said: list[str] = []
+        self._gist: tuple = ()
         self._estop = asyncio.Event()
         self._resume = asyncio.Event()
 
@@ -194,17 +195,20 @@ class Controller:
         decision = None
         if seen.ok:
             seen = self.memory.update(seen, scan.angle, scan.distance, _now())
-            decision = decide(seen, self.targets, self.params, self.speed, self.in_place,
+            global_angle = scan.angle + seen.heading
+            returns = np.column_stack([scan.distance * np.cos(global_angle), scan.distance * np.sin(global_angle)])
+            decision = decide(seen, returns, self.targets, self.params, self.speed, self.in_place,
                               self.config.controller, self.config.safety, self.bicycle,
                               reverse=self.config.drive.throttle.reverse != "disabled")
         cycle = Cycle(_now(), scan, seen, decision, _now() - scan.end)
         self.last_cycle = cycle
         self._publish(cycle)
-        said = _describe(self.steps, cycle)
-        if said != self._said:  # a car holding in place would say the same every scan
-            for line in said:
+        # Every step, and every change of what the car does; not the same "holding" every scan.
+        gist = (seen.status, decision and decision.kind, decision and decision.reason)
+        if gist != self._gist or (decision is not None and decision.step is not None):
+            for line in _describe(self.steps, cycle):
                 log.info("%s", line)
-            self._said = said
+            self._gist = gist
         return cycle
 
     async def _step(self, decision: Decision, heading: float) -> None:

@@ -45,11 +45,12 @@ class Decision:
     relative: np.ndarray        # the neighbours planned with (M x 2, global frame)
 
 
-def decide(seen: Perception, targets: Targets, params: Params, speed: float, converged: bool,
-           controller: ControllerConfig, safety: SafetyConfig, bicycle: Bicycle, reverse: bool) -> Decision:
-    """The step for this perception (which must be ok). `speed`: the last step's speed (the
-    double integrator's state); `converged`: whether the car was holding in its place;
-    `reverse`: whether the car may reverse."""
+def decide(seen: Perception, returns: np.ndarray, targets: Targets, params: Params, speed: float,
+           converged: bool, controller: ControllerConfig, safety: SafetyConfig, bicycle: Bicycle,
+           reverse: bool) -> Decision:
+    """The step for this perception (which must be ok). `returns`: the scan's points (relative,
+    global frame); `speed`: the last step's speed (the double integrator's state); `converged`:
+    whether the car was holding in its place; `reverse`: whether the car may reverse."""
     rel = np.array([(n.x, n.y) for n in seen.neighbours], dtype=float).reshape(-1, 2)
     try:
         chosen = assign(rel, targets, params)
@@ -59,7 +60,7 @@ def decide(seen: Perception, targets: Targets, params: Params, speed: float, con
     # Hysteresis: a car in its place stays there until its cost clearly rises again.
     threshold = params.delta * (controller.resume_factor if converged else 1.0)
     if cost < threshold:
-        return Decision("converged", chosen.target, cost, cost, 0.0, None, f"D = {cost:.3f} < {threshold:g}", rel)
+        return Decision("converged", chosen.target, cost, cost, 0.0, None, f"D < {threshold:g}", rel)
 
     wanted = min(radial_speed(cost, params), speed + params.accel_limit)
     length = min(wanted * params.step_time, controller.max_step)
@@ -79,13 +80,15 @@ def decide(seen: Perception, targets: Targets, params: Params, speed: float, con
     for k in np.argsort(predicted):
         if not predicted[k] < cost:
             break
-        why = obstruction(path(bicycle, heading, candidates[k]), seen, safety)
+        why = obstruction(path(bicycle, heading, candidates[k]), seen, returns, safety)
         if why is None:
             step = candidates[k]
             return Decision("step", chosen.target, cost, float(predicted[k]), wanted * step.length / length,
                             step, "towards its place", rel)
         blocked = f"the steps that lower D are blocked by {why}"
-    turn = _turn(rel, targets, params, seen, safety, bicycle, heading, candidates)
+    turn = None
+    if cost > controller.turn_above:
+        turn = _turn(rel, targets, params, seen, returns, safety, bicycle, heading, candidates)
     if turn is not None:
         k, direction = turn
         return Decision("turn", chosen.target, cost, float(predicted[k]), 0.0, candidates[k],
@@ -93,7 +96,7 @@ def decide(seen: Perception, targets: Targets, params: Params, speed: float, con
     return Decision("blocked", chosen.target, cost, cost, 0.0, None, blocked, rel)
 
 
-def _turn(rel, targets, params, seen, safety, bicycle, heading, candidates) -> tuple[int, float] | None:
+def _turn(rel, targets, params, seen, returns, safety, bicycle, heading, candidates) -> tuple[int, float] | None:
     """No arc lowers D, yet D falls in some direction (the car faces away from its place): the
     clear arc that leaves the car facing most nearly that way (its index), and the direction."""
     free = plan_step(rel, targets, params, "single", sensing_radius=targets.sensing_radius)
@@ -102,7 +105,7 @@ def _turn(rel, targets, params, seen, safety, bicycle, heading, candidates) -> t
     order = sorted(range(len(candidates)),
                    key=lambda k: (abs(wrap(free.direction - candidates[k].end.yaw)), -candidates[k].length))
     for k in order:
-        if obstruction(path(bicycle, heading, candidates[k]), seen, safety) is None:
+        if obstruction(path(bicycle, heading, candidates[k]), seen, returns, safety) is None:
             return k, free.direction
     return None
 

@@ -62,8 +62,9 @@ def path(bicycle: Bicycle, heading: float, step: CarStep) -> np.ndarray:
     return np.array([(p.x, p.y) for p in ends])
 
 
-def obstruction(points: np.ndarray, seen: Perception, safety: SafetyConfig) -> str | None:
-    """What a step along `points` would come too close to, or None."""
+def obstruction(points: np.ndarray, seen: Perception, returns: np.ndarray, safety: SafetyConfig) -> str | None:
+    """What a step along `points` would come too close to, or None. `returns`: the scan's
+    points (N x 2, relative, global frame)."""
     if seen.neighbours:
         cars = np.array([(n.x, n.y) for n in seen.neighbours])
         now = np.hypot(cars[:, 0], cars[:, 1])
@@ -73,6 +74,10 @@ def obstruction(points: np.ndarray, seen: Perception, safety: SafetyConfig) -> s
         worst = int(np.argmin(gaps.min(axis=0) - needed))
         if gaps[:, worst].min() < needed[worst]:
             return f"a car {now[worst]:.1f} m away"
+    if len(returns):
+        gaps = np.hypot(points[:, None, 0] - returns[None, :, 0], points[:, None, 1] - returns[None, :, 1])
+        if gaps.min() < safety.point_clearance:
+            return "something the lidar sees"
     for wall in seen.walls:
         normal = np.array(_WALL_NORMALS[wall.side])
         if (points @ normal).max() > wall.distance - safety.wall_clearance:

@@ -1,12 +1,13 @@
-"""The other cars: those in this scan, plus those hidden behind nearer ones since they were last seen.
+"""The other cars: those in this scan, plus those it misses that the scan shows are still there.
 
 Cars shade each other: from most places one car is behind another, and a
-planner that forgets it wants the wrong place. Cars stand still while they
-are planned around (the paper's assumption), so a car last seen where the
-scan now shows something nearer along the same bearing is still there; one
-whose place lies in plain view without being seen has moved, and is
-dropped. Positions are relative to this car, global frame; the car's own
-steps (odometry) shift the remembered ones.
+planner that forgets it wants the wrong place; and the car detector misses
+a car now and then, which would send a car that is in its place off again.
+A car last seen where the scan now shows something nearer along the same
+bearing (hidden), or returns where it stood (missed), is kept; one whose
+place the scan sees through has moved, and is dropped. Positions are
+relative to this car, global frame; the car's own steps (odometry) shift the
+remembered ones.
 """
 
 from __future__ import annotations
@@ -29,8 +30,9 @@ class _Remembered:
 
 
 class NeighbourMemory:
-    def __init__(self, keep_s: float = 60.0, car_width: float = 0.30):
+    def __init__(self, keep_s: float = 60.0, car_length: float = 0.45, car_width: float = 0.30):
         self.keep_s = keep_s
+        self.car_length = car_length
         self.car_width = car_width
         self._cars: list[_Remembered] = []
 
@@ -56,16 +58,21 @@ class NeighbourMemory:
             n = old.neighbour
             if len(here) and np.hypot(*(here - (n.x, n.y)).T).min() < MATCH_RADIUS:
                 continue  # seen again: the fresh measurement is in `kept`
-            if now - old.seen_at <= self.keep_s and self._hidden(n, body_bearing, np.asarray(scan_distance)):
+            if now - old.seen_at <= self.keep_s and self._still_there(n, body_bearing, np.asarray(scan_distance)):
                 kept.append(old)
         self._cars = kept
         return replace(seen, neighbours=tuple(c.neighbour for c in kept))
 
-    def _hidden(self, n: Neighbour, bearing: np.ndarray, distance: np.ndarray) -> bool:
-        """Does something nearer cover the car's whole width, as the scan sees it?"""
+    def _still_there(self, n: Neighbour, bearing: np.ndarray, distance: np.ndarray) -> bool:
+        """Within the car's width as the scan sees it: is every return nearer than the car (it is
+        hidden), or do returns fall on its outline (the detector missed it)?"""
         half = np.arctan2(self.car_width / 2, max(n.range, 1e-6))
         within = np.abs(wrap(bearing - n.bearing)) <= half
-        return bool(within.any() and (distance[within] < n.range - SHADE_MARGIN).all())
+        if not within.any():
+            return False
+        hidden = (distance[within] < n.range - SHADE_MARGIN).all()
+        on_it = (np.abs(distance[within] - n.range) < self.car_length / 2 + 0.05).any()
+        return bool(hidden or on_it)
 
 
 def _at(n: Neighbour, x: float, y: float) -> Neighbour:

@@ -61,6 +61,13 @@ class SimWorld:
             c.speed = speed
         c.until = _now() + duration
 
+    def place(self, car: str, pose: tuple[float, float, float]) -> None:
+        """Put `car` somewhere else, at rest (a person carrying it)."""
+        self.advance()
+        c = self._cars[car]
+        c.state, c.speed, c.until = CarState(*pose, 0.0), 0.0, math.inf
+        self.scene.set_pose(car, pose)
+
     def state(self, car: str) -> CarState:
         self.advance()
         return self._cars[car].state

@@ -1,0 +1,151 @@
+"""The service in the simulated room, on the simulated clock: it drives the car into its place,
+and it stops the car whenever it loses what it needs."""
+
+import asyncio
+import math
+
+import numpy as np
+import pytest
+
+from carbot.daemon import virtual_time
+from carbot.daemon.dryrun import dry_run, load_world, measure
+from carbot.daemon.ports import NullTelemetry
+from carbot.perception import Perception
+from daemon_helpers import SilentNotifier, loaded_with, sim_service
+
+
+@pytest.mark.parametrize("reverse", ["disabled", "double_tap"])
+def test_the_car_drives_into_the_free_place(reverse):
+    loaded = loaded_with(drive={"throttle": {"reverse": reverse}})
+    world, car = load_world(loaded)
+    result = virtual_time.run(dry_run(loaded, world, car, NullTelemetry(), SilentNotifier(), 100, False, None))
+    assert result.state == "converged"
+    assert result.true_cost < loaded.config.params.delta  # measured on the ground truth, not on belief
+    assert result.shape_error < 0.1
+    assert result.closest_centres >= loaded.config.safety.body_clearance
+
+
+def test_continuous_mode_gets_there_too():
+    loaded = loaded_with(controller={"mode": "continuous"})
+    world, car = load_world(loaded)
+    result = virtual_time.run(dry_run(loaded, world, car, NullTelemetry(), SilentNotifier(), 400, False, 300.0))
+    assert result.state == "converged"
+    assert result.true_cost < 2 * loaded.config.params.delta
+
+
+def test_a_converged_car_resumes_when_pushed_out_of_place():
+    loaded = loaded_with(drive={"throttle": {"reverse": "double_tap"}})
+    service, world, _, _ = sim_service(loaded)
+    car = loaded.config.dry_run.car
+    states = []
+
+    async def main():
+        task = asyncio.ensure_future(service.run(signals=False))
+        loop = asyncio.get_running_loop()
+        while not service.controller.in_place and loop.time() < 100:
+            await asyncio.sleep(0.1)
+        x, y, yaw = world.scene.pose(car)
+        world.place(car, (x + 0.6, y, yaw))  # somebody carries the car away
+        service.controller.listeners.append(lambda c: states.append(c.state))
+        while not (states and states[-1] == "converged" and "moving" in states) and loop.time() < 300:
+            await asyncio.sleep(0.1)
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        return measure(loaded, world, car, "converged", service.controller.steps, 0.0)
+
+    result = virtual_time.run(main())
+    assert "moving" in states
+    assert result.true_cost < loaded.config.params.delta
+
+
+def _run_until(service, condition, limit=120.0):
+    """Run the service on the simulated clock until condition() holds; returns the time it did."""
+    async def main():
+        task = asyncio.ensure_future(service.run(signals=False))
+        loop = asyncio.get_running_loop()
+        start = loop.time()
+        while not condition() and loop.time() - start < limit:
+            await asyncio.sleep(0.01)
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        return loop.time()
+    return virtual_time.run(main())
+
+
+def test_lidar_lost_mid_step_stops_the_car_within_0_3_s():
+    service, world, lidar, _ = sim_service(loaded_with())
+    car = "a"
+    log = {}
+
+    def fault_then_watch() -> bool:
+        now = asyncio.get_running_loop().time()
+        commanded = world._cars[car].speed
+        if "unplugged" not in log and service.controller.state == "moving" and commanded > 0:
+            lidar.unplug(5.0)
+            log["unplugged"] = now
+        if "unplugged" in log and commanded == 0.0 and "neutral" not in log:
+            log["neutral"] = now
+        return "neutral" in log and service.controller.state == "holding"
+
+    _run_until(service, fault_then_watch)
+    assert log["neutral"] - log["unplugged"] <= 0.3
+    assert "lidar lost" in service.controller.reason
+
+
+def test_lost_heading_holds_without_moving(monkeypatch):
+    service, world, _, _ = sim_service(loaded_with())
+    start = world.scene.pose("a")
+    blind = Perception("no_column", reason="the column is hidden")
+    monkeypatch.setattr("carbot.daemon.controller.perceive", lambda *a, **k: blind)
+    _run_until(service, lambda: False, limit=10.0)
+    assert service.controller.state in ("holding", "stopping")
+    assert service.controller.steps == 0
+    assert np.allclose(world.scene.pose("a"), start)
+
+
+def test_pigpio_lost_holds_then_recovers():
+    service, world, _, drive = sim_service(loaded_with())
+    seen = []
+    service.controller.listeners.append(lambda c: seen.append((c.state, c.reason)))
+
+    def lose_then_heal() -> bool:
+        if service.controller.steps == 2 and not drive.lost and not any("pigpio" in r for _, r in seen):
+            drive.lost = True
+        if any("pigpio lost" in r for _, r in seen) and drive.lost:
+            drive.lost = False
+        return service.controller.state == "converged"
+
+    _run_until(service, lose_then_heal)
+    assert any(s == "holding" and "pigpio lost" in r for s, r in seen)
+    assert service.controller.state == "converged"
+
+
+def test_estop_holds_until_resume():
+    service, world, _, _ = sim_service(loaded_with())
+    marks = {}
+
+    def estop_then_resume() -> bool:
+        now = asyncio.get_running_loop().time()
+        c = service.controller
+        if "stop" not in marks and c.state == "moving":
+            c.estop()
+            marks["stop"], marks["steps"] = now, c.steps
+        if "stop" in marks and "resume" not in marks and now - marks["stop"] > 3.0:
+            marks["pose"] = world.scene.pose("a")
+            marks["held"] = c.reason
+            c.resume()
+            marks["resume"] = now
+        return c.state == "converged"
+
+    _run_until(service, estop_then_resume)
+    assert marks["held"] == "e-stop"
+    assert service.controller.steps > marks["steps"]
+
+
+def test_ready_after_arming_and_status_follows_the_state():
+    notifier = SilentNotifier()
+    service, *_ = sim_service(loaded_with(), notifier)
+    _run_until(service, lambda: service.controller.state == "converged")
+    assert notifier.said.index("READY") > notifier.said.index("STATUS=arming")
+    assert "STATUS=converged: " in [s[:len("STATUS=converged: ")] for s in notifier.said]
+    assert notifier.said[-1] == "STOPPING"
