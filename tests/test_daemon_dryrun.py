@@ -76,6 +76,8 @@ def test_lidar_lost_mid_step_stops_the_car_within_0_3_s():
     service, world, lidar, _ = sim_service(loaded_with())
     car = "a"
     log = {}
+    held = []
+    service.controller.listeners.append(lambda c: c.state == "holding" and held.append(c.reason))
 
     def fault_then_watch() -> bool:
         now = asyncio.get_running_loop().time()
@@ -89,7 +91,7 @@ def test_lidar_lost_mid_step_stops_the_car_within_0_3_s():
 
     _run_until(service, fault_then_watch)
     assert log["neutral"] - log["unplugged"] <= 0.3
-    assert "lidar lost" in service.controller.reason
+    assert held and "lidar lost" in held[0]
 
 
 def test_lost_heading_holds_without_moving(monkeypatch):
@@ -116,8 +118,8 @@ def test_pigpio_lost_holds_then_recovers():
         return service.controller.state == "converged"
 
     _run_until(service, lose_then_heal)
-    assert any(s == "holding" and "pigpio lost" in r for s, r in seen)
-    assert service.controller.state == "converged"
+    lost = next(k for k, (s, r) in enumerate(seen) if s == "holding" and "pigpio lost" in r)
+    assert ("converged", "D < 0.05") in seen[lost:]
 
 
 def test_estop_holds_until_resume():
