@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+
 from carbot.config import setting
 
 MIN_PULSE_US = 500
@@ -68,11 +70,15 @@ class ThrottleCalibration:
     def is_reverse(self, pulse: float) -> bool:
         return (pulse - self.neutral_us) * (self.reverse_max_us - self.neutral_us) > 0
 
+    @property
+    def direction(self) -> int:
+        """+1 if forward pulses are longer than neutral, -1 for an ESC wired the other way."""
+        return 1 if self.forward_max_us > self.neutral_us else -1
+
     def _points(self) -> list[tuple[float, float]]:
         """(pulse, speed), ordered from full reverse to full forward."""
-        direction = 1 if self.forward_max_us > self.neutral_us else -1
         points = [(float(self.neutral_us), 0.0)] + [(float(p), float(s)) for p, s in self.speed_table]
-        return sorted(points, key=lambda ps: direction * ps[0])
+        return sorted(points, key=lambda ps: self.direction * ps[0])
 
 
 def clamp_pulse(pulse: float, a: int, b: int) -> int:
@@ -106,6 +112,32 @@ def throttle_pulse(cal: ThrottleCalibration, speed: float) -> int:
             pulse = p0 + (p1 - p0) * (speed - s0) / (s1 - s0)
             return clamp_pulse(pulse, cal.forward_max_us, cal.reverse_max_us)
     return cal.neutral_us  # a table of the neutral point alone: nothing but neutral
+
+
+def steering_angle(cal: SteeringCalibration, pulse_us: float) -> float:
+    """The steering angle a pulse width gives (steering_pulse's inverse); beyond left/right it clamps.
+
+    0 is pulses off, not a position: what an unsignalled servo does is the caller's to model.
+    """
+    if pulse_us == 0:
+        raise ValueError("pulse width 0 is pulses off, not a steering position")
+    offset = pulse_us - cal.centre_us
+    end, sign = (cal.left_us, 1.0) if offset * (cal.left_us - cal.centre_us) > 0 else (cal.right_us, -1.0)
+    return sign * cal.max_angle * min(offset / (end - cal.centre_us), 1.0) + 0.0  # + 0.0: no -0.0 at centre
+
+
+def throttle_speed(cal: ThrottleCalibration, pulse_us: float) -> float:
+    """The speed a pulse width asks of the ESC by the speed table (throttle_pulse's inverse).
+
+    Linear between the table's points, clamped beyond its ends; 0 (pulses off,
+    the ESC's signal-loss cut-off) and neutral give 0.
+    """
+    if pulse_us == 0:
+        return 0.0
+    points = cal._points()
+    # np.interp wants growing x: order by pulse towards forward, which is how _points sorts.
+    pulses = [cal.direction * p for p, _ in points]
+    return float(np.interp(cal.direction * pulse_us, pulses, [s for _, s in points]))
 
 
 def slew(current: int, target: int, rate_us_per_s: float, dt: float) -> int:
