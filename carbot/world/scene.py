@@ -156,6 +156,16 @@ class Scene:
         car, pose = self.cars[self._known(name)], self._poses[name]
         return rectangle((pose.x, pose.y), car.length, car.width, pose.yaw)
 
+    @property
+    def blocks(self) -> list[tuple[str, np.ndarray]]:
+        """The fixed convex solids (column, boxes, square chair legs) as (scene-file key, corners)."""
+        return list(self._blocks)
+
+    @property
+    def circles(self) -> list[tuple[str, np.ndarray, float]]:
+        """The fixed round solids (posts, round chair legs) as (scene-file key, centre, radius)."""
+        return list(self._circles)
+
     def obstacles(self, exclude: str | None = None) -> Obstacles:
         """Everything a ray can hit now, without the car named `exclude` (the sensing car's own body)."""
         others = [self.outline(n) for n in self.cars if n != exclude]
