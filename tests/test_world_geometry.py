@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from carbot.world.geometry import (convex_distance, convex_overlap, edges, point_segment_distances, rectangle,
+from carbot.world.geometry import (contains, convex_overlap, edges, line_sides, point_segment_distances, rectangle,
                                    segment_distances)
 
 SQUARE = rectangle((0.0, 0.0), 2.0, 2.0, 0.0)  # corners at (±1, ±1)
@@ -26,17 +26,25 @@ def test_crossing_segments_are_at_distance_zero_and_parallel_ones_are_not():
     assert segment_distances(starts[:1], vectors[:1], starts[1:], vectors[1:])[0, 0] == pytest.approx(1.0)
 
 
+def outline_distance(a: np.ndarray, b: np.ndarray) -> float:
+    return float(segment_distances(*edges(a), *edges(b)).min())
+
+
 @pytest.mark.parametrize("other, expected", [
     (rectangle((3.0, 0.0), 2.0, 2.0, 0.0), 1.0),                    # side to side
     (rectangle((3.0, 3.0), 2.0, 2.0, 0.0), math.sqrt(2.0)),         # corner to corner
     (rectangle((2.0, 0.0), 2.0, 2.0, 0.0), 0.0),                    # touching
-    (rectangle((1.5, 0.5), 2.0, 2.0, 0.4), 0.0),                    # overlapping
-    (rectangle((0.1, 0.0), 0.5, 0.5, 0.3), 0.0),                    # inside, no sides crossing
+    (rectangle((1.5, 0.5), 2.0, 2.0, 0.4), 0.0),                    # sides crossing
     (rectangle((3.0, 0.0), 2.0, 2.0, math.pi / 4), 2.0 - math.sqrt(2.0)),  # a corner towards a side
 ])
-def test_convex_distance(other, expected):
-    assert convex_distance(SQUARE, other) == pytest.approx(expected, abs=1e-12)
-    assert convex_distance(other, SQUARE) == pytest.approx(expected, abs=1e-12)
+def test_distance_between_outlines(other, expected):
+    assert outline_distance(SQUARE, other) == pytest.approx(expected, abs=1e-12)
+    assert outline_distance(other, SQUARE) == pytest.approx(expected, abs=1e-12)
+
+
+def test_line_sides_tells_left_from_right():
+    starts, vectors = np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]])
+    assert np.sign(line_sides(starts, vectors, np.array([[0.5, 1.0], [5.0, -1.0], [3.0, 0.0]]))[:, 0]).tolist() == [1, -1, 0]
 
 
 def outline_points(polygon: np.ndarray, per_side: int = 400) -> np.ndarray:
@@ -46,11 +54,12 @@ def outline_points(polygon: np.ndarray, per_side: int = 400) -> np.ndarray:
 
 
 @given(st.floats(-3, 3), st.floats(-3, 3), st.floats(-math.pi, math.pi))
-def test_convex_distance_matches_densely_sampled_outlines(x, y, yaw):
+def test_outline_distance_matches_densely_sampled_outlines(x, y, yaw):
     other = rectangle((x, y), 0.45, 0.30, yaw)
-    d = convex_distance(SQUARE, other)
+    d = outline_distance(SQUARE, other)
     if convex_overlap(SQUARE, other):
-        assert d == 0.0
+        # Overlapping outlines cross unless one holds the other.
+        assert d == 0.0 or contains(SQUARE, other).all()
         return
     # Points along each outline against the other's sides: never nearer than d, and near d somewhere.
     brute = min(point_segment_distances(outline_points(SQUARE), *edges(other)).min(),

@@ -97,13 +97,12 @@ def convex_overlap(a: np.ndarray, b: np.ndarray) -> bool:
 
 def point_segment_distances(points: np.ndarray, starts: np.ndarray, vectors: np.ndarray) -> np.ndarray:
     """Distance from each of k points to each of m segments (start + t * vector, 0 <= t <= 1): k x m."""
-    points = np.atleast_2d(np.asarray(points, dtype=float))
-    rel = points[:, None, :] - starts[None, :, :]
-    lengths = np.einsum("ij,ij->i", vectors, vectors)
-    with np.errstate(divide="ignore", invalid="ignore"):  # a zero-length segment is its start point
-        t = np.clip(np.nan_to_num(np.einsum("kij,ij->ki", rel, vectors) / lengths), 0.0, 1.0)
-    gap = rel - t[:, :, None] * vectors[None, :, :]
-    return np.hypot(gap[..., 0], gap[..., 1])
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    px, py = points[:, 0:1] - starts[:, 0], points[:, 1:2] - starts[:, 1]
+    vx, vy = vectors[:, 0], vectors[:, 1]
+    lengths = vx * vx + vy * vy
+    t = np.clip((px * vx + py * vy) / np.where(lengths > 0, lengths, 1.0), 0.0, 1.0)  # a point-like segment: t = 0
+    return np.hypot(px - t * vx, py - t * vy)
 
 
 def segment_distances(starts_a: np.ndarray, vectors_a: np.ndarray,
@@ -111,25 +110,18 @@ def segment_distances(starts_a: np.ndarray, vectors_a: np.ndarray,
     """Least distance between each of n segments and each of m others: n x m, 0 where they cross or touch."""
     ends_a, ends_b = starts_a + vectors_a, starts_b + vectors_b
     # Apart segments are nearest at an endpoint of one of them.
-    nearest = np.minimum.reduce([
-        point_segment_distances(starts_a, starts_b, vectors_b), point_segment_distances(ends_a, starts_b, vectors_b),
-        point_segment_distances(starts_b, starts_a, vectors_a).T, point_segment_distances(ends_b, starts_a, vectors_a).T,
-    ])
+    nearest = np.minimum(
+        np.minimum(point_segment_distances(starts_a, starts_b, vectors_b),
+                   point_segment_distances(ends_a, starts_b, vectors_b)),
+        np.minimum(point_segment_distances(starts_b, starts_a, vectors_a),
+                   point_segment_distances(ends_b, starts_a, vectors_a)).T)
     # A proper crossing: each segment's ends lie strictly on opposite sides of the other.
-    side_a0 = _cross_many(vectors_b[None], starts_a[:, None] - starts_b[None])
-    side_a1 = _cross_many(vectors_b[None], ends_a[:, None] - starts_b[None])
-    side_b0 = _cross_many(vectors_a[:, None], starts_b[None] - starts_a[:, None])
-    side_b1 = _cross_many(vectors_a[:, None], ends_b[None] - starts_a[:, None])
-    crossing = (side_a0 * side_a1 < 0) & (side_b0 * side_b1 < 0)
+    crossing = ((line_sides(starts_b, vectors_b, starts_a) * line_sides(starts_b, vectors_b, ends_a) < 0)
+                & (line_sides(starts_a, vectors_a, starts_b).T * line_sides(starts_a, vectors_a, ends_b).T < 0))
     return np.where(crossing, 0.0, nearest)
 
 
-def _cross_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def convex_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """Least distance between two convex polygons' outlines; 0 when they overlap or touch."""
-    if convex_overlap(a, b):
-        return 0.0
-    return float(segment_distances(*edges(a), *edges(b)).min())
+def line_sides(starts: np.ndarray, vectors: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Which side of each of m lines each of k points lies (k x m): > 0 left, < 0 right, 0 on it."""
+    px, py = points[:, 0:1] - starts[:, 0], points[:, 1:2] - starts[:, 1]
+    return vectors[:, 0] * py - vectors[:, 1] * px
