@@ -37,7 +37,6 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -47,9 +46,9 @@ from carbot.drivers.servos import DriveConfig
 from carbot.fakes.pigpiod import FakePigpiod, PulseChange
 from carbot.fakes.rplidar import FakeRPLidar
 from carbot.world import A1M8, Bicycle, BicycleConfig, CarState, Pose, RawScan, Scene, WorldScanSource
-from carbot.world.geometry import (contains, convex_distance, edges, point_segment_distances,
-                                   segment_distances)
+from carbot.world.geometry import contains, edges, line_sides, point_segment_distances, segment_distances
 
+TOUCHING = 1e-9  # m: nearer is contact; sides that lie along each other meet at rounding noise, not at 0
 STILL_SPEED = 1e-4  # m/s; the lag alone never reaches 0, and 0.1 mm/s would coast a further 25 µm
 
 
@@ -263,94 +262,103 @@ class HilWorld:
 class _Clearances:
     """The least distance seen between each car's body and everything else, and contacts as they begin.
 
-    Every distance is exact; a pair is recomputed, when a car has moved, only
-    if a bounding-circle test says it may now be nearer than its least so far
-    or it is in contact, so a swarm costs a few array operations per tick.
-    The walls are one record (they surround everything, no bound helps).
+    Exact distances between outlines, computed for a car that moved against
+    everything at once (its 4 sides against every wall, block and car side
+    in one array operation), so that a swarm costs a few array operations
+    per car and tick. Walls are the room's sides; blocks (column, boxes,
+    square legs) and cars are convex and counter-clockwise, as
+    geometry.rectangle makes them.
     """
 
     def __init__(self, scene: Scene, now: float):
         self._scene = scene
-        self._room_edges = edges(scene.room)
-        solids = [(key, corners, corners.mean(axis=0), _radius(corners)) for key, corners in scene.blocks]
-        self._keys = ["walls"] + [key for key, *_ in solids] + [key for key, _, _ in scene.circles]
-        self._distances = ([self._walls] + [partial(_block_distance, corners) for _, corners, _, _ in solids]
-                           + [partial(_circle_distance, centre, radius) for _, centre, radius in scene.circles])
-        self._centres = np.array([[0.0, 0.0]] + [c for _, _, c, _ in solids] + [c for _, c, _ in scene.circles])
-        self._radii = np.array([math.inf] + [r for *_, r in solids] + [r for _, _, r in scene.circles])
-        names = scene.car_names
-        self._least = {name: np.full(len(self._keys), math.inf) for name in names}
-        self._touching = {name: np.zeros(len(self._keys), dtype=bool) for name in names}
-        self._pairs = {(a, b): math.inf for i, a in enumerate(names) for b in names[i + 1:]}
+        self._names = scene.car_names
+        blocks = [corners for _, corners in scene.blocks]
+        self._block_keys = [key for key, _ in scene.blocks]
+        self._circle_keys = [key for key, _, _ in scene.circles]
+        self._circle_centres = np.array([c for _, c, _ in scene.circles], dtype=float).reshape(-1, 2)
+        self._circle_radii = np.array([r for _, _, r in scene.circles], dtype=float)
+        self._fixed_keys = ["walls"] + self._block_keys + self._circle_keys
+        room_starts, room_vectors = edges(scene.room)
+        block_edges = [edges(b) for b in blocks]
+        self._block_starts = np.vstack([np.empty((0, 2))] + [s for s, _ in block_edges])
+        self._block_vectors = np.vstack([np.empty((0, 2))] + [v for _, v in block_edges])
+        self._block_firsts = np.array([b[0] for b in blocks], dtype=float).reshape(-1, 2)
+        self._room_starts, self._room_vectors = room_starts, room_vectors
+        sides = [len(b) for b in blocks] + [4] * len(self._names)
+        # Where each polygon's sides begin in the stacked arrays: walls first, then blocks, then cars.
+        self._polygon_offsets = np.concatenate([[0], np.cumsum(sides)[:-1]]).astype(int)
+        self._segment_offsets = np.concatenate([[0], len(room_starts) + self._polygon_offsets]).astype(int)
+        self._least = {name: np.full(len(self._fixed_keys), math.inf) for name in self._names}
+        self._touching = {name: np.zeros(len(self._fixed_keys), dtype=bool) for name in self._names}
+        self._pairs = {(a, b): math.inf for i, a in enumerate(self._names) for b in self._names[i + 1:]}
         self._pairs_touching: set[tuple[str, str]] = set()
         self.contacts: list[Contact] = []
-        self.update(now, names)
+        self.update(now, self._names)
 
     def least(self) -> dict[tuple[str, str], float]:
         out = dict(self._pairs)
         for name, least in self._least.items():
-            for key, d in zip(self._keys, least):
+            for key, d in zip(self._fixed_keys, least):
                 out[(name, key)] = min(float(d), out.get((name, key), math.inf))
         return out
 
     def update(self, now: float, moved: list[str]) -> None:
         if not moved:
             return
-        bodies = {name: self._body(name) for name in self._scene.car_names}
-        for name in moved:
-            self._update_fixed(now, name, *bodies[name])
-        moved_set = set(moved)
-        for (a, b), least in self._pairs.items():
-            if a not in moved_set and b not in moved_set:
-                continue
-            (outline_a, centre_a, radius_a), (outline_b, centre_b, radius_b) = bodies[a], bodies[b]
-            touching = (a, b) in self._pairs_touching
-            if not touching and math.dist(centre_a, centre_b) - radius_a - radius_b > least:
-                continue
-            d = convex_distance(outline_a, outline_b)
-            self._pairs[(a, b)] = min(least, d)
-            if d == 0.0 and not touching:
-                self._pairs_touching.add((a, b))
-                self.contacts.append(Contact(now, a, b))
-            elif d > 0.0:
-                self._pairs_touching.discard((a, b))
+        outlines = np.array([self._scene.outline(name) for name in self._names])  # N x 4 x 2
+        car_vectors = np.roll(outlines, -1, axis=1) - outlines
+        polygon_starts = np.vstack([self._block_starts, outlines.reshape(-1, 2)])
+        polygon_vectors = np.vstack([self._block_vectors, car_vectors.reshape(-1, 2)])
+        rows = [self._names.index(name) for name in moved]
+        k = len(rows)
+        own_starts, own_vectors = outlines[rows].reshape(-1, 2), car_vectors[rows].reshape(-1, 2)  # 4k x 2
 
-    def _body(self, name: str) -> tuple[np.ndarray, np.ndarray, float]:
-        outline = self._scene.outline(name)
-        centre = outline.mean(axis=0)
-        return outline, centre, _radius(outline)
+        # The moved cars' sides against every wall, block and car side at once.
+        nearest = segment_distances(own_starts, own_vectors, np.vstack([self._room_starts, polygon_starts]),
+                                    np.vstack([self._room_vectors, polygon_vectors]))
+        per_outline = np.minimum.reduceat(nearest.reshape(k, 4, -1).min(axis=1), self._segment_offsets, axis=1)
+        walls = np.where(contains(self._scene.room, own_starts).reshape(k, 4).all(axis=1), per_outline[:, 0], 0.0)
 
-    def _update_fixed(self, now: float, name: str, outline: np.ndarray, centre: np.ndarray, radius: float) -> None:
-        least, touching = self._least[name], self._touching[name]
-        before = self._touching_keys(touching)
-        bound = np.hypot(*(self._centres - centre).T) - self._radii - radius
-        for i in np.flatnonzero((bound <= least) | touching):
-            d = self._distances[i](outline)
-            least[i] = min(least[i], d)
-            touching[i] = d == 0.0
+        # Overlap with no sides crossing: a corner of a block or car, or a circle's centre, inside a moved
+        # car, or a moved car's centre inside a block or car (all of them convex, counter-clockwise).
+        points = np.vstack([self._block_firsts, outlines[:, 0], self._circle_centres])
+        in_moved = (line_sides(own_starts, own_vectors, points) > 0).reshape(len(points), k, 4).all(axis=2).T
+        centres = outlines[rows].mean(axis=1)
+        in_polygon = np.logical_and.reduceat(line_sides(polygon_starts, polygon_vectors, centres) > 0,
+                                             self._polygon_offsets, axis=1)
+        n_polygons = in_polygon.shape[1]
+        polygons = np.where(in_moved[:, :n_polygons] | in_polygon, 0.0, per_outline[:, 1:])
+
+        to_circles = point_segment_distances(self._circle_centres, own_starts, own_vectors)
+        to_circles = to_circles.reshape(len(self._circle_radii), k, 4).min(axis=2).T
+        circles = np.where(in_moved[:, n_polygons:], 0.0, np.maximum(to_circles - self._circle_radii, 0.0))
+
+        blocks = len(self._block_keys)
+        walls, polygons, circles = (np.where(d < TOUCHING, 0.0, d) for d in (walls, polygons, circles))
+        for row, name in enumerate(moved):
+            self._record_fixed(now, name, np.concatenate([[walls[row]], polygons[row, :blocks], circles[row]]))
+            self._record_cars(now, name, polygons[row, blocks:])
+
+    def _record_fixed(self, now: float, name: str, distances: np.ndarray) -> None:
+        before = self._touching_keys(self._touching[name])
+        np.minimum(self._least[name], distances, out=self._least[name])
+        self._touching[name] = distances == 0.0
         # Several records share a key (the four legs of a chair): a contact is per key.
-        began = self._touching_keys(touching) - before
-        self.contacts += [Contact(now, name, key) for key in dict.fromkeys(self._keys) if key in began]
+        began = self._touching_keys(self._touching[name]) - before
+        self.contacts += [Contact(now, name, key) for key in dict.fromkeys(self._fixed_keys) if key in began]
 
     def _touching_keys(self, touching: np.ndarray) -> set[str]:
-        return {self._keys[i] for i in np.flatnonzero(touching)}
+        return {self._fixed_keys[i] for i in np.flatnonzero(touching)}
 
-    def _walls(self, outline: np.ndarray) -> float:
-        if not contains(self._scene.room, outline).all():
-            return 0.0  # through a wall, or outside the room altogether
-        return float(segment_distances(*edges(outline), *self._room_edges).min())
-
-
-def _block_distance(corners: np.ndarray, outline: np.ndarray) -> float:
-    return convex_distance(outline, corners)
-
-
-def _circle_distance(centre: np.ndarray, radius: float, outline: np.ndarray) -> float:
-    if contains(outline, centre)[0]:
-        return 0.0
-    return max(0.0, float(point_segment_distances(centre, *edges(outline)).min()) - radius)
-
-
-def _radius(corners: np.ndarray) -> float:
-    """Radius of a circle about the corners' mean that holds them all."""
-    return float(np.hypot(*(corners - corners.mean(axis=0)).T).max())
+    def _record_cars(self, now: float, name: str, distances: np.ndarray) -> None:
+        for other, d in zip(self._names, distances):
+            if other == name:
+                continue
+            pair = (name, other) if self._names.index(name) < self._names.index(other) else (other, name)
+            self._pairs[pair] = min(self._pairs[pair], float(d))
+            if d > 0.0:
+                self._pairs_touching.discard(pair)
+            elif pair not in self._pairs_touching:
+                self._pairs_touching.add(pair)
+                self.contacts.append(Contact(now, *pair))
