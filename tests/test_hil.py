@@ -241,7 +241,7 @@ def test_adding_cars_and_closing():
     pi.stop()
     world.close()
     world.close()
-    assert not os.path.exists(car.port)
+    assert not pigpio.pi(host, int(port), show_errors=False).connected  # the fakes are gone
     with pytest.raises(RuntimeError, match="closed"):
         world.add_car("b")
 
