@@ -24,6 +24,7 @@ import numpy as np
 import pigpio
 import pytest
 
+from carbot.config import load
 from carbot.drivers.lidar import Lidar, LidarConfig
 from carbot.drivers.servos import DriveConfig, PigpioDrive
 from carbot.errors import UserError
@@ -43,8 +44,9 @@ def scene(cars: dict[str, tuple[float, float, float]], **objects) -> Scene:
                             "cars": [{"name": name, "pose": list(pose)} for name, pose in cars.items()], **objects})
 
 
-def drive_to(car, **overrides) -> PigpioDrive:
-    return PigpioDrive(drive_config(car.pigpiod.port, steering=FAST_SLEW, throttle=FAST_SLEW, **overrides))
+def drive_to(car, **throttle) -> PigpioDrive:
+    """carbot's drive, on the car's pigpiod, calibrated as the car is (the defaults)."""
+    return PigpioDrive(drive_config(car.pigpiod.port, steering=FAST_SLEW, throttle={**FAST_SLEW, **throttle}))
 
 
 def esc_on_interval(car, width: int) -> tuple[float, float]:
@@ -105,6 +107,35 @@ def test_steering_left_turns_the_car_counter_clockwise_on_the_bicycles_circle():
         assert x == pytest.approx(rear[0] + bike.rear_axle * math.cos(turned), abs=1e-6)
         assert y == pytest.approx(rear[1] + bike.rear_axle * math.sin(turned), abs=1e-6)
     assert trajectory[-1][3] > 0.6  # about 0.5 m on a 0.71 m circle: left, CCW positive
+
+
+@pytest.mark.parametrize("esc, reverses", [("direct", True), ("double_tap", False)])
+def test_a_lone_reverse_pulse_reverses_only_an_esc_without_a_brake_mode(esc, reverses):
+    with HilWorld(scene({"a": (2.0, 2.0, 0.0)})) as world:
+        car = world.add_car("a", load(DriveConfig, {"throttle": {"reverse": esc}}))
+        pi = pigpio.pi("127.0.0.1", car.pigpiod.port, show_errors=False)
+        pi.set_servo_pulsewidth(ESC_GPIO, NEUTRAL)
+        pi.set_servo_pulsewidth(ESC_GPIO, 1400)  # -0.5 m/s by the default speed table
+        time.sleep(0.3)
+        x = car.pose.x
+        pi.stop()
+    assert (x < 2.0 - 0.05) == reverses and (x == 2.0) != reverses
+
+
+def test_carbots_double_tap_reverses_a_brake_mode_esc_and_only_the_reverse_pulse_moves_it():
+    x0 = 3.0
+    with HilWorld(scene({"a": (x0, 2.0, 0.0)})) as world:
+        car = world.add_car("a", load(DriveConfig, {"throttle": {"reverse": "double_tap"}}))
+        tau = world.bicycle.config.time_constant
+        with drive_to(car, reverse="double_tap") as drive:
+            drive.drive_step(0.0, -0.5, 0.6)
+        widths = [c.width for c in car.pigpiod.history(ESC_GPIO)]
+        on, off = esc_on_interval(car, 1400)
+        time.sleep(2 * tau)
+        trajectory = car.trajectory
+    assert widths[:5] == [NEUTRAL, 1300, NEUTRAL, 1400, NEUTRAL]  # arm, brake, neutral, reverse, neutral
+    for t, x, _, _ in trajectory:
+        assert x0 - x == pytest.approx(lagged_distance(0.5, tau, on, off, t), abs=1e-6)
 
 
 def wall_ahead(scan) -> float:

@@ -19,8 +19,10 @@ What is modelled, and what is not (a model of the car, not of carbot's needs):
   signal-loss cut-off) both let the car slow down by the same lag, whether
   a real ESC would coast or drag-brake. Below STILL_SPEED with no throttle,
   the car stands still, as friction would have it.
-- Reverse pulses reverse at once; the forward/brake/reverse ESC mode that
-  needs carbot's double tap is not modelled.
+- Reverse: an ESC whose calibration says `double_tap` is in forward/brake/
+  reverse mode (a reverse pulse brakes until brake, neutral, reverse; a
+  forward pulse starts that over); any other reverses at once. Braking is
+  the same lag towards 0 as neutral.
 - The servo reaches its pulse's angle at once (a real one takes ~30 ms for
   the full 0.35 rad); with pulses off it stays where it was, as an unpowered
   servo does. The speed is limited to the bicycle's max_speed.
@@ -80,6 +82,8 @@ class HilCar:
         self._t = t  # the time the state is for
         self._steering = 0.0
         self._target_speed = 0.0
+        self._braked = False  # a forward/brake/reverse ESC: it has braked on a reverse pulse ...
+        self._reverse_ready = False  # ... and seen neutral since, so the next reverse pulse reverses
         self._trajectory = [(t, state.x, state.y, state.yaw)]
         self._odometer = 0.0
 
@@ -135,7 +139,26 @@ class HilCar:
         if change.gpio == self.config.steering.gpio and change.width:
             self._steering = steering_angle(self.config.steering, change.width)
         elif change.gpio == self.config.throttle.gpio:
-            self._target_speed = throttle_speed(self.config.throttle, change.width)
+            self._target_speed = self._esc(throttle_speed(self.config.throttle, change.width))
+
+    def _esc(self, speed: float) -> float:
+        """The speed the ESC drives at for a commanded one.
+
+        A calibration with `reverse: double_tap` is for an ESC in forward/brake/
+        reverse mode: from forward (or power-on) its first reverse pulse brakes,
+        and only a reverse pulse after brake and neutral reverses, until a
+        forward pulse. Any other ESC reverses at once.
+        """
+        if self.config.throttle.reverse != "double_tap":
+            return speed
+        if speed > 0:
+            self._braked = self._reverse_ready = False
+        elif speed < 0 and not self._reverse_ready:
+            self._braked = True
+            return 0.0
+        elif speed == 0 and self._braked:
+            self._reverse_ready = True
+        return speed
 
     def _drive(self, bicycle: Bicycle, dt: float) -> None:
         if dt <= 0 or (self._state.speed == 0.0 and self._target_speed == 0.0):
