@@ -213,7 +213,7 @@ def test_collisions_with_a_car_and_a_wall_are_reported_with_their_times():
     cars = {"a": (2.0, 2.0, 0.0), "b": (2.8, 2.0, 0.0), "c": (4.0, 0.5, -math.pi / 2)}
     with HilWorld(scene(cars, posts=[{"centre": [1.0, 3.0], "radius": 0.15}])) as world:
         before = world.min_distances()
-        assert world.collisions() == []
+        assert world.collisions() == [] and world.min_car_distance() == pytest.approx(0.8 - 0.45)
         a, c = world.add_car("a"), world.add_car("c")
 
         def drive(car) -> None:

@@ -209,10 +209,7 @@ class HilWorld:
         """
         config = drive_config or DriveConfig()
         with self._lock:
-            if self._closed:
-                raise RuntimeError("the world is closed")
-            if name in self._cars:
-                raise ValueError(f"car {name!r} is simulated already")
+            self._refuse(name)
             state = CarState(*self.scene.pose(name), 0.0)
         changes: deque[PulseChange] = deque()
         pigpiod = FakePigpiod(on_change=changes.append).start()
@@ -223,14 +220,22 @@ class HilWorld:
             pigpiod.close()
             raise
         car = HilCar(name, config, state, time.monotonic(), changes, lidar, pigpiod, self._lock)
-        with self._lock:
-            self._cars[name] = car
+        try:
+            with self._lock:
+                self._refuse(name)  # again: the fakes started unlocked, and close() or a twin add_car may have come
+                self._cars[name] = car
+        except (RuntimeError, ValueError):
+            lidar.close()
+            pigpiod.close()
+            raise
         return car
 
-    @property
-    def cars(self) -> dict[str, HilCar]:
-        with self._lock:
-            return dict(self._cars)
+    def _refuse(self, name: str) -> None:
+        """Raise if car `name` cannot be added now; call under the lock."""
+        if self._closed:
+            raise RuntimeError("the world is closed")
+        if name in self._cars:
+            raise ValueError(f"car {name!r} is simulated already")
 
     def collisions(self) -> list[Contact]:
         """Every contact so far, in order: a car touching or overlapping another car, a wall or an object."""
@@ -245,8 +250,8 @@ class HilWorld:
 
     def min_car_distance(self) -> float:
         """The least distance (m) seen so far between any two car bodies; inf with one car."""
-        cars = set(self.scene.car_names)
-        return min((d for (a, b), d in self.min_distances().items() if a in cars and b in cars), default=math.inf)
+        with self._lock:
+            return self._clearances.closest_cars()
 
     def close(self) -> None:
         """Stop the physics, then the fakes. Safe to call twice."""
@@ -325,6 +330,9 @@ class _Clearances:
             for key, d in zip(self._fixed_keys, least):
                 out[(name, key)] = min(float(d), out.get((name, key), math.inf))
         return out
+
+    def closest_cars(self) -> float:
+        return min(self._pairs.values(), default=math.inf)
 
     def update(self, now: float, moved: list[str]) -> None:
         if not moved:
