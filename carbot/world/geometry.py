@@ -93,3 +93,35 @@ def convex_overlap(a: np.ndarray, b: np.ndarray) -> bool:
             if pa.max() <= pb.min() + 1e-12 or pb.max() <= pa.min() + 1e-12:
                 return False
     return True
+
+
+def point_segment_distances(points: np.ndarray, starts: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Distance from each of k points to each of m segments (start + t * vector, 0 <= t <= 1): k x m."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    px, py = points[:, 0:1] - starts[:, 0], points[:, 1:2] - starts[:, 1]
+    vx, vy = vectors[:, 0], vectors[:, 1]
+    lengths = vx * vx + vy * vy
+    t = np.clip((px * vx + py * vy) / np.where(lengths > 0, lengths, 1.0), 0.0, 1.0)  # a point-like segment: t = 0
+    return np.hypot(px - t * vx, py - t * vy)
+
+
+def segment_distances(starts_a: np.ndarray, vectors_a: np.ndarray,
+                      starts_b: np.ndarray, vectors_b: np.ndarray) -> np.ndarray:
+    """Least distance between each of n segments and each of m others: n x m, 0 where they cross or touch."""
+    ends_a, ends_b = starts_a + vectors_a, starts_b + vectors_b
+    # Apart segments are nearest at an endpoint of one of them.
+    nearest = np.minimum(
+        np.minimum(point_segment_distances(starts_a, starts_b, vectors_b),
+                   point_segment_distances(ends_a, starts_b, vectors_b)),
+        np.minimum(point_segment_distances(starts_b, starts_a, vectors_a),
+                   point_segment_distances(ends_b, starts_a, vectors_a)).T)
+    # A proper crossing: each segment's ends lie strictly on opposite sides of the other.
+    crossing = ((line_sides(starts_b, vectors_b, starts_a) * line_sides(starts_b, vectors_b, ends_a) < 0)
+                & (line_sides(starts_a, vectors_a, starts_b).T * line_sides(starts_a, vectors_a, ends_b).T < 0))
+    return np.where(crossing, 0.0, nearest)
+
+
+def line_sides(starts: np.ndarray, vectors: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Which side of each of m lines each of k points lies (k x m): > 0 left, < 0 right, 0 on it."""
+    px, py = points[:, 0:1] - starts[:, 0], points[:, 1:2] - starts[:, 1]
+    return vectors[:, 0] * py - vectors[:, 1] * px
