@@ -20,11 +20,11 @@ def _subcommands():
     from carbot.daemon import cli as daemon_cli
     from carbot.drivers import calibrate, lidar_cli
     from carbot.fakes import cli as fake_lidar_cli
-    from carbot.fakes import pigpiod_cli
+    from carbot.fakes import hil_cli, pigpiod_cli
     from carbot.perception import cli as perception_cli
     from carbot.sim import cli as sim_cli
 
-    return [daemon_cli, sim_cli, perception_cli, lidar_cli, fake_lidar_cli, calibrate, pigpiod_cli]
+    return [daemon_cli, sim_cli, perception_cli, lidar_cli, fake_lidar_cli, calibrate, pigpiod_cli, hil_cli]
 
 
 def build_parser() -> argparse.ArgumentParser:
