@@ -26,6 +26,7 @@ a piece of anything.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -165,8 +166,9 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     after = np.where(last + 1 < n, segs.angle[(last + 1) % n], segs.angle[0] + 2 * np.pi)[:, None] - mid
     before = np.where(gap_before, first - segs.step, before)
     after = np.where(gap_after, final + segs.step, after)
-    free_before = gap_before | _free(segs, starts, (starts - 1) % n, centre, size, sigma, yaw)
-    free_after = gap_after | _free(segs, last, (last + 1) % n, centre, size, sigma, yaw)
+    free_before, free_after = _free(segs, np.stack([(starts - 1) % n, (last + 1) % n]), centre, size, sigma, yaw)
+    free_before |= gap_before
+    free_after |= gap_after
     # The silhouette must hold its own returns' angles (they are precise), and may reach a little past a
     # free end's return (a beam is 0.6° wide and may see the edge's mixed depth), no more.
     short = np.maximum(low - first, final - high)
@@ -176,27 +178,29 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     return over / segs.step, coverage
 
 
-def _free(segs: Segments, end: np.ndarray, outside: np.ndarray, centre, size: np.ndarray,
-          sigma: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """Whether the return `outside` each segment's `end` passed through the outline (segments x yaws).
+def _free(segs: Segments, outside: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray,
+          yaw: np.ndarray) -> np.ndarray:
+    """Whether the returns `outside` each segment (ends x segments) passed through the outline
+    (ends x segments x yaws).
 
     It did if its ray crosses the outline and it lies clearly behind the
     crossing; on the outline it is the car's own side (cut off at a slant),
     in front of it an object hiding the car.
     """
     c, s = np.cos(yaw), np.sin(yaw)
-    direction = segs.xy[outside] / segs.distance[outside, None]
-    dx, dy = direction[:, :1], direction[:, 1:]
+    distance = segs.distance[outside][..., None]
+    direction = segs.xy[outside] / distance
+    dx, dy = direction[..., :1], direction[..., 1:]
     # The ray from the lidar in each outline's own frame (slab test against the rectangle).
-    near, far = np.zeros_like(centre[0]), np.full_like(centre[0], np.inf)
-    for axis, d in enumerate((dx * c + dy * s, -dx * s + dy * c)):
-        with np.errstate(divide="ignore", invalid="ignore"):
+    near, far = 0.0, np.inf
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis, d in enumerate((dx * c + dy * s, -dx * s + dy * c)):
             t1 = (centre[axis] - size[axis] / 2) / d
             t2 = (centre[axis] + size[axis] / 2) / d
-        near = np.maximum(near, np.fmin(t1, t2))
-        far = np.minimum(far, np.fmax(t1, t2))
+            near = np.maximum(near, np.fmin(t1, t2))
+            far = np.minimum(far, np.fmax(t1, t2))
     crosses = (near <= far) & (far > 0)
-    return crosses & (segs.distance[outside, None] > near + OUTLIER * sigma[:, None])
+    return crosses & (distance > near + OUTLIER * sigma[:, None])
 
 
 def _seen_past(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> np.ndarray:
@@ -212,6 +216,7 @@ def _merge_duplicates(cars: list[CarFit], config: PerceptionConfig) -> list[CarF
     """One car split in two segments (a gap in its returns) is one car: keep the fit with more returns."""
     kept: list[CarFit] = []
     for car in sorted(cars, key=lambda c: -c.points):
-        if all(np.hypot(*(car.centre - other.centre)) > config.car_width for other in kept):
+        x, y = float(car.centre[0]), float(car.centre[1])  # plain floats: a handful of cars
+        if all(math.hypot(x - other.centre[0], y - other.centre[1]) > config.car_width for other in kept):
             kept.append(car)
     return kept

@@ -18,10 +18,12 @@ face with no returns keeps the position the walls predict.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from carbot.angles import TWO_PI
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.segment import Segments
 from carbot.perception.walls import Room
@@ -49,9 +51,10 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
             continue
         centre = ((room.offsets[north] - config.column_from_north) * _AXES[north]
                   + (room.offsets[east] - config.column_from_east) * _AXES[east])
-        sigma = float(config.noise(np.array(np.hypot(*centre))))
+        sigma = float(config.noise(np.hypot(*centre)))
         tolerance = min(2 * sigma, MAX_TOLERANCE) + 0.02
-        inside = np.flatnonzero(np.all(np.abs(uv - centre) <= half + tolerance, axis=1))
+        off = np.abs(uv - centre) <= half + tolerance
+        inside = (off[:, 0] & off[:, 1]).nonzero()[0]
         if len(inside) < config.column_min_points:
             continue
         fitted = _fit(uv[inside], centre, half)
@@ -96,10 +99,13 @@ def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarra
         beyond = segs.distance[(end + step * np.arange(1, 3)) % n]
         if np.all(np.abs(beyond - segs.distance[end]) < same_depth):
             return False
-    corners = centre + half * np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])
-    bearing = np.arctan2(corners[:, 1], corners[:, 0])
-    width = np.ptp(np.unwrap(bearing))
-    seen = np.ptp(np.unwrap(segs.angle[inside] - segs.angle[inside[0]])) + segs.step
+    # The corners' bearings from the first one's (the column spans less than half a turn); plain floats.
+    x, y = float(centre[0]), float(centre[1])
+    first = math.atan2(y + half, x + half)
+    relative = [(math.atan2(y + dy, x + dx) - first + math.pi) % TWO_PI - math.pi
+                for dx, dy in ((half, half), (-half, half), (-half, -half), (half, -half))]
+    width = max(relative) - min(relative)
+    seen = segs.angle[inside[-1]] - segs.angle[inside[0]] + segs.step  # contiguous, increasing angles
     return seen >= MIN_COVERAGE * width
 
 
@@ -112,5 +118,8 @@ def _fit(points: np.ndarray, predicted: np.ndarray, half: float) -> np.ndarray:
     on_face = [gaps[:, 0] <= gaps[:, 1], gaps[:, 1] < gaps[:, 0]]
     for axis in range(2):
         if on_face[axis].any() and abs(predicted[axis]) > half:
-            centre[axis] = np.median(points[on_face[axis], axis]) + side[axis] * half
+            face = np.sort(points[on_face[axis], axis])  # its median: np.median's overhead is most of the cost
+            middle = len(face) // 2
+            median = face[middle] if len(face) % 2 else (face[middle - 1] + face[middle]) / 2
+            centre[axis] = median + side[axis] * half
     return centre

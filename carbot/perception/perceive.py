@@ -56,8 +56,8 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
         neighbours = [Neighbour(float(x), float(y), float(r), float(b), float(yaw), car.points)
                       for car, (x, y), r, b, yaw in zip(cars, where, distances, bearings, yaws)
                       if r <= config.neighbour_range]
-    walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), len(room.inliers[k]))
-                  for k in range(4) if np.isfinite(room.offsets[k]))
+    walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), int(count))
+                  for k, count in enumerate(np.count_nonzero(room.inliers, axis=1)) if np.isfinite(room.offsets[k]))
     return Perception("ok", float(heading), (float(cx), float(cy)), tuple(neighbours), walls, n)
 
 
@@ -77,8 +77,8 @@ def _car_candidates(segs, room, column, config: PerceptionConfig):
         on_wall |= sign * uv[:, axis] > room.offsets[k] - 3 * sigma - 0.03
     on_wall[column.members] = True  # the column's returns are no car either
     # Only at a step in depth: a box standing against the wall runs into it and stays whole.
-    step = np.abs(segs.distance - np.roll(segs.distance, -1)) > 3 * np.sqrt(2) * sigma
-    segs = split(segs, (on_wall != np.roll(on_wall, -1)) & step)
+    step = np.abs(np.diff(segs.distance, append=segs.distance[0])) > 3 * np.sqrt(2) * sigma
+    segs = split(segs, (on_wall != np.append(on_wall[1:], on_wall[0])) & step)
     wall_share = np.bincount(segs.label, weights=on_wall, minlength=len(segs.starts)) / segs.sizes
     span = np.hypot(*(segs.xy[segs.ends - 1] - segs.xy[segs.starts]).T)
     closest = np.minimum.reduceat(segs.distance, segs.starts)

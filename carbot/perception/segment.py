@@ -58,7 +58,7 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     # Gap from each point to the next, the last wrapping round to the first.
     gap_angle = np.diff(angle, append=angle[0] + TWO_PI)
     step = float(np.median(gap_angle))
-    following = np.roll(np.arange(n), -1)
+    following = np.arange(1, n + 1) % n
     gap = np.hypot(*(xy[following] - xy).T)
     near = np.minimum(distance, distance[following])
     spacing = near * gap_angle
@@ -70,7 +70,7 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     if cut.any():
         # Roll so that the first point starts a segment; angles past the wrap go on above 2 pi.
         first = int(np.flatnonzero(cut)[-1] + 1) % n
-        order = np.roll(np.arange(n), -first)
+        order = (np.arange(n) + first) % n
         angle = np.where(order < first, angle[order] + TWO_PI, angle[order])
         distance, xy, cut, missing = distance[order], xy[order], cut[order], missing[order]
         ends = np.flatnonzero(cut) + 1
@@ -87,13 +87,13 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
 
 def split(segs: Segments, cut: np.ndarray) -> Segments:
     """The segments cut further after every point where `cut` is True (the points stay as they are)."""
-    n = len(segs.distance)
-    ends = np.union1d(segs.ends, np.flatnonzero(cut[:-1]) + 1)
+    old_end = np.zeros(len(segs.distance), dtype=bool)
+    old_end[segs.ends - 1] = True
+    ends = (old_end | cut).nonzero()[0] + 1  # the last point always ends a segment
     starts = np.concatenate([[0], ends[:-1]])
     label = np.repeat(np.arange(len(starts)), ends - starts)
-    # A new end's outside return is its neighbour on the same surface; an old end keeps its own (inf across a gap).
-    after, before = segs.distance[ends % n], segs.distance[starts - 1]
-    old_end, old_start = np.isin(ends, segs.ends), np.isin(starts, segs.starts)
-    after[old_end] = segs.after[np.searchsorted(segs.ends, ends[old_end])]
-    before[old_start] = segs.before[np.searchsorted(segs.starts, starts[old_start])]
+    # A new end's outside return is its neighbour on the same surface; an old end keeps its own (inf across
+    # a gap). An old start follows an old end (the first point follows the last, an end).
+    after = np.where(old_end[ends - 1], segs.after[segs.label[ends - 1]], segs.distance[ends % len(old_end)])
+    before = np.where(old_end[starts - 1], segs.before[segs.label[starts]], segs.distance[starts - 1])
     return Segments(segs.angle, segs.distance, segs.xy, starts, ends, label, before, after, segs.sigma, segs.step)

@@ -29,6 +29,7 @@ _SMOOTH = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
 ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
 WALL_BIN = 0.10         # m: histogram bin of line offsets
 MIN_WALL_LENGTH = 0.5   # m of wall seen, at least
+_KIND = np.array([1, 0, 1, 0])  # the aligned windows (0: along u, 1: along v) a wall in direction k is made of
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,13 +37,13 @@ class Room:
     """The room frame: u along `orientation` (body frame, rad), v 90° CCW from it.
 
     `offsets[k]` is the distance (m) from the lidar to the wall in direction
-    orientation + k·90° (k = 0..3), NaN where none was found; `inliers[k]` the
-    indices of its returns.
+    orientation + k·90° (k = 0..3), NaN where none was found; `inliers[k]`
+    marks its returns (4 x returns, boolean).
     """
 
     orientation: float
     offsets: np.ndarray
-    inliers: tuple[np.ndarray, ...]
+    inliers: np.ndarray
 
     def to_room(self, xy: np.ndarray) -> np.ndarray:
         c, s = np.cos(self.orientation), np.sin(self.orientation)
@@ -76,7 +77,7 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
         room = _outer_walls(segs, member, orientation, config)
         if room is None:
             return None
-        orientation = room.orientation + _rotation_correction(segs, room, config)
+        orientation = room.orientation + _rotation_correction(segs, room)
     # The last step is a small fraction of a degree: the same inliers, the offsets hardly move.
     return Room(float(orientation), room.offsets, room.inliers)
 
@@ -134,69 +135,60 @@ def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
 
 
 def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config: PerceptionConfig) -> Room | None:
-    """The outermost line of aligned returns in each of the room frame's four directions."""
+    """The outermost line of aligned returns in each of the room frame's four directions, all four at once."""
     c, s = np.cos(orientation), np.sin(orientation)
     uv = segs.xy @ np.array([[c, -s], [s, c]])
-    sigma = segs.sigma
-    offsets = np.full(4, np.nan)
-    inliers: list[np.ndarray] = []
-    for k in range(4):
-        # Direction k: +u, +v, -u, -v. A wall across +u runs along v (member 1), and so on.
-        axis, sign = k % 2, 1.0 if k < 2 else -1.0
-        coordinate = sign * uv[:, axis]
-        candidates = np.flatnonzero((member == 1 - axis) & (coordinate > 0))
-        found = _outermost_line(coordinate[candidates], config.wall_min_points)
-        if found is None:
-            inliers.append(np.empty(0, dtype=int))
-            continue
-        close = candidates[np.abs(coordinate[candidates] - found) < WALL_BIN + 3 * sigma[candidates]]
-        offset = float(np.mean(coordinate[close]))
-        close = candidates[np.abs(coordinate[candidates] - offset) < 0.02 + 3 * sigma[candidates]]
-        along = uv[close, 1 - axis]
-        # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
-        beyond = np.count_nonzero(coordinate > offset + 0.1 + 3 * sigma)
-        if len(close) < config.wall_min_points or np.ptp(along) < MIN_WALL_LENGTH or beyond >= config.wall_min_points:
-            inliers.append(np.empty(0, dtype=int))
-            continue
-        offsets[k] = float(np.mean(coordinate[close]))  # the inliers are within the noise: no outliers left
-        inliers.append(close)
-    if np.count_nonzero(np.isfinite(offsets)) < 2:
+    # Row k: each return's coordinate towards direction k (+u, +v, -u, -v), and along the wall across it.
+    coordinate = np.concatenate([uv, -uv], axis=1).T
+    along = coordinate[[1, 0, 1, 0]]
+    sigma3 = 3 * segs.sigma
+    # A wall across +u runs along v (member 1), and so on.
+    candidate = (member == _KIND[:, None]) & (coordinate > 0)
+    found = _outermost_lines(coordinate, candidate, config.wall_min_points)
+    close = candidate & (np.abs(coordinate - found[:, None]) < WALL_BIN + sigma3)
+    offset = np.sum(np.where(close, coordinate, 0.0), axis=1) / np.maximum(np.count_nonzero(close, axis=1), 1)
+    close = candidate & (np.abs(coordinate - offset[:, None]) < 0.02 + sigma3)
+    count = np.count_nonzero(close, axis=1)
+    length = np.max(np.where(close, along, -np.inf), axis=1) - np.min(np.where(close, along, np.inf), axis=1)
+    # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
+    beyond = np.count_nonzero(coordinate > (offset + 0.1)[:, None] + sigma3, axis=1)
+    wall = np.isfinite(found) & (count >= config.wall_min_points) & (length >= MIN_WALL_LENGTH)
+    wall &= beyond < config.wall_min_points
+    if np.count_nonzero(wall) < 2:
         return None
-    return Room(float(orientation), offsets, tuple(inliers))
+    # The inliers are within the noise: no outliers left.
+    offsets = np.where(wall, np.sum(np.where(close, coordinate, 0.0), axis=1) / np.maximum(count, 1), np.nan)
+    return Room(float(orientation), offsets, close & wall[:, None])
 
 
-def _outermost_line(coordinate: np.ndarray, min_points: int) -> float | None:
-    """The largest offset at which at least `min_points` returns lie within a bin or two."""
-    if len(coordinate) < min_points:
-        return None
+def _outermost_lines(coordinate: np.ndarray, candidate: np.ndarray, min_points: int) -> np.ndarray:
+    """Per row, the largest offset at which at least `min_points` candidates lie within a bin or two
+    (NaN where there is none)."""
     bins = np.floor(coordinate / WALL_BIN).astype(int)
-    counts = np.bincount(bins)
-    pairs = counts + np.append(counts[1:], 0)  # a wall straddling two bins counts whole
-    enough = np.flatnonzero(pairs >= min_points)
-    if len(enough) == 0:
-        return None
-    return float((enough[-1] + 1) * WALL_BIN)  # the middle of the two bins
+    width = int(bins.max()) + 2  # the candidates' coordinates are positive: bins 0..max, and one past
+    row = np.broadcast_to(np.arange(4)[:, None], bins.shape)
+    counts = np.bincount((row * width + bins)[candidate], minlength=4 * width).reshape(4, width)
+    pairs = counts[:, :-1] + counts[:, 1:]  # a wall straddling two bins counts whole
+    last = np.max(np.where(pairs >= min_points, np.arange(width - 1), -1), axis=1)
+    return np.where(last >= 0, (last + 1) * WALL_BIN, np.nan)  # the middle of the two bins
 
 
-def _rotation_correction(segs: Segments, room: Room, config: PerceptionConfig) -> float:
+def _rotation_correction(segs: Segments, room: Room) -> float:
     """The small rotation (rad) that makes the walls' inliers straightest, by weighted least squares.
 
     Rotating the frame by d moves a return on a wall of constant v to
     v - d·u, and one on a wall of constant u to u + d·v. All walls at once:
     each return is centred on its own wall's weighted mean.
     """
-    sizes = [len(idx) for idx in room.inliers]
-    if sum(sizes) < 2:
+    wall, idx = np.nonzero(room.inliers)
+    if len(idx) < 2:
         return 0.0
-    idx = np.concatenate(room.inliers)
-    wall = np.repeat(np.arange(4), sizes)
     uv = room.to_room(segs.xy[idx])
     w = 1.0 / segs.sigma[idx] ** 2
-    total = np.bincount(wall, weights=w, minlength=4)
-    mean_u = np.bincount(wall, weights=w * uv[:, 0], minlength=4) / np.maximum(total, 1e-12)
-    mean_v = np.bincount(wall, weights=w * uv[:, 1], minlength=4) / np.maximum(total, 1e-12)
-    u, v = uv[:, 0] - mean_u[wall], uv[:, 1] - mean_v[wall]
+    total = np.maximum(np.bincount(wall, weights=w, minlength=4), 1e-12)
+    u = uv[:, 0] - (np.bincount(wall, weights=w * uv[:, 0], minlength=4) / total)[wall]
+    v = uv[:, 1] - (np.bincount(wall, weights=w * uv[:, 1], minlength=4) / total)[wall]
     constant_v = wall % 2 == 1  # walls across +v or -v
-    numerator = np.sum(np.where(constant_v, w * u * v, -w * u * v))
-    denominator = np.sum(np.where(constant_v, w * u * u, w * v * v))
+    numerator = np.dot(np.where(constant_v, w, -w), u * v)
+    denominator = np.dot(w, np.where(constant_v, u * u, v * v))
     return float(numerator / denominator) if denominator > 0 else 0.0
