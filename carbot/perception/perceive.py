@@ -57,7 +57,7 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
                       for car, (x, y), r, b, yaw in zip(cars, where, distances, bearings, yaws)
                       if r <= config.neighbour_range]
     walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), int(count))
-                  for k, count in enumerate(np.count_nonzero(room.inliers, axis=1)) if np.isfinite(room.offsets[k]))
+                  for k, count in enumerate(np.bincount(room.wall, minlength=4)) if np.isfinite(room.offsets[k]))
     return Perception("ok", float(heading), (float(cx), float(cy)), tuple(neighbours), walls, n)
 
 

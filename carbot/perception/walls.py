@@ -37,12 +37,13 @@ class Room:
     """The room frame: u along `orientation` (body frame, rad), v 90° CCW from it.
 
     `offsets[k]` is the distance (m) from the lidar to the wall in direction
-    orientation + k·90° (k = 0..3), NaN where none was found; `inliers[k]`
-    marks its returns (4 x returns, boolean).
+    orientation + k·90° (k = 0..3), NaN where none was found; `inliers` the
+    indices of the walls' returns, `wall` which wall each is on (sorted by it).
     """
 
     orientation: float
     offsets: np.ndarray
+    wall: np.ndarray
     inliers: np.ndarray
 
     def to_room(self, xy: np.ndarray) -> np.ndarray:
@@ -79,7 +80,7 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
             return None
         orientation = room.orientation + _rotation_correction(segs, room)
     # The last step is a small fraction of a degree: the same inliers, the offsets hardly move.
-    return Room(float(orientation), room.offsets, room.inliers)
+    return Room(float(orientation), room.offsets, room.wall, room.inliers)
 
 
 def _line_windows(segs: Segments, config: PerceptionConfig):
@@ -138,39 +139,46 @@ def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config:
     """The outermost line of aligned returns in each of the room frame's four directions, all four at once."""
     c, s = np.cos(orientation), np.sin(orientation)
     uv = segs.xy @ np.array([[c, -s], [s, c]])
-    # Row k: each return's coordinate towards direction k (+u, +v, -u, -v), and along the wall across it.
+    # Row k: each return's coordinate towards direction k (+u, +v, -u, -v). A wall across +u runs along v
+    # (member 1), and so on; its candidates, (k, index) sorted by k, are the aligned returns on its side.
     coordinate = np.concatenate([uv, -uv], axis=1).T
-    along = coordinate[[1, 0, 1, 0]]
-    sigma3 = 3 * segs.sigma
-    # A wall across +u runs along v (member 1), and so on.
-    candidate = (member == _KIND[:, None]) & (coordinate > 0)
-    found = _outermost_lines(coordinate, candidate, config.wall_min_points)
-    close = candidate & (np.abs(coordinate - found[:, None]) < WALL_BIN + sigma3)
-    offset = np.sum(np.where(close, coordinate, 0.0), axis=1) / np.maximum(np.count_nonzero(close, axis=1), 1)
-    close = candidate & (np.abs(coordinate - offset[:, None]) < 0.02 + sigma3)
-    count = np.count_nonzero(close, axis=1)
-    length = np.max(np.where(close, along, -np.inf), axis=1) - np.min(np.where(close, along, np.inf), axis=1)
+    wall, index = np.nonzero((member == _KIND[:, None]) & (coordinate > 0))
+    if len(index) == 0:
+        return None
+    value, sigma3 = coordinate[wall, index], 3 * segs.sigma[index]
+    found = _outermost_lines(wall, value, config.wall_min_points)
+    close = np.abs(value - found[wall]) < WALL_BIN + sigma3
+    offset = np.bincount(wall, weights=np.where(close, value, 0.0), minlength=4) / np.maximum(
+        np.bincount(wall, weights=close, minlength=4), 1)
+    close = np.abs(value - offset[wall]) < 0.02 + sigma3
+    wall, index, value = wall[close], index[close], value[close]
+    count = np.bincount(wall, minlength=4)
+    # The extent along each wall seen: its inliers are one run (sorted by wall), from count[:k].sum() on.
+    along, seen = uv[index, 1 - wall % 2], count > 0
+    first = (np.cumsum(count) - count)[seen]
+    length = np.zeros(4)
+    length[seen] = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
     # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
-    beyond = np.count_nonzero(coordinate > (offset + 0.1)[:, None] + sigma3, axis=1)
-    wall = np.isfinite(found) & (count >= config.wall_min_points) & (length >= MIN_WALL_LENGTH)
-    wall &= beyond < config.wall_min_points
-    if np.count_nonzero(wall) < 2:
+    beyond = np.count_nonzero(coordinate > (offset + 0.1)[:, None] + 3 * segs.sigma, axis=1)
+    valid = (np.isfinite(found) & (count >= config.wall_min_points) & (length >= MIN_WALL_LENGTH)
+             & (beyond < config.wall_min_points))
+    if np.count_nonzero(valid) < 2:
         return None
     # The inliers are within the noise: no outliers left.
-    offsets = np.where(wall, np.sum(np.where(close, coordinate, 0.0), axis=1) / np.maximum(count, 1), np.nan)
-    return Room(float(orientation), offsets, close & wall[:, None])
+    offsets = np.where(valid, np.bincount(wall, weights=value, minlength=4) / np.maximum(count, 1), np.nan)
+    keep = valid[wall]
+    return Room(float(orientation), offsets, wall[keep], index[keep])
 
 
-def _outermost_lines(coordinate: np.ndarray, candidate: np.ndarray, min_points: int) -> np.ndarray:
-    """Per row, the largest offset at which at least `min_points` candidates lie within a bin or two
-    (NaN where there is none)."""
-    bins = np.floor(coordinate / WALL_BIN).astype(int)
-    width = int(bins.max()) + 2  # the candidates' coordinates are positive: bins 0..max, and one past
-    row = np.broadcast_to(np.arange(4)[:, None], bins.shape)
-    counts = np.bincount((row * width + bins)[candidate], minlength=4 * width).reshape(4, width)
-    pairs = counts[:, :-1] + counts[:, 1:]  # a wall straddling two bins counts whole
-    last = np.max(np.where(pairs >= min_points, np.arange(width - 1), -1), axis=1)
-    return np.where(last >= 0, (last + 1) * WALL_BIN, np.nan)  # the middle of the two bins
+def _outermost_lines(wall: np.ndarray, value: np.ndarray, min_points: int) -> np.ndarray:
+    """Per wall, the largest offset at which at least `min_points` of its candidates (`wall`, positive
+    `value`) lie within a bin or two; NaN where there is none."""
+    bins = (value / WALL_BIN).astype(int)  # positive: truncation is the floor
+    width = int(bins.max()) + 2  # bins 0..max, and one past
+    counts = np.bincount(wall * width + bins, minlength=4 * width).reshape(4, width)
+    enough = counts[:, :-1] + counts[:, 1:] >= min_points  # a wall straddling two bins counts whole
+    last = width - 2 - np.argmax(enough[:, ::-1], axis=1)
+    return np.where(enough.any(axis=1), (last + 1) * WALL_BIN, np.nan)  # the middle of the two bins
 
 
 def _rotation_correction(segs: Segments, room: Room) -> float:
@@ -180,7 +188,7 @@ def _rotation_correction(segs: Segments, room: Room) -> float:
     v - d·u, and one on a wall of constant u to u + d·v. All walls at once:
     each return is centred on its own wall's weighted mean.
     """
-    wall, idx = np.nonzero(room.inliers)
+    wall, idx = room.wall, room.inliers
     if len(idx) < 2:
         return 0.0
     uv = room.to_room(segs.xy[idx])
