@@ -37,6 +37,7 @@ from carbot.perception.segment import Segments
 
 YAW_STEP = np.radians(5.0)
 _YAW = np.arange(0.0, np.pi, YAW_STEP)
+_COS, _SIN = np.cos(_YAW), np.sin(_YAW)
 _CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
 FIT_FLOOR = 0.01       # m added to the noise: the yaw grid and a car's rounded corners
 OUTLIER = 3.0          # returns farther than this many sigmas from the outline count no more (mixed pixels)
@@ -62,17 +63,15 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
         return []
     starts, ends = segs.starts[candidates], segs.ends[candidates]
     sizes = ends - starts
-    index = np.concatenate([np.arange(a, b) for a, b in zip(starts, ends)])
-    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])  # each segment's first row in `index`
+    first = np.cumsum(sizes) - sizes  # each segment's first row among the candidates' returns
+    xy = segs.xy[np.arange(sizes.sum()) + np.repeat(starts - first, sizes)]
     owner = np.repeat(np.arange(len(candidates)), sizes)
-    xy = segs.xy[index]
     sigma = segs.sigma[starts + sizes // 2] + FIT_FLOOR  # per segment
     size = np.array([config.car_length, config.car_width])
 
     # Every yaw of the grid; a parabola through the best and its two neighbours gives the yaw between,
     # and the centre moves along the same parabola.
-    yaw = np.broadcast_to(_YAW, (len(candidates), len(_YAW)))
-    cost, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, owner, first, sigma, size, yaw)
+    cost, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, owner, first, sizes, sigma, size)
     rows = np.arange(len(candidates))
     best = np.argmin(cost, axis=1)
     around = (best[:, None] + np.arange(-1, 2)) % len(_YAW)
@@ -80,7 +79,7 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     curvature = below - 2 * here + above
     shift = np.clip(np.where(curvature > 0, 0.5 * (below - above) / np.where(curvature > 0, curvature, 1.0), 0.0),
                     -0.5, 0.5)
-    c, s = np.cos(yaw[rows[:, None], around]), np.sin(yaw[rows[:, None], around])
+    c, s = _COS[around], _SIN[around]
     u, v = centre[0][rows[:, None], around], centre[1][rows[:, None], around]
     body = np.stack([c * u - s * v, s * u + c * v], axis=-1)  # candidates x 3 yaws x 2
     weights = np.stack([shift * (shift - 1) / 2, 1 - shift ** 2, shift * (shift + 1) / 2], axis=1)
@@ -95,16 +94,16 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     return _merge_duplicates(cars, config)
 
 
-def _fit(segs, candidates, xy, owner, first, sigma, size, yaw):
+def _fit(segs, candidates, xy, owner, first, sizes, sigma, size):
     """The outline fitted at each yaw (segments x yaws): cost, and (centre in its frame, residual, overhang)."""
-    sizes = np.diff(np.append(first, len(xy)))
-    # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shapes: returns x yaws.
-    c, s = np.cos(yaw)[owner], np.sin(yaw)[owner]
-    coords = (xy[:, :1] * c + xy[:, 1:] * s, -xy[:, :1] * s + xy[:, 1:] * c)
-    centre = _centres(coords, owner, first, size, sigma)
+    # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shape: 2 x returns x yaws.
+    x, y = xy[:, :1], xy[:, 1:]
+    coords = np.stack([x * _COS + y * _SIN, y * _COS - x * _SIN])
+    half = size[:, None, None] / 2
+    centre = _centres(coords, owner, first, half, sigma)
 
     # Cost 1: distance of each return to the outline (signed distance to the rectangle), in sigmas.
-    q = [np.abs(coords[a] - centre[a][owner]) - size[a] / 2 for a in range(2)]
+    q = np.abs(coords - centre[:, owner]) - half
     outside = np.hypot(np.maximum(q[0], 0.0), np.maximum(q[1], 0.0))
     distance = (outside + np.minimum(np.maximum(q[0], q[1]), 0.0)) / sigma[owner, None]
     residual = np.add.reduceat(np.minimum(distance ** 2, OUTLIER ** 2), first) / sizes[:, None]
@@ -115,38 +114,32 @@ def _fit(segs, candidates, xy, owner, first, sigma, size, yaw):
     residual = np.where(worst > OUTLIER, residual + OUTLIER ** 2, residual)
 
     # Cost 2: the outline's overhang in angle beyond what the scan allows.
-    overhang, coverage = _overhang(segs, candidates, centre, size, sigma, yaw)
+    overhang, coverage = _overhang(segs, candidates, centre, size, sigma)
     return residual + (overhang / ANGLE_SIGMA) ** 2, (centre, residual, overhang, coverage)
 
 
-def _centres(coords, owner: np.ndarray, first: np.ndarray, size: np.ndarray, sigma: np.ndarray):
-    """The outline's centre coordinates along both axes for every segment and yaw (segments x yaws each).
+def _centres(coords: np.ndarray, owner: np.ndarray, first: np.ndarray, half: np.ndarray, sigma: np.ndarray):
+    """The outline's centre coordinates along both axes for every segment and yaw (2 x segments x yaws).
 
     On each axis the side facing the lidar (at coordinate 0) is the low side
     if all returns lie above 0, the high side if all lie below; it sits at
     the mean of the returns nearer to it than to the other axis' facing side.
     """
-    lo = [np.minimum.reduceat(c, first) for c in coords]
-    hi = [np.maximum.reduceat(c, first) for c in coords]
-    facing = [np.where(l > 0, -1, np.where(h < 0, 1, 0)) for l, h in zip(lo, hi)]
-    near = [np.where(f < 0, l, h) for f, l, h in zip(facing, lo, hi)]
-    gap = [np.where(f[owner] != 0, np.abs(c - m[owner]), np.inf) for f, c, m in zip(facing, coords, near)]
-    centres = []
-    for axis in range(2):
-        mine = (gap[axis] <= gap[1 - axis]) & (gap[axis] < OUTLIER * sigma[owner, None])
-        count = np.add.reduceat(mine.astype(float), first)
-        side = np.add.reduceat(np.where(mine, coords[axis], 0.0), first) / np.maximum(count, 1.0)
-        side = np.where(count > 0, side, near[axis])
-        centres.append(np.where(facing[axis] != 0, side - facing[axis] * size[axis] / 2,
-                                (lo[axis] + hi[axis]) / 2))
-    return centres
+    lo, hi = np.minimum.reduceat(coords, first, axis=1), np.maximum.reduceat(coords, first, axis=1)
+    facing = np.where(lo > 0, -1, np.where(hi < 0, 1, 0))
+    near = np.where(facing < 0, lo, hi)
+    gap = np.where(facing[:, owner] != 0, np.abs(coords - near[:, owner]), np.inf)
+    mine = (gap <= gap[::-1]) & (gap < OUTLIER * sigma[owner, None])
+    count = np.add.reduceat(mine.astype(float), first, axis=1)
+    side = np.add.reduceat(np.where(mine, coords, 0.0), first, axis=1) / np.maximum(count, 1.0)
+    side = np.where(count > 0, side, near)
+    return np.where(facing != 0, side - facing * half, (lo + hi) / 2)
 
 
-def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray,
-              yaw: np.ndarray) -> np.ndarray:
+def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray):
     """How far (in sample steps, scaled to MAX_OVERHANG) each outline's silhouette falls short of its
     returns or reaches past a free end, and the share of the silhouette's angle its returns cover."""
-    c, s = np.cos(yaw)[:, :, None], np.sin(yaw)[:, :, None]
+    c, s = _COS[:, None], _SIN[:, None]
     u = centre[0][:, :, None] + _CORNERS[:, 0] * size[0]
     v = centre[1][:, :, None] + _CORNERS[:, 1] * size[1]
     x, y = c * u - s * v, s * u + c * v
@@ -166,7 +159,7 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     after = np.where(last + 1 < n, segs.angle[(last + 1) % n], segs.angle[0] + 2 * np.pi)[:, None] - mid
     before = np.where(gap_before, first - segs.step, before)
     after = np.where(gap_after, final + segs.step, after)
-    free_before, free_after = _free(segs, np.stack([(starts - 1) % n, (last + 1) % n]), centre, size, sigma, yaw)
+    free_before, free_after = _free(segs, np.stack([(starts - 1) % n, (last + 1) % n]), centre, size, sigma)
     free_before |= gap_before
     free_after |= gap_after
     # The silhouette must hold its own returns' angles (they are precise), and may reach a little past a
@@ -178,8 +171,7 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     return over / segs.step, coverage
 
 
-def _free(segs: Segments, outside: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray,
-          yaw: np.ndarray) -> np.ndarray:
+def _free(segs: Segments, outside: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     """Whether the returns `outside` each segment (ends x segments) passed through the outline
     (ends x segments x yaws).
 
@@ -187,7 +179,7 @@ def _free(segs: Segments, outside: np.ndarray, centre, size: np.ndarray, sigma: 
     crossing; on the outline it is the car's own side (cut off at a slant),
     in front of it an object hiding the car.
     """
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = _COS, _SIN
     distance = segs.distance[outside][..., None]
     direction = segs.xy[outside] / distance
     dx, dy = direction[..., :1], direction[..., 1:]
