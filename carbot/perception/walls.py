@@ -96,16 +96,18 @@ def _line_windows(segs: Segments, config: PerceptionConfig):
         return None
     ring = np.concatenate([segs.xy, segs.xy[:size - 1]])
     x, y = ring.T
-    sums = [np.concatenate([[0.0], np.cumsum(v)]) for v in (x, y, x * x, y * y, x * y)]
-    start = np.arange(n)
-    sx, sy, sxx, syy, sxy = (c[start + size] - c[start] for c in sums)
+    # Running sums of x, y, x², y², xy; window i holds returns i .. i + size - 1.
+    sums = np.zeros((5, len(ring) + 1))
+    np.cumsum(np.stack([x, y, x * x, y * y, x * y]), axis=1, out=sums[:, 1:])
+    sx, sy, sxx, syy, sxy = sums[:, size:size + n] - sums[:, :n]
     mx, my = sx / size, sy / size
     cxx, cyy, cxy = sxx / size - mx * mx, syy / size - my * my, sxy / size - mx * my
     spread = np.hypot(cxx - cyy, 2 * cxy) / 2
     major, minor = (cxx + cyy) / 2 + spread, (cxx + cyy) / 2 - spread
+    start = np.arange(n)
     sigma = segs.sigma[(start + size // 2) % n]
     angle = np.concatenate([segs.angle, segs.angle[:size - 1] + 2 * np.pi])
-    contiguous = angle[start + size - 1] - angle[start] <= (size + 1) * segs.step
+    contiguous = angle[size - 1:size - 1 + n] - angle[:n] <= (size + 1) * segs.step
     straight = contiguous & (np.sqrt(np.maximum(minor, 0.0)) < 2.5 * sigma) & (major > 0)
     if not straight.any():
         return None
