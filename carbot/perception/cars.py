@@ -104,7 +104,8 @@ def _fit(segs, candidates, xy, owner, first, sizes, sigma, size):
 
     # Cost 1: distance of each return to the outline (signed distance to the rectangle), in sigmas.
     q = np.abs(coords - centre[:, owner]) - half
-    outside = np.hypot(np.maximum(q[0], 0.0), np.maximum(q[1], 0.0))
+    beyond = np.maximum(q, 0.0)
+    outside = np.sqrt(beyond[0] ** 2 + beyond[1] ** 2)  # np.hypot is several times slower
     distance = (outside + np.minimum(np.maximum(q[0], q[1]), 0.0)) / sigma[owner, None]
     residual = np.add.reduceat(np.minimum(distance ** 2, OUTLIER ** 2), first) / sizes[:, None]
     # A return off the outline inside the segment (not a mixed pixel at its ends): longer than a car.

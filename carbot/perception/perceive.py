@@ -7,6 +7,8 @@ Every failure on the way is a status, never an exception.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from carbot.angles import wrap
@@ -41,21 +43,18 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
     north = room.orientation + column.north * np.pi / 2
     heading = wrap(np.pi / 2 - north)
     # Body frame -> global frame is a rotation by the heading; room frame -> global by heading + orientation.
-    to_global = _rotation(heading)
     cx, cy = _rotation(heading + room.orientation) @ column.centre
 
     pieces, candidates = _car_candidates(segs, room, column, config)
     cars = find_cars(pieces, candidates, config)
-    cars = [car for car, inside in zip(cars, _inside(room, cars, config)) if inside]
+    c, s = math.cos(heading), math.sin(heading)
     neighbours = []
-    if cars:
-        where = np.array([car.centre for car in cars]) @ to_global.T
-        distances = np.hypot(where[:, 0], where[:, 1])
-        bearings = np.arctan2(where[:, 1], where[:, 0])
-        yaws = wrap(np.array([car.yaw for car in cars]) + heading)
-        neighbours = [Neighbour(float(x), float(y), float(r), float(b), float(yaw), car.points)
-                      for car, (x, y), r, b, yaw in zip(cars, where, distances, bearings, yaws)
-                      if r <= config.neighbour_range]
+    for car, inside in zip(cars, _inside(room, cars, config)):  # a handful: plain floats
+        u, v = float(car.centre[0]), float(car.centre[1])
+        x, y = c * u - s * v, s * u + c * v
+        distance = math.hypot(x, y)
+        if inside and distance <= config.neighbour_range:
+            neighbours.append(Neighbour(x, y, distance, math.atan2(y, x), wrap(car.yaw + heading), car.points))
     walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), int(count))
                   for k, count in enumerate(np.bincount(room.wall, minlength=4)) if np.isfinite(room.offsets[k]))
     return Perception("ok", float(heading), (float(cx), float(cy)), tuple(neighbours), walls, n)

@@ -59,7 +59,8 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     gap_angle = np.diff(angle, append=angle[0] + TWO_PI)
     step = float(np.median(gap_angle))
     following = np.arange(1, n + 1) % n
-    gap = np.hypot(*(xy[following] - xy).T)
+    dx, dy = (xy[following] - xy).T
+    gap = np.sqrt(dx * dx + dy * dy)  # np.hypot is several times slower
     near = np.minimum(distance, distance[following])
     spacing = near * gap_angle
     threshold = (3.0 * np.sqrt(2.0) * config.noise(near) + spacing
