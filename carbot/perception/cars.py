@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from carbot.angles import wrap
+from carbot.angles import TWO_PI, wrap
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.segment import Segments
 
@@ -140,33 +140,31 @@ def _centres(coords: np.ndarray, owner: np.ndarray, first: np.ndarray, half: np.
 def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray):
     """How far (in sample steps, scaled to MAX_OVERHANG) each outline's silhouette falls short of its
     returns or reaches past a free end, and the share of the silhouette's angle its returns cover."""
-    c, s = _COS[:, None], _SIN[:, None]
-    u = centre[0][:, :, None] + _CORNERS[:, 0] * size[0]
-    v = centre[1][:, :, None] + _CORNERS[:, 1] * size[1]
-    x, y = c * u - s * v, s * u + c * v
+    n = len(segs.angle)
     starts, last = segs.starts[candidates], segs.ends[candidates] - 1
     mid = ((segs.angle[starts] + segs.angle[last]) / 2)[:, None]
-    # Corner bearings relative to the segment's middle: rotate by -mid, then no wrapping is needed.
-    cm, sm = np.cos(mid)[:, :, None], np.sin(mid)[:, :, None]
-    relative = np.arctan2(y * cm - x * sm, x * cm + y * sm)
+    # Corner bearings relative to the segment's middle: the outline's frame turned by yaw - mid, so that
+    # no wrapping is needed.
+    c, s = np.cos(_YAW - mid)[:, :, None], np.sin(_YAW - mid)[:, :, None]
+    u = centre[0][:, :, None] + _CORNERS[:, 0] * size[0]
+    v = centre[1][:, :, None] + _CORNERS[:, 1] * size[1]
+    relative = np.arctan2(s * u + c * v, c * u - s * v)
     low, high = relative.min(axis=2), relative.max(axis=2)
     first, final = segs.angle[starts, None] - mid, segs.angle[last, None] - mid
 
     # Free end: the scan sees past it there, through where the outline would be; or a run of samples
-    # without returns (nothing within range) follows, from the next sample's angle on.
-    n = len(segs.angle)
-    gap_before, gap_after = np.isinf(segs.before[candidates])[:, None], np.isinf(segs.after[candidates])[:, None]
-    before = np.where(starts > 0, segs.angle[starts - 1], segs.angle[-1] - 2 * np.pi)[:, None] - mid
-    after = np.where(last + 1 < n, segs.angle[(last + 1) % n], segs.angle[0] + 2 * np.pi)[:, None] - mid
-    before = np.where(gap_before, first - segs.step, before)
-    after = np.where(gap_after, final + segs.step, after)
-    free_before, free_after = _free(segs, np.stack([(starts - 1) % n, (last + 1) % n]), centre, size, sigma)
-    free_before |= gap_before
-    free_after |= gap_after
+    # without returns (nothing within range) follows, from the next sample's angle on. Row 0: before the
+    # first return, row 1: after the last (its angle unwrapped past the scan's ends).
+    outside = np.stack([starts - 1, last + 1])
+    turns = np.stack([-(starts == 0).astype(float), last + 1 == n])
+    gap = np.isinf(np.stack([segs.before[candidates], segs.after[candidates]]))[:, :, None]
+    angle = (segs.angle[outside % n] + TWO_PI * turns)[:, :, None] - mid
+    angle = np.where(gap, np.stack([first - segs.step, final + segs.step]), angle)
+    free = gap | _free(segs, outside % n, centre, size, sigma)
     # The silhouette must hold its own returns' angles (they are precise), and may reach a little past a
     # free end's return (a beam is 0.6° wide and may see the edge's mixed depth), no more.
     short = np.maximum(low - first, final - high)
-    past = np.maximum(np.where(free_before, before - low, -np.inf), np.where(free_after, high - after, -np.inf))
+    past = np.maximum(np.where(free[0], angle[0] - low, -np.inf), np.where(free[1], high - angle[1], -np.inf))
     over = np.maximum(np.maximum(short, 0.0) * (MAX_OVERHANG / MAX_SHORT), np.maximum(past, 0.0))
     coverage = (final - first + segs.step) / np.maximum(high - low, segs.step)
     return over / segs.step, coverage
