@@ -48,13 +48,14 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
     pieces, candidates = _car_candidates(segs, room, column, config)
     cars = find_cars(pieces, candidates, config)
     c, s = math.cos(heading), math.sin(heading)
+    yaws = wrap(np.array([car.yaw for car in cars]) + heading)
     neighbours = []
-    for car, inside in zip(cars, _inside(room, cars, config)):  # a handful: plain floats
+    for car, inside, yaw in zip(cars, _inside(room, cars, config), yaws):  # a handful: plain floats
         u, v = float(car.centre[0]), float(car.centre[1])
         x, y = c * u - s * v, s * u + c * v
         distance = math.hypot(x, y)
         if inside and distance <= config.neighbour_range:
-            neighbours.append(Neighbour(x, y, distance, math.atan2(y, x), wrap(car.yaw + heading), car.points))
+            neighbours.append(Neighbour(x, y, distance, math.atan2(y, x), float(yaw), car.points))
     walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), int(count))
                   for k, count in enumerate(np.bincount(room.wall, minlength=4)) if np.isfinite(room.offsets[k]))
     return Perception("ok", float(heading), (float(cx), float(cy)), tuple(neighbours), walls, n)
