@@ -10,7 +10,8 @@ the ground truth:
   share reported within `MATCH_DISTANCE` of their true centre (scans with
   status ok);
 - ghosts: the share of ok scans reporting a neighbour with no car of the
-  scene (visible or not) within `MATCH_DISTANCE`;
+  scene (visible or not) within `MATCH_DISTANCE`; each ghost is listed among
+  the failures with the scene's object nearest to it (what it was made of);
 - centre error: distance from each recalled car's true centre to its report.
 """
 
@@ -24,6 +25,7 @@ import numpy as np
 from carbot.angles import wrap
 from carbot.perception import PerceptionConfig, body_frame, perceive
 from carbot.world import A1M8, ground_truth
+from carbot.world.geometry import edges, rectangle
 from carbot.world.generate import SENSING_CAR, random_scene
 
 RECALL_RANGE = 6.0   # m
@@ -79,11 +81,11 @@ def evaluate(scans: int, first_seed: int = 0, config: PerceptionConfig | None = 
         scan = sensor.revolution(scene, SENSING_CAR, np.random.default_rng(seed))
         angle, distance = body_frame(scan.angle_deg, scan.distance_mm, sensor.config.mount_yaw)
         result = perceive(angle, distance, scan.quality, config)
-        _score(figures, seed, result, ground_truth(scene, SENSING_CAR))
+        _score(figures, seed, result, ground_truth(scene, SENSING_CAR), scene)
     return figures
 
 
-def _score(figures: Figures, seed: int, result, truth) -> None:
+def _score(figures: Figures, seed: int, result, truth, scene) -> None:
     figures.scans += 1
     figures.statuses[result.status] += 1
     hidden = truth.column_visible == 0.0
@@ -102,11 +104,12 @@ def _score(figures: Figures, seed: int, result, truth) -> None:
 
     reported = np.array([[n.x, n.y] for n in result.neighbours]).reshape(-1, 2)
     cars = np.array(list(truth.neighbours.values())).reshape(-1, 2)
-    if len(reported) and (len(cars) == 0 or
-                          (np.hypot(*(reported[:, None] - cars[None]).transpose(2, 0, 1)).min(axis=1)
-                           > MATCH_DISTANCE).any()):
-        figures.ghost_scans += 1
-        figures.failures.append((seed, "ghost"))
+    ghost = np.ones(len(reported), dtype=bool) if len(cars) == 0 else (
+        np.hypot(*(reported[:, None] - cars[None]).transpose(2, 0, 1)).min(axis=1) > MATCH_DISTANCE)
+    figures.ghost_scans += bool(ghost.any())
+    for neighbour in (n for n, is_ghost in zip(result.neighbours, ghost) if is_ghost):
+        figures.failures.append((seed, f"ghost at {neighbour.range:.1f} m, {neighbour.points} returns: "
+                                       f"{_nearest_object(scene, truth.position + (neighbour.x, neighbour.y))}"))
 
     taken = np.zeros(len(reported), dtype=bool)
     for name in truth.visible_neighbours(0.5):
@@ -123,3 +126,26 @@ def _score(figures: Figures, seed: int, result, truth) -> None:
         else:
             figures.failures.append((seed, f"missed {name} at {np.hypot(*where):.1f} m, "
                                            f"{truth.visible[name]:.0%} visible"))
+
+
+def _nearest_object(scene, point: np.ndarray) -> str:
+    """What a ghost was made of, for a look at the failures: the scene's object nearest to it."""
+    config = scene.config
+    found = [(_to_outline(point, rectangle(b.centre, b.size[0], b.size[1], b.yaw)),
+              f"box {i} ({b.size[0]:.2f} x {b.size[1]:.2f} m)") for i, b in enumerate(config.boxes)]
+    found += [(float(np.hypot(*(point - p.centre))) - p.radius, f"post {i} (radius {p.radius:.3f} m)")
+              for i, p in enumerate(config.posts)]
+    found += [(float(np.hypot(*(chair.leg_centres() - point).T).min()), f"chair {i}")
+              for i, chair in enumerate(config.chairs)]
+    found += [(_to_outline(point, scene.outline(name)), f"car {name}") for name in scene.car_names
+              if name != SENSING_CAR]
+    found += [(_to_outline(point, scene.room), "a wall"), (_to_outline(point, scene.column), "the column")]
+    distance, what = min(found)
+    return f"{max(distance, 0.0):.2f} m from {what}"
+
+
+def _to_outline(point: np.ndarray, polygon: np.ndarray) -> float:
+    """Distance from a point to a polygon's sides."""
+    starts, vectors = edges(polygon)
+    along = np.clip(np.einsum("ij,ij->i", point - starts, vectors) / np.einsum("ij,ij->i", vectors, vectors), 0, 1)
+    return float(np.hypot(*(point - starts - along[:, None] * vectors).T).min())
