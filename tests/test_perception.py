@@ -64,6 +64,18 @@ def test_the_column_hidden_is_no_heading():
     assert result.status == "no_column" and result.heading is None and result.neighbours == ()
 
 
+def test_a_car_side_on_where_the_column_would_be_in_another_corner_is_not_the_column():
+    # Car b stands 0.5 m from the east and the south wall, its 0.45 m side turned to the lidar: where
+    # the column would be if east were north. Its returns fit the square's tolerances, its length does not.
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]},
+                             "cars": [{"name": "a", "pose": [5.5, 2.5, 0.3]}, {"name": "b", "pose": [5.5, 0.5, 0.0]}]})
+    truth = ground_truth(scene, "a")
+    for seed in range(5):
+        result = perceive(*scan_of(scene, seed=seed))
+        assert result.status == "ok"
+        assert abs(math.degrees(wrap(result.heading - truth.heading))) < 1.0
+
+
 @pytest.mark.parametrize("angle, distance, quality, status", [
     ([], [], [], "too_few_points"),
     (np.linspace(0, 6, 360), np.zeros(360), np.zeros(360), "too_few_points"),

@@ -73,8 +73,8 @@ def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarra
     the surface stops at its edges.
 
     A piece of clutter or a car that happens to stand where the column would
-    be in another corner has returns off those faces, too few of them, or
-    goes on beyond the square.
+    be in another corner has returns off those faces, too few of them, a face
+    longer than the column's, or goes on beyond the square.
     """
     if inside[-1] - inside[0] + 1 != len(inside):
         return False  # the scan saw past something between its returns: two objects, not one column
@@ -88,6 +88,12 @@ def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarra
     spacing = float(np.mean(segs.distance[inside])) * segs.step
     if np.any(along > half + 0.03 + spacing + sigma):  # the walls place the column to about sigma
         return False
+    # Nor is a face's run of returns longer than the column (a sample's spacing and the noise allowed),
+    # wherever the walls put it: a car's side where the column would be is 0.45 m long.
+    for axis in (0, 1):
+        run = points[face == axis, 1 - axis]
+        if len(run) > 1 and run.max() - run.min() > config.column_size + spacing + 2 * sigma:
+            return False
     on_faces = np.count_nonzero(gaps[rows, face] <= 2.5 * sigma + 0.01)
     if on_faces < max(config.column_min_points, 0.8 * len(points)):
         return False
