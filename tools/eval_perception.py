@@ -33,7 +33,8 @@ def main() -> None:
     parser.add_argument("--scans", type=int, default=1000)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON object")
-    parser.add_argument("--failures", type=int, default=0, metavar="N", help="also list the first N bad cases")
+    parser.add_argument("--failures", type=int, default=0, metavar="N",
+                        help="also list the first N bad cases (a ghost with the object nearest to it)")
     args = parser.parse_args()
 
     figures = evaluate(args.scans, args.first_seed)
