@@ -25,8 +25,8 @@ import numpy as np
 from carbot.angles import wrap
 from carbot.perception import PerceptionConfig, body_frame, perceive
 from carbot.world import A1M8, ground_truth
-from carbot.world.geometry import edges, rectangle
 from carbot.world.generate import SENSING_CAR, random_scene
+from carbot.world.geometry import edges, rectangle
 
 RECALL_RANGE = 6.0   # m
 MATCH_DISTANCE = 0.3  # m
@@ -108,8 +108,8 @@ def _score(figures: Figures, seed: int, result, truth, scene) -> None:
         np.hypot(*(reported[:, None] - cars[None]).transpose(2, 0, 1)).min(axis=1) > MATCH_DISTANCE)
     figures.ghost_scans += bool(ghost.any())
     for neighbour in (n for n, is_ghost in zip(result.neighbours, ghost) if is_ghost):
-        figures.failures.append((seed, f"ghost at {neighbour.range:.1f} m, {neighbour.points} returns: "
-                                       f"{_nearest_object(scene, truth.position + (neighbour.x, neighbour.y))}"))
+        made_of = _nearest_object(scene, truth.position + (neighbour.x, neighbour.y))
+        figures.failures.append((seed, f"ghost at {neighbour.range:.1f} m, {neighbour.points} returns: {made_of}"))
 
     taken = np.zeros(len(reported), dtype=bool)
     for name in truth.visible_neighbours(0.5):
