@@ -26,16 +26,18 @@ a piece of anything.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from carbot.angles import wrap
+from carbot.angles import TWO_PI, wrap
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.segment import Segments
 
 YAW_STEP = np.radians(5.0)
 _YAW = np.arange(0.0, np.pi, YAW_STEP)
+_COS, _SIN = np.cos(_YAW), np.sin(_YAW)
 _CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
 FIT_FLOOR = 0.01       # m added to the noise: the yaw grid and a car's rounded corners
 OUTLIER = 3.0          # returns farther than this many sigmas from the outline count no more (mixed pixels)
@@ -61,17 +63,15 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
         return []
     starts, ends = segs.starts[candidates], segs.ends[candidates]
     sizes = ends - starts
-    index = np.concatenate([np.arange(a, b) for a, b in zip(starts, ends)])
-    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])  # each segment's first row in `index`
+    first = np.cumsum(sizes) - sizes  # each segment's first row among the candidates' returns
+    xy = segs.xy[np.arange(sizes.sum()) + np.repeat(starts - first, sizes)]
     owner = np.repeat(np.arange(len(candidates)), sizes)
-    xy = segs.xy[index]
     sigma = segs.sigma[starts + sizes // 2] + FIT_FLOOR  # per segment
     size = np.array([config.car_length, config.car_width])
 
     # Every yaw of the grid; a parabola through the best and its two neighbours gives the yaw between,
     # and the centre moves along the same parabola.
-    yaw = np.broadcast_to(_YAW, (len(candidates), len(_YAW)))
-    cost, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, owner, first, sigma, size, yaw)
+    cost, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, owner, first, sizes, sigma, size)
     rows = np.arange(len(candidates))
     best = np.argmin(cost, axis=1)
     around = (best[:, None] + np.arange(-1, 2)) % len(_YAW)
@@ -79,7 +79,7 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     curvature = below - 2 * here + above
     shift = np.clip(np.where(curvature > 0, 0.5 * (below - above) / np.where(curvature > 0, curvature, 1.0), 0.0),
                     -0.5, 0.5)
-    c, s = np.cos(yaw[rows[:, None], around]), np.sin(yaw[rows[:, None], around])
+    c, s = _COS[around], _SIN[around]
     u, v = centre[0][rows[:, None], around], centre[1][rows[:, None], around]
     body = np.stack([c * u - s * v, s * u + c * v], axis=-1)  # candidates x 3 yaws x 2
     weights = np.stack([shift * (shift - 1) / 2, 1 - shift ** 2, shift * (shift + 1) / 2], axis=1)
@@ -94,17 +94,18 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     return _merge_duplicates(cars, config)
 
 
-def _fit(segs, candidates, xy, owner, first, sigma, size, yaw):
+def _fit(segs, candidates, xy, owner, first, sizes, sigma, size):
     """The outline fitted at each yaw (segments x yaws): cost, and (centre in its frame, residual, overhang)."""
-    sizes = np.diff(np.append(first, len(xy)))
-    # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shapes: returns x yaws.
-    c, s = np.cos(yaw)[owner], np.sin(yaw)[owner]
-    coords = (xy[:, :1] * c + xy[:, 1:] * s, -xy[:, :1] * s + xy[:, 1:] * c)
-    centre = _centres(coords, owner, first, size, sigma)
+    # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shape: 2 x returns x yaws.
+    x, y = xy[:, :1], xy[:, 1:]
+    coords = np.stack([x * _COS + y * _SIN, y * _COS - x * _SIN])
+    half = size[:, None, None] / 2
+    centre = _centres(coords, owner, first, half, sigma)
 
     # Cost 1: distance of each return to the outline (signed distance to the rectangle), in sigmas.
-    q = [np.abs(coords[a] - centre[a][owner]) - size[a] / 2 for a in range(2)]
-    outside = np.hypot(np.maximum(q[0], 0.0), np.maximum(q[1], 0.0))
+    q = np.abs(coords - centre[:, owner]) - half
+    beyond = np.maximum(q, 0.0)
+    outside = np.sqrt(beyond[0] ** 2 + beyond[1] ** 2)  # np.hypot is several times slower
     distance = (outside + np.minimum(np.maximum(q[0], q[1]), 0.0)) / sigma[owner, None]
     residual = np.add.reduceat(np.minimum(distance ** 2, OUTLIER ** 2), first) / sizes[:, None]
     # A return off the outline inside the segment (not a mixed pixel at its ends): longer than a car.
@@ -114,89 +115,83 @@ def _fit(segs, candidates, xy, owner, first, sigma, size, yaw):
     residual = np.where(worst > OUTLIER, residual + OUTLIER ** 2, residual)
 
     # Cost 2: the outline's overhang in angle beyond what the scan allows.
-    overhang, coverage = _overhang(segs, candidates, centre, size, sigma, yaw)
+    overhang, coverage = _overhang(segs, candidates, centre, size, sigma)
     return residual + (overhang / ANGLE_SIGMA) ** 2, (centre, residual, overhang, coverage)
 
 
-def _centres(coords, owner: np.ndarray, first: np.ndarray, size: np.ndarray, sigma: np.ndarray):
-    """The outline's centre coordinates along both axes for every segment and yaw (segments x yaws each).
+def _centres(coords: np.ndarray, owner: np.ndarray, first: np.ndarray, half: np.ndarray, sigma: np.ndarray):
+    """The outline's centre coordinates along both axes for every segment and yaw (2 x segments x yaws).
 
     On each axis the side facing the lidar (at coordinate 0) is the low side
     if all returns lie above 0, the high side if all lie below; it sits at
     the mean of the returns nearer to it than to the other axis' facing side.
     """
-    lo = [np.minimum.reduceat(c, first) for c in coords]
-    hi = [np.maximum.reduceat(c, first) for c in coords]
-    facing = [np.where(l > 0, -1, np.where(h < 0, 1, 0)) for l, h in zip(lo, hi)]
-    near = [np.where(f < 0, l, h) for f, l, h in zip(facing, lo, hi)]
-    gap = [np.where(f[owner] != 0, np.abs(c - m[owner]), np.inf) for f, c, m in zip(facing, coords, near)]
-    centres = []
-    for axis in range(2):
-        mine = (gap[axis] <= gap[1 - axis]) & (gap[axis] < OUTLIER * sigma[owner, None])
-        count = np.add.reduceat(mine.astype(float), first)
-        side = np.add.reduceat(np.where(mine, coords[axis], 0.0), first) / np.maximum(count, 1.0)
-        side = np.where(count > 0, side, near[axis])
-        centres.append(np.where(facing[axis] != 0, side - facing[axis] * size[axis] / 2,
-                                (lo[axis] + hi[axis]) / 2))
-    return centres
+    lo, hi = np.minimum.reduceat(coords, first, axis=1), np.maximum.reduceat(coords, first, axis=1)
+    facing = np.where(lo > 0, -1, np.where(hi < 0, 1, 0))
+    near = np.where(facing < 0, lo, hi)
+    gap = np.where(facing[:, owner] != 0, np.abs(coords - near[:, owner]), np.inf)
+    mine = (gap <= gap[::-1]) & (gap < OUTLIER * sigma[owner, None])
+    count = np.add.reduceat(mine.astype(float), first, axis=1)
+    side = np.add.reduceat(np.where(mine, coords, 0.0), first, axis=1) / np.maximum(count, 1.0)
+    side = np.where(count > 0, side, near)
+    return np.where(facing != 0, side - facing * half, (lo + hi) / 2)
 
 
-def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray,
-              yaw: np.ndarray) -> np.ndarray:
+def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray):
     """How far (in sample steps, scaled to MAX_OVERHANG) each outline's silhouette falls short of its
     returns or reaches past a free end, and the share of the silhouette's angle its returns cover."""
-    c, s = np.cos(yaw)[:, :, None], np.sin(yaw)[:, :, None]
-    u = centre[0][:, :, None] + _CORNERS[:, 0] * size[0]
-    v = centre[1][:, :, None] + _CORNERS[:, 1] * size[1]
-    x, y = c * u - s * v, s * u + c * v
+    n = len(segs.angle)
     starts, last = segs.starts[candidates], segs.ends[candidates] - 1
     mid = ((segs.angle[starts] + segs.angle[last]) / 2)[:, None]
-    # Corner bearings relative to the segment's middle: rotate by -mid, then no wrapping is needed.
-    cm, sm = np.cos(mid)[:, :, None], np.sin(mid)[:, :, None]
-    relative = np.arctan2(y * cm - x * sm, x * cm + y * sm)
+    # Corner bearings relative to the segment's middle: the outline's frame turned by yaw - mid, so that
+    # no wrapping is needed.
+    c, s = np.cos(_YAW - mid)[:, :, None], np.sin(_YAW - mid)[:, :, None]
+    u = centre[0][:, :, None] + _CORNERS[:, 0] * size[0]
+    v = centre[1][:, :, None] + _CORNERS[:, 1] * size[1]
+    relative = np.arctan2(s * u + c * v, c * u - s * v)
     low, high = relative.min(axis=2), relative.max(axis=2)
     first, final = segs.angle[starts, None] - mid, segs.angle[last, None] - mid
 
     # Free end: the scan sees past it there, through where the outline would be; or a run of samples
-    # without returns (nothing within range) follows, from the next sample's angle on.
-    n = len(segs.angle)
-    gap_before, gap_after = np.isinf(segs.before[candidates])[:, None], np.isinf(segs.after[candidates])[:, None]
-    before = np.where(starts > 0, segs.angle[starts - 1], segs.angle[-1] - 2 * np.pi)[:, None] - mid
-    after = np.where(last + 1 < n, segs.angle[(last + 1) % n], segs.angle[0] + 2 * np.pi)[:, None] - mid
-    before = np.where(gap_before, first - segs.step, before)
-    after = np.where(gap_after, final + segs.step, after)
-    free_before = gap_before | _free(segs, starts, (starts - 1) % n, centre, size, sigma, yaw)
-    free_after = gap_after | _free(segs, last, (last + 1) % n, centre, size, sigma, yaw)
+    # without returns (nothing within range) follows, from the next sample's angle on. Row 0: before the
+    # first return, row 1: after the last (its angle unwrapped past the scan's ends).
+    outside = np.stack([starts - 1, last + 1])
+    turns = np.stack([-(starts == 0).astype(float), last + 1 == n])
+    gap = np.isinf(np.stack([segs.before[candidates], segs.after[candidates]]))[:, :, None]
+    angle = (segs.angle[outside % n] + TWO_PI * turns)[:, :, None] - mid
+    angle = np.where(gap, np.stack([first - segs.step, final + segs.step]), angle)
+    free = gap | _free(segs, outside % n, centre, size, sigma)
     # The silhouette must hold its own returns' angles (they are precise), and may reach a little past a
     # free end's return (a beam is 0.6° wide and may see the edge's mixed depth), no more.
     short = np.maximum(low - first, final - high)
-    past = np.maximum(np.where(free_before, before - low, -np.inf), np.where(free_after, high - after, -np.inf))
+    past = np.maximum(np.where(free[0], angle[0] - low, -np.inf), np.where(free[1], high - angle[1], -np.inf))
     over = np.maximum(np.maximum(short, 0.0) * (MAX_OVERHANG / MAX_SHORT), np.maximum(past, 0.0))
     coverage = (final - first + segs.step) / np.maximum(high - low, segs.step)
     return over / segs.step, coverage
 
 
-def _free(segs: Segments, end: np.ndarray, outside: np.ndarray, centre, size: np.ndarray,
-          sigma: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """Whether the return `outside` each segment's `end` passed through the outline (segments x yaws).
+def _free(segs: Segments, outside: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """Whether the returns `outside` each segment (ends x segments) passed through the outline
+    (ends x segments x yaws).
 
     It did if its ray crosses the outline and it lies clearly behind the
     crossing; on the outline it is the car's own side (cut off at a slant),
     in front of it an object hiding the car.
     """
-    c, s = np.cos(yaw), np.sin(yaw)
-    direction = segs.xy[outside] / segs.distance[outside, None]
-    dx, dy = direction[:, :1], direction[:, 1:]
+    c, s = _COS, _SIN
+    distance = segs.distance[outside][..., None]
+    direction = segs.xy[outside] / distance
+    dx, dy = direction[..., :1], direction[..., 1:]
     # The ray from the lidar in each outline's own frame (slab test against the rectangle).
-    near, far = np.zeros_like(centre[0]), np.full_like(centre[0], np.inf)
-    for axis, d in enumerate((dx * c + dy * s, -dx * s + dy * c)):
-        with np.errstate(divide="ignore", invalid="ignore"):
+    near, far = 0.0, np.inf
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis, d in enumerate((dx * c + dy * s, -dx * s + dy * c)):
             t1 = (centre[axis] - size[axis] / 2) / d
             t2 = (centre[axis] + size[axis] / 2) / d
-        near = np.maximum(near, np.fmin(t1, t2))
-        far = np.minimum(far, np.fmax(t1, t2))
+            near = np.maximum(near, np.fmin(t1, t2))
+            far = np.minimum(far, np.fmax(t1, t2))
     crosses = (near <= far) & (far > 0)
-    return crosses & (segs.distance[outside, None] > near + OUTLIER * sigma[:, None])
+    return crosses & (distance > near + OUTLIER * sigma[:, None])
 
 
 def _seen_past(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> np.ndarray:
@@ -212,6 +207,7 @@ def _merge_duplicates(cars: list[CarFit], config: PerceptionConfig) -> list[CarF
     """One car split in two segments (a gap in its returns) is one car: keep the fit with more returns."""
     kept: list[CarFit] = []
     for car in sorted(cars, key=lambda c: -c.points):
-        if all(np.hypot(*(car.centre - other.centre)) > config.car_width for other in kept):
+        x, y = float(car.centre[0]), float(car.centre[1])  # plain floats: a handful of cars
+        if all(math.hypot(x - other.centre[0], y - other.centre[1]) > config.car_width for other in kept):
             kept.append(car)
     return kept

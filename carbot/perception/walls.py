@@ -29,6 +29,7 @@ _SMOOTH = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
 ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
 WALL_BIN = 0.10         # m: histogram bin of line offsets
 MIN_WALL_LENGTH = 0.5   # m of wall seen, at least
+_KIND = np.array([1, 0, 1, 0])  # the aligned windows (0: along u, 1: along v) a wall in direction k is made of
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,13 +37,14 @@ class Room:
     """The room frame: u along `orientation` (body frame, rad), v 90° CCW from it.
 
     `offsets[k]` is the distance (m) from the lidar to the wall in direction
-    orientation + k·90° (k = 0..3), NaN where none was found; `inliers[k]` the
-    indices of its returns.
+    orientation + k·90° (k = 0..3), NaN where none was found; `inliers` the
+    indices of the walls' returns, `wall` which wall each is on (sorted by it).
     """
 
     orientation: float
     offsets: np.ndarray
-    inliers: tuple[np.ndarray, ...]
+    wall: np.ndarray
+    inliers: np.ndarray
 
     def to_room(self, xy: np.ndarray) -> np.ndarray:
         c, s = np.cos(self.orientation), np.sin(self.orientation)
@@ -76,9 +78,9 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
         room = _outer_walls(segs, member, orientation, config)
         if room is None:
             return None
-        orientation = room.orientation + _rotation_correction(segs, room, config)
+        orientation = room.orientation + _rotation_correction(segs, room)
     # The last step is a small fraction of a degree: the same inliers, the offsets hardly move.
-    return Room(float(orientation), room.offsets, room.inliers)
+    return Room(float(orientation), room.offsets, room.wall, room.inliers)
 
 
 def _line_windows(segs: Segments, config: PerceptionConfig):
@@ -94,16 +96,18 @@ def _line_windows(segs: Segments, config: PerceptionConfig):
         return None
     ring = np.concatenate([segs.xy, segs.xy[:size - 1]])
     x, y = ring.T
-    sums = [np.concatenate([[0.0], np.cumsum(v)]) for v in (x, y, x * x, y * y, x * y)]
-    start = np.arange(n)
-    sx, sy, sxx, syy, sxy = (c[start + size] - c[start] for c in sums)
+    # Running sums of x, y, x², y², xy; window i holds returns i .. i + size - 1.
+    sums = np.zeros((5, len(ring) + 1))
+    np.cumsum(np.stack([x, y, x * x, y * y, x * y]), axis=1, out=sums[:, 1:])
+    sx, sy, sxx, syy, sxy = sums[:, size:size + n] - sums[:, :n]
     mx, my = sx / size, sy / size
     cxx, cyy, cxy = sxx / size - mx * mx, syy / size - my * my, sxy / size - mx * my
     spread = np.hypot(cxx - cyy, 2 * cxy) / 2
     major, minor = (cxx + cyy) / 2 + spread, (cxx + cyy) / 2 - spread
+    start = np.arange(n)
     sigma = segs.sigma[(start + size // 2) % n]
     angle = np.concatenate([segs.angle, segs.angle[:size - 1] + 2 * np.pi])
-    contiguous = angle[start + size - 1] - angle[start] <= (size + 1) * segs.step
+    contiguous = angle[size - 1:size - 1 + n] - angle[:n] <= (size + 1) * segs.step
     straight = contiguous & (np.sqrt(np.maximum(minor, 0.0)) < 2.5 * sigma) & (major > 0)
     if not straight.any():
         return None
@@ -134,69 +138,67 @@ def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
 
 
 def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config: PerceptionConfig) -> Room | None:
-    """The outermost line of aligned returns in each of the room frame's four directions."""
+    """The outermost line of aligned returns in each of the room frame's four directions, all four at once."""
     c, s = np.cos(orientation), np.sin(orientation)
     uv = segs.xy @ np.array([[c, -s], [s, c]])
-    sigma = segs.sigma
-    offsets = np.full(4, np.nan)
-    inliers: list[np.ndarray] = []
-    for k in range(4):
-        # Direction k: +u, +v, -u, -v. A wall across +u runs along v (member 1), and so on.
-        axis, sign = k % 2, 1.0 if k < 2 else -1.0
-        coordinate = sign * uv[:, axis]
-        candidates = np.flatnonzero((member == 1 - axis) & (coordinate > 0))
-        found = _outermost_line(coordinate[candidates], config.wall_min_points)
-        if found is None:
-            inliers.append(np.empty(0, dtype=int))
-            continue
-        close = candidates[np.abs(coordinate[candidates] - found) < WALL_BIN + 3 * sigma[candidates]]
-        offset = float(np.mean(coordinate[close]))
-        close = candidates[np.abs(coordinate[candidates] - offset) < 0.02 + 3 * sigma[candidates]]
-        along = uv[close, 1 - axis]
-        # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
-        beyond = np.count_nonzero(coordinate > offset + 0.1 + 3 * sigma)
-        if len(close) < config.wall_min_points or np.ptp(along) < MIN_WALL_LENGTH or beyond >= config.wall_min_points:
-            inliers.append(np.empty(0, dtype=int))
-            continue
-        offsets[k] = float(np.mean(coordinate[close]))  # the inliers are within the noise: no outliers left
-        inliers.append(close)
-    if np.count_nonzero(np.isfinite(offsets)) < 2:
+    # Row k: each return's coordinate towards direction k (+u, +v, -u, -v). A wall across +u runs along v
+    # (member 1), and so on; its candidates, (k, index) sorted by k, are the aligned returns on its side.
+    coordinate = np.concatenate([uv, -uv], axis=1).T
+    wall, index = np.nonzero((member == _KIND[:, None]) & (coordinate > 0))
+    if len(index) == 0:
         return None
-    return Room(float(orientation), offsets, tuple(inliers))
-
-
-def _outermost_line(coordinate: np.ndarray, min_points: int) -> float | None:
-    """The largest offset at which at least `min_points` returns lie within a bin or two."""
-    if len(coordinate) < min_points:
+    value, sigma3 = coordinate[wall, index], 3 * segs.sigma[index]
+    found = _outermost_lines(wall, value, config.wall_min_points)
+    close = np.abs(value - found[wall]) < WALL_BIN + sigma3
+    offset = np.bincount(wall, weights=np.where(close, value, 0.0), minlength=4) / np.maximum(
+        np.bincount(wall, weights=close, minlength=4), 1)
+    close = np.abs(value - offset[wall]) < 0.02 + sigma3
+    wall, index, value = wall[close], index[close], value[close]
+    count = np.bincount(wall, minlength=4)
+    # The extent along each wall seen: its inliers are one run (sorted by wall), from count[:k].sum() on.
+    along, seen = uv[index, 1 - wall % 2], count > 0
+    first = (np.cumsum(count) - count)[seen]
+    length = np.zeros(4)
+    length[seen] = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
+    # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
+    beyond = np.count_nonzero(coordinate > (offset + 0.1)[:, None] + 3 * segs.sigma, axis=1)
+    valid = (np.isfinite(found) & (count >= config.wall_min_points) & (length >= MIN_WALL_LENGTH)
+             & (beyond < config.wall_min_points))
+    if np.count_nonzero(valid) < 2:
         return None
-    bins = np.floor(coordinate / WALL_BIN).astype(int)
-    counts = np.bincount(bins)
-    pairs = counts + np.append(counts[1:], 0)  # a wall straddling two bins counts whole
-    enough = np.flatnonzero(pairs >= min_points)
-    if len(enough) == 0:
-        return None
-    return float((enough[-1] + 1) * WALL_BIN)  # the middle of the two bins
+    # The inliers are within the noise: no outliers left.
+    offsets = np.where(valid, np.bincount(wall, weights=value, minlength=4) / np.maximum(count, 1), np.nan)
+    keep = valid[wall]
+    return Room(float(orientation), offsets, wall[keep], index[keep])
 
 
-def _rotation_correction(segs: Segments, room: Room, config: PerceptionConfig) -> float:
+def _outermost_lines(wall: np.ndarray, value: np.ndarray, min_points: int) -> np.ndarray:
+    """Per wall, the largest offset at which at least `min_points` of its candidates (`wall`, positive
+    `value`) lie within a bin or two; NaN where there is none."""
+    bins = (value / WALL_BIN).astype(int)  # positive: truncation is the floor
+    width = int(bins.max()) + 2  # bins 0..max, and one past
+    counts = np.bincount(wall * width + bins, minlength=4 * width).reshape(4, width)
+    enough = counts[:, :-1] + counts[:, 1:] >= min_points  # a wall straddling two bins counts whole
+    last = width - 2 - np.argmax(enough[:, ::-1], axis=1)
+    return np.where(enough.any(axis=1), (last + 1) * WALL_BIN, np.nan)  # the middle of the two bins
+
+
+def _rotation_correction(segs: Segments, room: Room) -> float:
     """The small rotation (rad) that makes the walls' inliers straightest, by weighted least squares.
 
     Rotating the frame by d moves a return on a wall of constant v to
     v - d·u, and one on a wall of constant u to u + d·v. All walls at once:
     each return is centred on its own wall's weighted mean.
     """
-    sizes = [len(idx) for idx in room.inliers]
-    if sum(sizes) < 2:
+    wall, idx = room.wall, room.inliers
+    if len(idx) < 2:
         return 0.0
-    idx = np.concatenate(room.inliers)
-    wall = np.repeat(np.arange(4), sizes)
     uv = room.to_room(segs.xy[idx])
     w = 1.0 / segs.sigma[idx] ** 2
-    total = np.bincount(wall, weights=w, minlength=4)
-    mean_u = np.bincount(wall, weights=w * uv[:, 0], minlength=4) / np.maximum(total, 1e-12)
-    mean_v = np.bincount(wall, weights=w * uv[:, 1], minlength=4) / np.maximum(total, 1e-12)
-    u, v = uv[:, 0] - mean_u[wall], uv[:, 1] - mean_v[wall]
+    total = np.maximum(np.bincount(wall, weights=w, minlength=4), 1e-12)
+    u = uv[:, 0] - (np.bincount(wall, weights=w * uv[:, 0], minlength=4) / total)[wall]
+    v = uv[:, 1] - (np.bincount(wall, weights=w * uv[:, 1], minlength=4) / total)[wall]
     constant_v = wall % 2 == 1  # walls across +v or -v
-    numerator = np.sum(np.where(constant_v, w * u * v, -w * u * v))
-    denominator = np.sum(np.where(constant_v, w * u * u, w * v * v))
+    numerator = np.dot(np.where(constant_v, w, -w), u * v)
+    denominator = np.dot(w, np.where(constant_v, u * u, v * v))
     return float(numerator / denominator) if denominator > 0 else 0.0
