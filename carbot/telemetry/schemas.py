@@ -1,0 +1,97 @@
+"""JSON Schemas (draft 2020-12) of every telemetry topic, version 1, as decoded by carbot.telemetry.codec.
+
+Kept as Python so they ship inside the package with no data files; `carbot
+record` writes them into MCAP files, the tests validate messages against them.
+Objects are closed (additionalProperties false): a new field is a new version.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from carbot.telemetry.codec import VERSION
+
+DRAFT = "https://json-schema.org/draft/2020-12/schema"
+STATES = ["starting", "arming", "scanning", "planning", "moving", "settling", "converged", "holding", "stopping"]
+
+_NUMBER = {"type": "number"}
+_NUMBERS = {"type": "array", "items": _NUMBER}
+_OPTIONAL_NUMBER = {"type": ["number", "null"]}
+_COUNT = {"type": "integer", "minimum": 0}
+
+
+def _object(title: str, description: str, properties: dict[str, Any]) -> dict[str, Any]:
+    properties = {"v": {"const": VERSION, "description": "schema version"}, **properties}
+    return {"$schema": DRAFT, "title": f"carbot.{title}", "description": description, "type": "object",
+            "properties": properties, "required": list(properties), "additionalProperties": False}
+
+
+def _record(properties: dict[str, Any]) -> dict[str, Any]:
+    return {"type": "object", "properties": properties, "required": list(properties), "additionalProperties": False}
+
+
+SCHEMAS: dict[str, dict[str, Any]] = {
+    "state": _object("state", "the daemon's state machine, on every change", {
+        "state": {"enum": STATES},
+        "reason": {"type": "string", "description": "why it is in this state, for people"},
+        "step": _COUNT,
+        "t": {"type": "number", "description": "unix time (s)"},
+    }),
+    "scan": _object("scan", "one lidar revolution (binary on the wire, float32 arrays)", {
+        "seq": _COUNT,
+        "start": {"type": "number", "description": "unix time of its first sample (s)"},
+        "end": {"type": "number", "description": "unix time of its last sample (s)"},
+        "angle": {**_NUMBERS, "description": "rad, body frame, counter-clockwise"},
+        "distance": {**_NUMBERS, "description": "m"},
+        "quality": {"type": "array", "items": {"type": "integer", "minimum": 0, "maximum": 255}},
+    }),
+    "perception": _object("perception", "what perception made of the scan (positions global frame, m)", {
+        "status": {"type": "string"},
+        "reason": {"type": "string"},
+        "heading": {**_OPTIONAL_NUMBER, "description": "rad, CCW from east"},
+        "column": {"oneOf": [{"type": "null"}, {**_NUMBERS, "minItems": 2, "maxItems": 2}]},
+        "neighbours": {"type": "array", "items": _record({
+            "x": _NUMBER, "y": _NUMBER, "range": _NUMBER, "bearing": _NUMBER, "yaw": _NUMBER, "points": _COUNT})},
+        "walls": {"type": "array", "items": _record({
+            "side": {"enum": ["north", "east", "south", "west"]}, "distance": _NUMBER, "points": _COUNT})},
+        "points": _COUNT,
+    }),
+    "view": _object("view", "the view psi and the chosen target psi_obj (binary on the wire)", {
+        "psi": _NUMBERS,
+        "target": {**_NUMBERS, "description": "psi_obj, as many bins as psi"},
+        "target_index": {"type": "integer", "description": "the chosen formation position, -1 for none"},
+        "cost": {"type": "number", "description": "D(psi, psi_obj)"},
+        "costs": {**_NUMBERS, "description": "D against every target"},
+    }),
+    "control": _object("control", "the step the controller chose", {
+        "steering": {**_NUMBER, "description": "rad"},
+        "speed": {**_NUMBER, "description": "m/s"},
+        "duration": {**_NUMBER, "minimum": 0, "description": "s"},
+        "direction": {**_NUMBER, "description": "rad, global frame"},
+        "distance": {**_NUMBER, "description": "m"},
+        "mode": {"type": "string"},
+    }),
+    "health": _object("health", "the car's health, about once a second", {
+        "lidar": {"type": "string"},
+        "drive": {"type": "string"},
+        "cycle_ms": _NUMBER,
+        "latency_ms": _NUMBER,
+        "cpu_temp_c": _OPTIONAL_NUMBER,
+        "telemetry_dropped": {**_COUNT, "description": "messages this car's telemetry dropped so far"},
+    }),
+}
+
+# Foxglove's own LaserScan, JSON encoding (docs.foxglove.dev, "LaserScan"); `carbot record` adds one per scan.
+_XYZ = {c: _NUMBER for c in "xyz"}
+LASER_SCAN: dict[str, Any] = {
+    "$schema": DRAFT, "title": "foxglove.LaserScan", "type": "object",
+    "properties": {
+        "timestamp": _record({"sec": _COUNT, "nsec": _COUNT}),
+        "frame_id": {"type": "string"},
+        "pose": _record({"position": _record(_XYZ), "orientation": _record({**_XYZ, "w": _NUMBER})}),
+        "start_angle": _NUMBER,
+        "end_angle": _NUMBER,
+        "ranges": _NUMBERS,
+        "intensities": _NUMBERS,
+    },
+}

@@ -1,0 +1,31 @@
+"""Opening a zenoh session from TelemetryConfig: the one place that imports zenoh for the car and the laptop."""
+
+from __future__ import annotations
+
+import json
+import re
+
+from carbot.errors import UserError
+from carbot.telemetry.config import TelemetryConfig, read_password, zenoh_config
+
+CAR_NAME = re.compile(r"[A-Za-z0-9_.-]+")  # one zenoh key chunk: no '/', and none of zenoh's '*', '$', '?', '#'
+PREFIX = "carbot"
+
+
+def check_car_name(car: str) -> str:
+    if not CAR_NAME.fullmatch(car):
+        raise UserError(f"car name {car!r} cannot be a zenoh key: use letters, digits, '_', '-' or '.'")
+    return car
+
+
+def open_session(config: TelemetryConfig, source: str = "<config>"):
+    """A zenoh.Session; a missing zenoh or a config zenoh refuses is a UserError."""
+    try:
+        import zenoh
+    except ImportError:
+        raise UserError("telemetry needs eclipse-zenoh: pip install 'carbot[telemetry]'") from None
+    settings = json.dumps(zenoh_config(config, read_password(config.auth, source)))
+    try:
+        return zenoh.open(zenoh.Config.from_json5(settings))
+    except zenoh.ZError as exc:  # an endpoint it cannot parse or bind, an unreadable certificate, ...
+        raise UserError(f"{source}: telemetry: zenoh refused the configuration: {exc}") from None
