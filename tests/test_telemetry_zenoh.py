@@ -1,0 +1,159 @@
+"""The sink on real zenoh over loopback: every topic arrives and decodes, liveliness, commands, authentication."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+
+import jsonschema
+import pytest
+import zenoh
+
+from carbot.telemetry import Command, open_telemetry
+from carbot.telemetry import codec
+from carbot.telemetry.schemas import SCHEMAS
+from carbot.telemetry.session import open_session
+from carbot.errors import UserError
+from telemetry_messages import messages
+from zenoh_helpers import free_endpoint, loopback, wait_until
+
+PASSWORD = "lab-password"
+
+
+class Inbox:
+    """A monitor-side subscriber on carbot/** that keeps (key, encoding, payload)."""
+
+    def __init__(self, session):
+        self.samples: list[tuple[str, str, bytes]] = []
+        self._lock = threading.Lock()
+        # REMOTE: a session's own puts (the intruder's commands) are not what it managed to read
+        self._sub = session.declare_subscriber("carbot/**", self._on, allowed_origin=zenoh.Locality.REMOTE)
+
+    def _on(self, sample) -> None:
+        with self._lock:
+            self.samples.append((str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes()))
+
+    def keys(self) -> set[str]:
+        with self._lock:
+            return {key for key, _, _ in self.samples}
+
+
+@pytest.fixture
+def dictionary(tmp_path):
+    path = tmp_path / "peers.txt"
+    path.write_text(f"car1:{PASSWORD}\nlaptop:{PASSWORD}\n")
+    return str(path)
+
+
+def _auth(user: str, dictionary: str) -> dict:
+    return {"user": user, "password": PASSWORD, "dictionary_file": dictionary}
+
+
+def test_every_topic_arrives_decodes_and_matches_its_schema():
+    endpoint = free_endpoint()
+    sink = open_telemetry(loopback(listen=[endpoint]), "car1", None)
+    laptop = open_session(loopback(connect=[endpoint]))
+    try:
+        inbox = Inbox(laptop)
+        sample = messages()
+        assert wait_until(lambda: inbox.keys(), poll=lambda: sink.publish("state", sample["state"]))
+        for topic in codec.TOPICS:
+            sink.publish(topic, sample[topic])
+        assert wait_until(lambda: inbox.keys() >= {f"carbot/car1/{t}" for t in codec.TOPICS})
+        for key, encoding, payload in inbox.samples:
+            topic = key.rsplit("/", 1)[1]
+            assert encoding == codec.encoding(topic)
+            jsonschema.validate(codec.decode(topic, payload), SCHEMAS[topic])
+    finally:
+        sink.close()
+        laptop.close()
+
+
+def test_liveliness_token_announces_the_car_and_goes_with_close():
+    endpoint = free_endpoint()
+    sink = open_telemetry(loopback(listen=[endpoint]), "car1", None)
+    laptop = open_session(loopback(connect=[endpoint]))
+    events = []
+    try:
+        laptop.liveliness().declare_subscriber("carbot/*", lambda s: events.append((str(s.key_expr), str(s.kind))),
+                                               history=True)
+        assert wait_until(lambda: ("carbot/car1", "SampleKind.PUT") in events)
+        sink.close()
+        assert wait_until(lambda: ("carbot/car1", "SampleKind.DELETE") in events)
+    finally:
+        laptop.close()
+
+
+def test_commands_reach_the_car_validated_and_only_when_enabled(dictionary):
+    endpoint = free_endpoint()
+    received: list[Command] = []
+    car = loopback(listen=[endpoint], auth=_auth("car1", dictionary), commands={"enabled": True})
+    sink = open_telemetry(car, "car1", received.append)
+    laptop = open_session(loopback(connect=[endpoint], auth=_auth("laptop", dictionary)))
+    try:
+        assert wait_until(lambda: received, poll=lambda: laptop.put("carbot/*/cmd/stop", b""))
+        laptop.put("carbot/car1/cmd/params", b'{"alpha": 0}')          # refused: out of range
+        laptop.put("carbot/car1/cmd/params", b"not json")              # refused
+        laptop.put("carbot/car2/cmd/stop", b"")                        # another car's
+        laptop.put("carbot/car1/cmd/params", b'{"alpha": 3.5}')
+        laptop.put("carbot/car1/cmd/resume", b"")
+        assert wait_until(lambda: received[-1:] == [Command("resume")])
+        # one session, one link: in order, with the refused ones and the other car's left out
+        assert received[-2:] == [Command("params", (("alpha", 3.5),)), Command("resume")]
+        assert set(received[:-2]) == {Command("stop")}
+    finally:
+        sink.close()
+        laptop.close()
+
+
+def test_without_commands_enabled_a_stop_is_not_delivered():
+    endpoint = free_endpoint()
+    received = []
+    sink = open_telemetry(loopback(listen=[endpoint]), "car1", received.append)
+    laptop = open_session(loopback(connect=[endpoint]))
+    try:
+        inbox = Inbox(laptop)
+        # the state arriving proves the link works; the stops sent meanwhile find no subscriber
+        assert wait_until(lambda: inbox.keys(), poll=lambda: (sink.publish("state", messages()["state"]),
+                                                              laptop.put("carbot/car1/cmd/stop", b"")))
+        assert received == []
+    finally:
+        sink.close()
+        laptop.close()
+
+
+@pytest.mark.parametrize("credentials", ["none", "wrong password"])
+def test_with_auth_a_session_without_valid_credentials_can_neither_read_nor_command(dictionary, credentials):
+    endpoint = free_endpoint()
+    received = []
+    car = loopback(listen=[endpoint], auth=_auth("car1", dictionary), commands={"enabled": True})
+    sink = open_telemetry(car, "car1", received.append)
+    intruder_auth = {} if credentials == "none" else {
+        "auth": {"user": "laptop", "password": "guess", "dictionary_file": dictionary}}
+    intruder = open_session(loopback(connect=[endpoint], **intruder_auth))
+    laptop = open_session(loopback(connect=[endpoint], auth=_auth("laptop", dictionary)))
+    try:
+        spy, inbox = Inbox(intruder), Inbox(laptop)
+        assert wait_until(lambda: inbox.keys(), poll=lambda: (sink.publish("state", messages()["state"]),
+                                                              intruder.put("carbot/car1/cmd/stop", b"")))
+        # the authenticated laptop hears the car; by then the intruder has been trying all along
+        assert spy.samples == [] and received == []
+        assert list(intruder.info.peers_zid()) == []
+    finally:
+        sink.close()
+        intruder.close()
+        laptop.close()
+
+
+def test_a_car_name_that_is_no_key_is_a_user_error():
+    with pytest.raises(UserError, match="cannot be a zenoh key"):
+        open_telemetry(loopback(), "car/1", None)
+
+
+def test_telemetry_off_never_imports_zenoh(root):
+    code = ("import sys\nfrom carbot.telemetry import NullTelemetry, TelemetryConfig, open_telemetry\n"
+            "sink = open_telemetry(TelemetryConfig(), 'car1', None)\n"
+            "sink.publish('state', {}); sink.close()\n"
+            "assert isinstance(sink, NullTelemetry) and 'zenoh' not in sys.modules, sorted(sys.modules)\n")
+    subprocess.run([sys.executable, "-c", code], cwd=root, check=True, timeout=60)
