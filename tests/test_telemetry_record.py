@@ -23,8 +23,8 @@ def _decoded(topic: str) -> dict:
 
 def test_laser_scan_keeps_the_nearest_return_of_each_sector():
     scan = {**_decoded("scan"), "angle": [0.001, 0.002, -math.pi, 3.1415], "distance": [2.0, 1.5, 4.0, 3.0],
-            "quality": [10, 20, 30, 40], "start": 12.25}
-    out = record.laser_scan(scan, "car1/lidar", bins=8)
+            "quality": [10, 20, 30, 40]}
+    out = record.laser_scan(scan, "car1/lidar", 12_250_000_000, bins=8)
     jsonschema.validate(out, LASER_SCAN)
     assert out["ranges"] == [4.0, 0, 0, 0, 1.5, 0, 0, 3.0]   # sector 4 starts at 0 rad; the -pi and ~pi ends
     assert out["intensities"][4] == 20
@@ -34,7 +34,7 @@ def test_laser_scan_keeps_the_nearest_return_of_each_sector():
 
 
 def test_laser_scan_of_an_empty_scan_is_all_zero():
-    out = record.laser_scan({**_decoded("scan"), "angle": [], "distance": [], "quality": []}, "f", bins=4)
+    out = record.laser_scan({**_decoded("scan"), "angle": [], "distance": [], "quality": []}, "f", 0, bins=4)
     assert out["ranges"] == [0.0] * 4
 
 
@@ -45,9 +45,10 @@ def test_recorder_writes_every_topic_with_its_schema_and_skips_garbage(tmp_path)
         for i, topic in enumerate(codec.TOPICS):
             recorder.add(f"carbot/car1/{topic}", codec.encode(topic, messages()[topic]), 1000 + i)
         recorder.add("carbot/car1/scan", b"not a scan", 2000)
+        recorder.add("carbot/car1/view", codec.encode("view", {**messages()["view"], "costs": [float("inf")]}), 2000)
         recorder.add("carbot/car1/cmd/stop", b"", 2001)
         recorder.finish()
-    assert recorder.skipped == 1
+    assert recorder.skipped == 2
     seen = _read(path)
     assert set(seen) == {f"carbot/car1/{t}" for t in codec.TOPICS} | {"carbot/car1/laserscan"}
     assert seen["carbot/car1/laserscan"][0] == "foxglove.LaserScan"

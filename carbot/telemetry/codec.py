@@ -28,7 +28,7 @@ BINARY_TOPICS = ("scan", "view")
 TOPICS = BINARY_TOPICS + JSON_TOPICS
 
 _HEAD = struct.Struct("<2sBB")
-_SCAN = struct.Struct("<QddI")     # seq, start, end (unix s), n
+_SCAN = struct.Struct("<QddI")     # seq, start, end (s, the car's clock), n
 _VIEW = struct.Struct("<idII")     # target_index, cost, bins, targets
 MAX_SAMPLES = 65536                # far above the A1M8's ~400 returns per revolution
 MAX_BINS = 4096                    # Params.bins' own limit

@@ -4,7 +4,7 @@ Each key `carbot/<car>/<topic>` becomes a channel of that name holding the
 decoded message (the schema `carbot.<topic>` of carbot/telemetry/schemas.py);
 each scan is written a second time on `carbot/<car>/laserscan` as
 `foxglove.LaserScan`, so Foxglove's 3D panel draws it. Messages are stamped
-with the time they arrived (log_time = publish_time, ns).
+with the time they arrived (log_time = publish_time, unix ns).
 """
 
 from __future__ import annotations
@@ -88,35 +88,40 @@ class Recorder:
         car, topic = parts[1], parts[2]
         try:
             message = codec.decode(topic, payload)
+            data = _json(message)  # before anything is written: NaN or inf in a float32 array has no JSON
         except ValueError as exc:
             self.skipped += 1
             log.warning("%s: undecodable, skipped (%s)", key, exc)
             return
-        self._write(key, f"carbot.{topic}", SCHEMAS[topic], message, time_ns)
+        self._write(key, f"carbot.{topic}", SCHEMAS[topic], data, time_ns)
         if topic == "scan":
             self._write(f"carbot/{car}/laserscan", "foxglove.LaserScan", LASER_SCAN,
-                        laser_scan(message, f"{car}/lidar"), time_ns)
+                        _json(laser_scan(message, f"{car}/lidar", time_ns)), time_ns)
 
     def finish(self) -> None:
         self._writer.finish()
 
-    def _write(self, channel: str, schema_name: str, schema: dict, message: dict, time_ns: int) -> None:
+    def _write(self, channel: str, schema_name: str, schema: dict, data: bytes, time_ns: int) -> None:
         if schema_name not in self._schemas:
             self._schemas[schema_name] = self._writer.register_schema(
                 name=schema_name, encoding="jsonschema", data=json.dumps(schema).encode())
         if channel not in self.channels:
             self.channels[channel] = self._writer.register_channel(
                 topic=channel, message_encoding="json", schema_id=self._schemas[schema_name])
-        self._writer.add_message(self.channels[channel], log_time=time_ns, publish_time=time_ns,
-                                 data=json.dumps(message, separators=(",", ":")).encode())
+        self._writer.add_message(self.channels[channel], log_time=time_ns, publish_time=time_ns, data=data)
         self.written += 1
 
 
-def laser_scan(scan: dict, frame_id: str, bins: int = LASER_BINS) -> dict:
+def _json(message: dict) -> bytes:
+    return json.dumps(message, allow_nan=False, separators=(",", ":")).encode()
+
+
+def laser_scan(scan: dict, frame_id: str, time_ns: int, bins: int = LASER_BINS) -> dict:
     """A decoded scan as foxglove.LaserScan: the nearest return in each of `bins` equal sectors.
 
     Sectors without a return get range 0 (JSON has no NaN); intensities are
-    the returns' qualities.
+    the returns' qualities. Stamped `time_ns` (unix ns): the scan's own times
+    are on the car's monotonic clock, which Foxglove cannot place.
     """
     width = 2 * math.pi / bins
     angle, distance = np.asarray(scan["angle"], float), np.asarray(scan["distance"], float)
@@ -126,9 +131,9 @@ def laser_scan(scan: dict, frame_id: str, bins: int = LASER_BINS) -> dict:
     first = order[np.unique(sector[order], return_index=True)[1]]
     ranges[sector[first]] = distance[first]
     intensities[sector[first]] = np.asarray(scan["quality"], float)[first]
-    sec, frac = divmod(scan["start"], 1.0)
+    sec, nsec = divmod(time_ns, 1_000_000_000)
     return {
-        "timestamp": {"sec": int(sec), "nsec": min(int(round(frac * 1e9)), 999_999_999)},
+        "timestamp": {"sec": sec, "nsec": nsec},
         "frame_id": frame_id,
         "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
         "start_angle": -math.pi + width / 2,
