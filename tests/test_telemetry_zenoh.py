@@ -146,6 +146,22 @@ def test_with_auth_a_session_without_valid_credentials_can_neither_read_nor_comm
         laptop.close()
 
 
+@pytest.mark.parametrize("car_auth", [True, False])
+def test_with_auth_a_car_does_not_link_to_an_unauthenticated_listener(dictionary, car_auth):
+    endpoint = free_endpoint()
+    listener = open_session(loopback(listen=[endpoint]))
+    more = {"auth": _auth("car1", dictionary)} if car_auth else {}
+    sink = open_telemetry(loopback(connect=[endpoint], **more), "car1", None)
+    try:
+        spy = Inbox(listener)
+        heard = wait_until(lambda: spy.samples, timeout=2.0, poll=lambda: sink.publish("state", messages()["state"]))
+        assert heard is not car_auth  # without auth on the car, the same listener hears it: the control case
+        assert (list(listener.info.peers_zid()) == []) is car_auth
+    finally:
+        sink.close()
+        listener.close()
+
+
 def test_a_car_name_that_is_no_key_is_a_user_error():
     with pytest.raises(UserError, match="cannot be a zenoh key"):
         open_telemetry(loopback(), "car/1", None)
