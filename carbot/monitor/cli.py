@@ -1,13 +1,15 @@
-"""`carbot monitor --text`: a table of the cars on the network, refreshed every second.
+"""`carbot monitor`: every car on the network, in a browser page on localhost or (`--text`) a terminal table.
 
-On a terminal the table redraws in place; piped or over a log, it is printed
-whole each interval. The browser page of issue 7 is not built yet.
+The page is served on http://127.0.0.1:PORT/ (carbot.monitor.web). The text
+table redraws in place on a terminal; piped or over a log, it is printed
+whole each interval.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import time
 
 from carbot.errors import UserError
@@ -17,22 +19,21 @@ CLEAR = "\x1b[H\x1b[2J"
 
 
 def register(sub) -> None:
-    p = sub.add_parser("monitor", help="watch every car's telemetry live (zenoh)",
-                       description="Discover cars by their liveliness tokens and show their state, target, "
-                                   "cost D, speed and health.")
-    p.add_argument("--text", action="store_true", help="a text table in the terminal (the only view so far)")
-    p.add_argument("--interval", type=float, default=1.0, metavar="S", help="seconds between refreshes (1)")
+    p = sub.add_parser("monitor", help="watch every car's telemetry live (zenoh), in a browser or a terminal",
+                       description="Discover cars by their liveliness tokens and show their scan, view, state, "
+                                   "target, cost D, speed and health.")
+    p.add_argument("--text", action="store_true", help="a text table in the terminal instead of the browser page")
+    p.add_argument("--port", type=int, default=8765, help="the page's port on 127.0.0.1 (8765; 0: any free one)")
+    p.add_argument("--interval", type=float, default=1.0, metavar="S", help="seconds between text refreshes (1)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after this many seconds (default: until ^C)")
     laptop.add_arguments(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.text:
-        raise UserError("the browser monitor is not built yet: use carbot monitor --text")
     if args.interval <= 0:
         raise UserError("--interval must be above 0")
-    from carbot.monitor.fleet import Fleet, table
+    from carbot.monitor.fleet import Fleet
     from carbot.telemetry.session import open_session
 
     config, source = laptop.config_from(args)
@@ -45,12 +46,43 @@ def run(args: argparse.Namespace) -> int:
             "carbot/*", lambda s: fleet.liveliness(str(s.key_expr), s.kind == zenoh.SampleKind.PUT), history=True)
         session.declare_subscriber(
             "carbot/*/*", lambda s: fleet.sample(str(s.key_expr), s.payload.to_bytes(), time.monotonic()))
-        redraw = sys.stdout.isatty()
         end = None if args.duration is None else time.monotonic() + args.duration
-        while end is None or time.monotonic() < end:
-            time.sleep(args.interval if end is None else max(0.0, min(args.interval, end - time.monotonic())))
-            text = table(fleet.rows(time.monotonic()))
-            print(CLEAR + text if redraw else text + "\n", flush=True)
+        if args.text:
+            _text(fleet, args.interval, end)
+        else:
+            # the laptop sends only when its own config allows commands (which requires auth)
+            commander = ((lambda car, kind: session.put(f"carbot/{car}/cmd/{kind}", b""))
+                         if config.commands.enabled else None)
+            _web(fleet, args.port, commander, end)
     finally:
         session.close()
     return 0
+
+
+def _text(fleet, interval: float, end: float | None) -> None:
+    from carbot.monitor.fleet import table
+
+    redraw = sys.stdout.isatty()
+    while end is None or time.monotonic() < end:
+        time.sleep(interval if end is None else max(0.0, min(interval, end - time.monotonic())))
+        text = table(fleet.rows(time.monotonic()))
+        print(CLEAR + text if redraw else text + "\n", flush=True)
+
+
+def _web(fleet, port: int, commander, end: float | None) -> None:
+    from carbot.monitor.web import serve
+
+    try:
+        server = serve(fleet, port, commander)
+    except OSError as exc:
+        raise UserError(f"cannot serve on 127.0.0.1:{port} ({exc.strerror or exc}); try --port") from None
+    thread = threading.Thread(target=server.serve_forever, name="monitor-http", daemon=True)
+    thread.start()
+    print(f"carbot monitor: http://127.0.0.1:{server.server_address[1]}/"
+          + (" (e-stop enabled)" if commander else ""), flush=True)
+    try:
+        while end is None or time.monotonic() < end:
+            time.sleep(0.2)
+    finally:
+        server.shutdown()
+        server.server_close()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections import deque
 from dataclasses import dataclass, field
 
 from carbot.telemetry import codec
@@ -15,6 +16,7 @@ from carbot.telemetry import codec
 log = logging.getLogger(__name__)
 
 COLUMNS = ("car", "link", "state", "reason", "target", "D", "speed", "lidar", "drive", "age")
+HISTORY = 600  # (time, value) pairs of D and of speed kept per car for the page's plots: 10 min at 1 Hz steps
 
 
 @dataclass
@@ -23,6 +25,8 @@ class Car:
     latest: dict[str, dict] = field(default_factory=dict)  # topic -> decoded message
     last_seen: float | None = None                         # monotonic time of its last message
     bad: int = 0                                           # payloads that did not decode
+    cost: deque = field(default_factory=lambda: deque(maxlen=HISTORY))   # (t, D) from views
+    speed: deque = field(default_factory=lambda: deque(maxlen=HISTORY))  # (t, speed) from controls
 
 
 class Fleet:
@@ -54,10 +58,24 @@ class Fleet:
             entry = self._cars.setdefault(car, Car())
             entry.latest[topic] = message
             entry.last_seen = now
+            if topic == "view":
+                entry.cost.append((now, message["cost"]))
+            elif topic == "control":
+                entry.speed.append((now, message["speed"]))
 
     def rows(self, now: float) -> list[dict[str, str]]:
         with self._lock:
             return [_row(name, car, now) for name, car in sorted(self._cars.items())]
+
+
+    def snapshot(self, now: float) -> dict:
+        """Everything the browser page draws, as JSON values: times are seconds before `now`."""
+        with self._lock:
+            return {"cars": {
+                name: {"row": _row(name, car, now), "latest": dict(car.latest),
+                       "cost": [(round(t - now, 3), d) for t, d in car.cost],
+                       "speed": [(round(t - now, 3), v) for t, v in car.speed]}
+                for name, car in sorted(self._cars.items())}}
 
 
 def _row(name: str, car: Car, now: float) -> dict[str, str]:
