@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import threading
@@ -87,6 +88,22 @@ def test_commands_need_them_enabled_and_the_header(server_for):
     assert _post(on + "/api/cmd/*/stop", {"X-Carbot": "1"}) == 200
     assert _post(on + "/api/cmd/car1/resume", {"X-Carbot": "1"}) == 200
     assert sent == [("car1", "stop"), ("*", "stop"), ("car1", "resume")]
+
+
+@pytest.mark.skipif(shutil.which("node") is None, reason="needs node to run the page's script")
+def test_the_page_script_draws_every_car_under_node(server_for, root):
+    """No browser here: the page's own script, under node with a minimal DOM (tests/monitor_page_harness.js)."""
+    fleet = _fleet()
+    fleet.liveliness("carbot/car2", True)  # a car with nothing received yet must not break the page
+    base = server_for(fleet, lambda car, kind: None)
+    run = subprocess.run(["node", str(root / "tests/monitor_page_harness.js"),
+                          str(root / "carbot/monitor/static/index.html"), base],
+                         capture_output=True, text=True, timeout=30, check=True)
+    cards = {card["car"]: card for card in map(json.loads, run.stdout.splitlines())}
+    assert cards["car1"]["points"] == 360 and cards["car1"]["bins"] == 90 and cards["car1"]["status"] == ""
+    assert all(n > 0 for n in cards["car1"]["drawn"].values())
+    assert cards["car1"]["buttons"] == ["E-STOP", "resume"] and cards["car1"]["rows"] == 2
+    assert cards["car2"]["points"] == 0 and "target -" in cards["car2"]["info"]
 
 
 def test_live_page_shows_the_car_and_its_e_stop_reaches_it(tmp_path, root):
