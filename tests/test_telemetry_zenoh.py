@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import threading
@@ -160,6 +161,44 @@ def test_with_auth_a_car_does_not_link_to_an_unauthenticated_listener(dictionary
     finally:
         sink.close()
         listener.close()
+
+
+@pytest.fixture(scope="module")
+def certificates(tmp_path_factory):
+    """A throwaway CA and two certificates for localhost, made with the openssl command."""
+    if shutil.which("openssl") is None:
+        pytest.skip("needs the openssl command")
+    d = tmp_path_factory.mktemp("tls")
+    ec = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes"]
+    subprocess.run(["openssl", "req", "-x509", *ec, "-days", "2", "-subj", "/CN=carbot-test-ca",
+                    "-keyout", d / "ca.key", "-out", d / "ca.pem"], check=True, capture_output=True)
+    (d / "ext.cnf").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\n")
+    for name in ("car", "laptop"):
+        subprocess.run(["openssl", "req", *ec, "-subj", "/CN=localhost", "-keyout", d / f"{name}.key",
+                        "-out", d / f"{name}.csr"], check=True, capture_output=True)
+        subprocess.run(["openssl", "x509", "-req", "-in", d / f"{name}.csr", "-CA", d / "ca.pem", "-CAkey",
+                        d / "ca.key", "-CAcreateserial", "-days", "2", "-out", d / f"{name}.pem",
+                        "-extfile", d / "ext.cnf"], check=True, capture_output=True)
+    return d
+
+
+@pytest.mark.parametrize("laptop_has_certificate", [True, False])
+def test_over_tls_with_mutual_authentication_only_a_certified_laptop_receives(certificates, laptop_has_certificate):
+    d = str(certificates)
+    endpoint = free_endpoint().replace("tcp/127.0.0.1", "tls/localhost")
+    sink = open_telemetry(loopback(listen=[endpoint], tls={"root_ca": f"{d}/ca.pem", "cert": f"{d}/car.pem",
+                                                           "key": f"{d}/car.key"}), "car1", None)
+    tls = {"root_ca": f"{d}/ca.pem"}
+    if laptop_has_certificate:
+        tls.update(cert=f"{d}/laptop.pem", key=f"{d}/laptop.key")
+    laptop = open_session(loopback(connect=[endpoint], tls=tls))
+    try:
+        inbox = Inbox(laptop)
+        heard = wait_until(lambda: inbox.samples, timeout=2.0, poll=lambda: sink.publish("state", messages()["state"]))
+        assert heard is laptop_has_certificate
+    finally:
+        sink.close()
+        laptop.close()
 
 
 def test_a_car_name_that_is_no_key_is_a_user_error():

@@ -29,4 +29,4 @@ def wait_until(condition: Callable[[], bool], timeout: float = 5.0, poll: Callab
             return True
         poll()
         time.sleep(0.02)
-    return condition()
+    return bool(condition())

@@ -78,7 +78,8 @@ class Outbox:
             payload = codec.encode(topic, message)
             self._send(topic, payload)
         except Exception as exc:  # a bad message or a dead link must not stop the worker
-            self._dropped += 1
+            with self._lock:  # put() counts overflows under the same lock
+                self._dropped += 1
             if topic not in self._failing:
                 self._failing.add(topic)
                 log.warning("telemetry %s: message dropped (%s: %s); further failures of this topic are counted, "
