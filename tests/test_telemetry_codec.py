@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+from telemetry_messages import messages
 
 from carbot.telemetry import codec
 from carbot.telemetry.schemas import LASER_SCAN, SCHEMAS
-from telemetry_messages import messages
 
 FINITE32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
 
@@ -54,7 +54,8 @@ def test_scan_round_trips_within_float32(n, seq, start, data):
     out = codec.decode("scan", codec.encode("scan", scan))
     assert (out["seq"], out["start"], out["end"]) == (seq, start, start + 0.2)
     np.testing.assert_array_equal(out["angle"], angle.astype(np.float32))
-    np.testing.assert_allclose(out["distance"], distance, rtol=2**-24, atol=1.2e-38)  # half a float32 ulp; below it, float32 underflows
+    # half a float32 ulp; below 1.2e-38 float32 underflows
+    np.testing.assert_allclose(out["distance"], distance, rtol=2**-24, atol=1.2e-38)
     assert out["quality"] == quality.tolist()
 
 

@@ -80,7 +80,7 @@ def _valid_params(body: bytes) -> bool:
             return False
         load(Params, data)
         return True
-    except Exception:
+    except (ValueError, RecursionError, ConfigError):
         return False
 
 

@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 import threading
 
+from telemetry_messages import messages
+from zenoh_helpers import free_endpoint, loopback
+
 from carbot.monitor import cli
 from carbot.monitor.fleet import Fleet, table
 from carbot.telemetry import codec, open_telemetry
-from telemetry_messages import messages
-from zenoh_helpers import free_endpoint, loopback
 
 
 def _feed(fleet: Fleet, car: str, now: float) -> None:

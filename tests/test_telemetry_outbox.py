@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import threading
 
+from telemetry_messages import messages
+
 from carbot.telemetry import codec
 from carbot.telemetry.outbox import Outbox
-from telemetry_messages import messages
 
 
 class StalledLink:

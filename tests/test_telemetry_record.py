@@ -10,11 +10,11 @@ import threading
 import jsonschema
 import numpy as np
 from mcap.reader import make_reader
+from telemetry_messages import messages
+from zenoh_helpers import free_endpoint, loopback
 
 from carbot.telemetry import codec, open_telemetry, record
 from carbot.telemetry.schemas import LASER_SCAN
-from telemetry_messages import messages
-from zenoh_helpers import free_endpoint, loopback
 
 
 def _decoded(topic: str) -> dict:

@@ -12,12 +12,12 @@ import urllib.error
 import urllib.request
 
 import pytest
+from telemetry_messages import messages
+from zenoh_helpers import free_endpoint, loopback, wait_until
 
 from carbot.monitor.fleet import Fleet
 from carbot.monitor.web import serve
 from carbot.telemetry import Command, codec, open_telemetry
-from telemetry_messages import messages
-from zenoh_helpers import free_endpoint, loopback, wait_until
 
 
 @pytest.fixture

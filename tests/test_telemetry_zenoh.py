@@ -10,14 +10,13 @@ import threading
 import jsonschema
 import pytest
 import zenoh
-
-from carbot.telemetry import Command, open_telemetry
-from carbot.telemetry import codec
-from carbot.telemetry.schemas import SCHEMAS
-from carbot.telemetry.session import open_session
-from carbot.errors import UserError
 from telemetry_messages import messages
 from zenoh_helpers import free_endpoint, loopback, wait_until
+
+from carbot.errors import UserError
+from carbot.telemetry import Command, codec, open_telemetry
+from carbot.telemetry.schemas import SCHEMAS
+from carbot.telemetry.session import open_session
 
 PASSWORD = "lab-password"
 

@@ -30,10 +30,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from telemetry_messages import messages  # noqa: E402  (the tests' daemon-shaped messages)
+from telemetry_messages import messages  # the tests' daemon-shaped messages
 
-from carbot.config import load  # noqa: E402
-from carbot.telemetry import NullTelemetry, TelemetryConfig, open_telemetry  # noqa: E402
+from carbot.config import load
+from carbot.telemetry import NullTelemetry, TelemetryConfig, open_telemetry
 
 
 def endpoint() -> str:

@@ -76,9 +76,9 @@ class TelemetryConfig:
     multicast: bool = setting(True, doc="multicast scouting: find peers on the LAN without endpoints")
     queue: int = setting(256, minimum=1, maximum=100000,
                          doc="messages waiting to be sent; when full the oldest is dropped and counted")
-    tls: TlsConfig = setting(default_factory=TlsConfig)
-    auth: AuthConfig = setting(default_factory=AuthConfig)
-    commands: CommandsConfig = setting(default_factory=CommandsConfig)
+    tls: TlsConfig = setting(default_factory=TlsConfig, doc="certificates for tls/ endpoints")
+    auth: AuthConfig = setting(default_factory=AuthConfig, doc="zenoh user/password authentication")
+    commands: CommandsConfig = setting(default_factory=CommandsConfig, doc="e-stop, resume, parameters")
 
     def __post_init__(self) -> None:
         if self.commands.enabled and not self.auth.enabled:

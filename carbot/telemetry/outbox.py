@@ -77,7 +77,7 @@ class Outbox:
         try:
             payload = codec.encode(topic, message)
             self._send(topic, payload)
-        except Exception as exc:  # a bad message or a dead link must not stop the worker
+        except Exception as exc:  # noqa: BLE001 (a bad message or a dead link must not stop the worker)
             with self._lock:  # put() counts overflows under the same lock
                 self._dropped += 1
             if topic not in self._failing:

@@ -43,26 +43,26 @@ def run(args: argparse.Namespace) -> int:
 
     config, source = laptop.config_from(args)
     try:
-        out = open(args.out, "wb")
+        out = open(args.out, "wb")  # noqa: SIM115 (opened here for the error message, closed by `with` below)
     except OSError as exc:
         raise UserError(f"{args.out}: cannot write ({exc.strerror or exc})") from None
     arrived: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
-    session = open_session(config, source)
-    recorder = Recorder(out)
-    try:
-        # zenoh's threads only enqueue; the file is written here, on one thread
-        session.declare_subscriber("carbot/*/*", lambda s: arrived.put(
-            (str(s.key_expr), s.payload.to_bytes(), time.time_ns())))
-        end = None if args.duration is None else time.monotonic() + args.duration
-        while end is None or time.monotonic() < end:
-            try:
-                recorder.add(*arrived.get(timeout=0.2))
-            except queue.Empty:
-                pass
-    finally:
-        session.close()
-        recorder.finish()
-        out.close()
+    with out:
+        session = open_session(config, source)
+        recorder = Recorder(out)
+        try:
+            # zenoh's threads only enqueue; the file is written here, on one thread
+            session.declare_subscriber("carbot/*/*", lambda s: arrived.put(
+                (str(s.key_expr), s.payload.to_bytes(), time.time_ns())))
+            end = None if args.duration is None else time.monotonic() + args.duration
+            while end is None or time.monotonic() < end:
+                try:
+                    recorder.add(*arrived.get(timeout=0.2))
+                except queue.Empty:
+                    pass
+        finally:
+            session.close()
+            recorder.finish()
     print(f"carbot record: {recorder.written} messages on {len(recorder.channels)} channels into {args.out}"
           + (f", {recorder.skipped} undecodable skipped" if recorder.skipped else ""))
     return 0

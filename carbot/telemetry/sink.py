@@ -21,7 +21,8 @@ from carbot.telemetry.config import TelemetryConfig
 
 
 class TelemetrySink(Protocol):
-    def publish(self, topic: str, message: dict) -> None: ...  # called from the asyncio loop thread; must never block, never raise
+    # called from the asyncio loop thread; must never block, never raise
+    def publish(self, topic: str, message: dict) -> None: ...
     def close(self) -> None: ...
 
 
