@@ -95,6 +95,7 @@ def test_commands_reach_the_car_validated_and_only_when_enabled(dictionary):
         assert wait_until(lambda: received, poll=lambda: laptop.put("carbot/*/cmd/stop", b""))
         laptop.put("carbot/car1/cmd/params", b'{"alpha": 0}')          # refused: out of range
         laptop.put("carbot/car1/cmd/params", b"not json")              # refused
+        laptop.put("carbot/car1/cmd/params", b'{"alpha": 2}' + b" " * 5000)  # refused: over max_bytes
         laptop.put("carbot/car2/cmd/stop", b"")                        # another car's
         laptop.put("carbot/car1/cmd/params", b'{"alpha": 3.5}')
         laptop.put("carbot/car1/cmd/resume", b"")

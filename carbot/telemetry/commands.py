@@ -19,8 +19,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+from collections.abc import Sized
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 from carbot.config import ConfigError, load
 from carbot.formation.params import Params
@@ -29,6 +30,12 @@ log = logging.getLogger(__name__)
 
 KINDS = ("stop", "resume", "params")
 ALL_CARS = "*"
+
+
+class Payload(Sized, Protocol):
+    """bytes, or zenoh's ZBytes: its length is known before it is copied (bytes(payload))."""
+
+    def __bytes__(self) -> bytes: ...
 
 
 class CommandRefused(ValueError):
@@ -45,7 +52,7 @@ class Command:
         return load(Params, {**dataclasses.asdict(current), **dict(self.params)}, source="params command")
 
 
-def parse(key: str, payload: bytes, car: str, max_bytes: int) -> Command:
+def parse(key: str, payload: Payload, car: str, max_bytes: int) -> Command:
     """The command for this key and payload; CommandRefused otherwise."""
     parts = key.split("/")
     if len(parts) != 4 or parts[0] != "carbot" or parts[2] != "cmd":
@@ -57,7 +64,7 @@ def parse(key: str, payload: bytes, car: str, max_bytes: int) -> Command:
         raise CommandRefused(f"unknown command {kind!r} (known: {', '.join(KINDS)})")
     if len(payload) > max_bytes:
         raise CommandRefused(f"payload of {len(payload)} bytes, more than {max_bytes}")
-    body = _json(payload)
+    body = _json(bytes(payload))
     if kind != "params":
         if body not in (None, {}):
             raise CommandRefused(f"{kind} takes no body")
@@ -71,7 +78,7 @@ def parse(key: str, payload: bytes, car: str, max_bytes: int) -> Command:
     return Command("params", tuple((name, getattr(params, name)) for name in body))
 
 
-def receive(key: str, payload: bytes, car: str, max_bytes: int) -> Command | None:
+def receive(key: str, payload: Payload, car: str, max_bytes: int) -> Command | None:
     """`parse`, with a refusal logged instead of raised."""
     try:
         return parse(key, payload, car, max_bytes)

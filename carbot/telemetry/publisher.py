@@ -54,7 +54,8 @@ class ZenohTelemetry:
 
     def _command(self, sample) -> None:
         # zenoh's thread: anything raised here would only be printed by zenoh, so nothing is.
-        command = receive(str(sample.key_expr), sample.payload.to_bytes(), self._car, self._max_bytes)
+        # The ZBytes itself goes in: an oversized payload is refused by its length, never copied.
+        command = receive(str(sample.key_expr), sample.payload, self._car, self._max_bytes)
         if command is None:
             return
         log.info("command %s %s from %s", command.kind, dict(command.params), sample.key_expr)
