@@ -31,6 +31,7 @@ class ZenohTelemetry:
                 f"{PREFIX}/{car}/{topic}", encoding=zenoh.Encoding(codec.encoding(topic)),
                 congestion_control=zenoh.CongestionControl.DROP)
             for topic in codec.TOPICS}
+        # token and subscriber are held for the session's life; session.close() undeclares both
         self._token = self._session.liveliness().declare_token(f"{PREFIX}/{car}")
         self._commands = None
         if config.commands.enabled and on_command is not None:
