@@ -35,13 +35,14 @@ def test_a_car_that_left_stays_listed_as_gone():
     assert row["link"] == "gone" and row["state"] == "-" and row["age"] == "-"
 
 
-def test_undecodable_payloads_are_counted_and_commands_ignored():
+def test_undecodable_or_invalid_payloads_are_counted_and_commands_ignored():
     fleet = Fleet()
     fleet.sample("carbot/car1/scan", b"garbage", 1.0)
+    fleet.sample("carbot/car1/control", b'{"v": 1, "speed": "fast"}', 1.0)  # decodes, but is no control message
     fleet.sample("carbot/car1/cmd/stop", b"", 1.0)
     fleet.sample("carbot/car3/unknown", b"{}", 1.0)
     [row] = fleet.rows(now=1.0)
-    assert row["car"] == "car1" and row["link"] == "gone (1 bad)"
+    assert row["car"] == "car1" and row["link"] == "gone (2 bad)" and row["speed"] == "-"
 
 
 def test_table_has_a_header_and_one_line_per_car_sorted():

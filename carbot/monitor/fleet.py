@@ -1,7 +1,10 @@
 """What the monitor knows about each car: the latest message of every topic, and when it came.
 
 Fed from zenoh's threads (`sample`, `liveliness`), read by the display
-(`rows`); a lock keeps the two apart. No zenoh here: keys and bytes in.
+(`rows`, `snapshot`); a lock keeps the two apart. No zenoh here: keys and
+bytes in. JSON messages are checked against their schema before the display
+trusts their fields (binary ones are checked by their decoder); a message
+that fails either is counted against its car, not shown.
 """
 
 from __future__ import annotations
@@ -11,11 +14,15 @@ import threading
 from collections import deque
 from dataclasses import dataclass, field
 
+import jsonschema
+
 from carbot.telemetry import codec
+from carbot.telemetry.schemas import SCHEMAS
 
 log = logging.getLogger(__name__)
 
 COLUMNS = ("car", "link", "state", "reason", "target", "D", "speed", "lidar", "drive", "age")
+VALIDATORS = {topic: jsonschema.Draft202012Validator(SCHEMAS[topic]) for topic in codec.JSON_TOPICS}
 HISTORY = 600  # (time, value) pairs of D and of speed kept per car for the page's plots: 10 min at 1 Hz steps
 
 
@@ -47,12 +54,15 @@ class Fleet:
         car, topic = parts[1], parts[2]
         try:
             message = codec.decode(topic, payload)
-        except ValueError as exc:
+            if topic in VALIDATORS:
+                VALIDATORS[topic].validate(message)
+        except (ValueError, jsonschema.ValidationError) as exc:
             with self._lock:
                 entry = self._cars.setdefault(car, Car())
                 entry.bad += 1
             if entry.bad == 1:
-                log.warning("%s: undecodable %s message (%s); further ones are counted", car, topic, exc)
+                log.warning("%s: bad %s message (%s); further ones are counted", car, topic,
+                            getattr(exc, "message", exc))
             return
         with self._lock:
             entry = self._cars.setdefault(car, Car())
