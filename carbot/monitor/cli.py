@@ -33,6 +33,7 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.interval <= 0:
         raise UserError("--interval must be above 0")
+    laptop.require("jsonschema")
     from carbot.monitor.fleet import Fleet
     from carbot.telemetry.session import open_session
 

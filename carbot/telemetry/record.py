@@ -39,6 +39,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    laptop.require("mcap")
     from carbot.telemetry.session import open_session
 
     config, source = laptop.config_from(args)
