@@ -24,7 +24,8 @@ def test_a_car_row_shows_state_target_cost_speed_health_and_age():
     _feed(fleet, "car1", now=10.0)
     [row] = fleet.rows(now=12.5)
     assert row == {"car": "car1", "link": "alive", "state": "moving", "reason": "step 3 of the plan",
-                   "target": "2", "D": "0.75", "speed": "0.40", "lidar": "ok", "drive": "ok", "age": "2.5s"}
+                   "target": "2", "D": "0.75", "speed": "0.40", "lidar": "ok", "drive": "ok", "lost": "0",
+                   "age": "2.5s"}
 
 
 def test_a_car_that_left_stays_listed_as_gone():
@@ -45,13 +46,26 @@ def test_undecodable_or_invalid_payloads_are_counted_and_commands_ignored():
     assert row["car"] == "car1" and row["link"] == "gone (2 bad)" and row["speed"] == "-"
 
 
+def test_gaps_in_a_key_sequence_numbers_count_as_lost_and_a_restart_does_not():
+    fleet = Fleet()
+    state = codec.encode("state", messages()["state"])
+    for sequence in (1, 2, 5, 6):                    # 3 and 4 lost
+        fleet.sample("carbot/car1/state", state, 0.0, sequence)
+    fleet.sample("carbot/car1/scan", codec.encode("scan", messages()["scan"]), 0.0, 1)  # its own sequence
+    fleet.sample("carbot/car1/state", state, 0.0, 1)  # the car restarted
+    fleet.sample("carbot/car1/state", state, 0.0, 2)
+    fleet.sample("carbot/car1/state", state, 0.0)     # a sample without a number: not counted either way
+    assert fleet.rows(now=0.0)[0]["lost"] == "2"
+
+
 def test_table_has_a_header_and_one_line_per_car_sorted():
     fleet = Fleet()
     for car in ("car2", "car1"):
         fleet.liveliness(f"carbot/{car}", True)
         _feed(fleet, car, now=0.0)
     lines = table(fleet.rows(now=1.0)).splitlines()
-    assert lines[0].split() == ["car", "link", "state", "reason", "target", "D", "speed", "lidar", "drive", "age"]
+    assert lines[0].split() == ["car", "link", "state", "reason", "target", "D", "speed", "lidar", "drive", "lost",
+                                "age"]
     assert [line.split()[0] for line in lines[1:]] == ["car1", "car2"]
     assert "no cars yet" in table([])
 

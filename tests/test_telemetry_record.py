@@ -43,7 +43,7 @@ def test_recorder_writes_every_topic_with_its_schema_and_skips_garbage(tmp_path)
     with open(path, "wb") as out:
         recorder = record.Recorder(out)
         for i, topic in enumerate(codec.TOPICS):
-            recorder.add(f"carbot/car1/{topic}", codec.encode(topic, messages()[topic]), 1000 + i)
+            recorder.add(f"carbot/car1/{topic}", codec.encode(topic, messages()[topic]), 1000 + i, 2**32 + 7)
         recorder.add("carbot/car1/scan", b"not a scan", 2000)
         recorder.add("carbot/car1/view", codec.encode("view", {**messages()["view"], "costs": [float("inf")]}), 2000)
         recorder.add("carbot/car1/cmd/stop", b"", 2001)
@@ -52,6 +52,8 @@ def test_recorder_writes_every_topic_with_its_schema_and_skips_garbage(tmp_path)
     seen = _read(path)
     assert set(seen) == {f"carbot/car1/{t}" for t in codec.TOPICS} | {"carbot/car1/laserscan"}
     assert seen["carbot/car1/laserscan"][0] == "foxglove.LaserScan"
+    with open(path, "rb") as f:
+        assert {message.sequence for _, _, message in make_reader(f).iter_messages()} == {7}  # low 32 bits
 
 
 def _read(path) -> dict[str, tuple[str, list[dict]]]:

@@ -16,7 +16,7 @@ from zenoh_helpers import free_endpoint, loopback, wait_until
 from carbot.errors import UserError
 from carbot.telemetry import Command, codec, open_telemetry
 from carbot.telemetry.schemas import SCHEMAS
-from carbot.telemetry.session import open_session
+from carbot.telemetry.session import open_session, sequence_of
 
 PASSWORD = "lab-password"
 
@@ -26,6 +26,7 @@ class Inbox:
 
     def __init__(self, session):
         self.samples: list[tuple[str, str, bytes]] = []
+        self.sequences: dict[str, list[int | None]] = {}
         self._lock = threading.Lock()
         # REMOTE: a session's own puts (the intruder's commands) are not what it managed to read
         self._sub = session.declare_subscriber("carbot/**", self._on, allowed_origin=zenoh.Locality.REMOTE)
@@ -33,6 +34,7 @@ class Inbox:
     def _on(self, sample) -> None:
         with self._lock:
             self.samples.append((str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes()))
+            self.sequences.setdefault(str(sample.key_expr), []).append(sequence_of(sample))
 
     def keys(self) -> set[str]:
         with self._lock:
@@ -65,6 +67,10 @@ def test_every_topic_arrives_decodes_and_matches_its_schema():
             topic = key.rsplit("/", 1)[1]
             assert encoding == codec.encoding(topic)
             jsonschema.validate(codec.decode(topic, payload), SCHEMAS[topic])
+        # each key numbers its samples from 1; the states sent before the subscription was known are the gap
+        states = inbox.sequences.pop("carbot/car1/state")
+        assert states == list(range(states[0], states[0] + len(states)))
+        assert all(numbers == [1] for numbers in inbox.sequences.values())
     finally:
         sink.close()
         laptop.close()

@@ -47,24 +47,36 @@ def config(listen=(), connect=()) -> TelemetryConfig:
                                   "connect": list(connect), "queue": 256})
 
 
-def subscriber(connect: list[str], seconds: float, delay: float) -> subprocess.Popen:
+def subscriber(connect: list[str], delay: float) -> subprocess.Popen:
+    """A subscriber process taking `delay` s per sample; `report(proc)` stops it and returns what it saw."""
     code = (
-        "import json, sys, time, zenoh\n"
+        "import json, os, struct, sys, time, zenoh\n"
         "cfg = {'mode': 'peer', 'scouting': {'multicast': {'enabled': False}}, 'listen': {'endpoints': []},\n"
         f"       'connect': {{'endpoints': {connect!r}}}}}\n"
         "s = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))\n"
-        "counts = {}\n"
+        "counts, last, lost = {}, {}, [0]\n"
         "def on(sample):\n"
         "    k = str(sample.key_expr); counts[k] = counts.get(k, 0) + 1\n"
+        "    n = struct.unpack('<Q', sample.attachment.to_bytes())[0]\n"  # the sink's per-key sequence number
+        "    if k in last: lost[0] += n - last[k] - 1\n"
+        "    last[k] = n\n"
         f"    time.sleep({delay})\n"
         "sub = s.declare_subscriber('carbot/**', on)\n"
         "print('ready', flush=True)\n"
-        f"time.sleep({seconds})\n"
-        "print(json.dumps(counts), flush=True)\n"
-        "s.close()\n")
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+        "sys.stdin.readline()\n"
+        "print(json.dumps({'received': sum(counts.values()), 'gaps': lost[0]}), flush=True)\n"
+        "os._exit(0)\n")  # not close(): a slow subscriber would first work through its backlog
+    proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "ready"
     return proc
+
+
+def report(proc: subprocess.Popen) -> dict:
+    proc.stdin.write("\n")
+    proc.stdin.flush()
+    seen = json.loads(proc.stdout.readline())
+    proc.wait(30)
+    return seen
 
 
 async def loop(sinks, rate: float, seconds: float) -> dict[str, list[float]]:
@@ -100,7 +112,7 @@ def part1(rate: float, seconds: float, repeats: int) -> None:
         "zenoh, slow subscriber": open_telemetry(config(listen=[slow_ep]), "car1", None),
         "zenoh, peer unreachable": open_telemetry(config(connect=[endpoint()]), "car1", None),
     }
-    proc = subscriber([slow_ep], repeats * len(cases) * (seconds + 1) + 5, 0.05)
+    proc = subscriber([slow_ep], 0.05)
     time.sleep(1.0)  # the subscriber's declaration reaches the car
     pooled = {name: {"publish": [], "tick": [], "late": []} for name in cases}
     # round-robin, so that the machine's other load falls on every case alike
@@ -114,26 +126,28 @@ def part1(rate: float, seconds: float, repeats: int) -> None:
         print(f"  {name:24s} publish() {summary(times['publish'])} | tick {summary(times['tick'])} | "
               f"late {summary(times['late'])} | dropped {getattr(sink, 'dropped', 0)}")
         sink.close()
-    proc.kill()
-    proc.wait(30)
+    seen = report(proc)
+    sent = repeats * int(seconds * rate) * len(messages())
+    print(f"  the slow subscriber: {sent} sent to it, {seen['received']} received, "
+          f"{seen['gaps']} missing from the sequence numbers (lost inside zenoh, not seen by the sink)")
 
 
 def part2(cars: int, rate: float, seconds: float) -> None:
     endpoints = [endpoint() for _ in range(cars)]
     sinks = [open_telemetry(config(listen=[ep]), f"car{i + 1}", None) for i, ep in enumerate(endpoints)]
-    proc = subscriber(endpoints, seconds + 4, 0.0)
+    proc = subscriber(endpoints, 0.0)
     time.sleep(2.0)  # every link up and the subscription known to every car
     times = asyncio.run(loop(sinks, rate, seconds))
     time.sleep(1.0)
     for sink in sinks:
         sink.close()
-    counts = json.loads(proc.stdout.readline())
-    proc.wait(30)
+    seen = report(proc)
     sent = int(seconds * rate) * len(messages()) * cars
-    got = sum(counts.values())
+    got = seen["received"]
     dropped = sum(s.dropped for s in sinks)
     print(f"{cars} cars, {rate:g} Hz, {seconds:g} s: sent {sent}, received {got} ({100 * got / sent:.2f} %), "
-          f"dropped in the sinks {dropped}; publish() {summary(times['publish'])}; late {summary(times['late'])}")
+          f"gaps in the sequence numbers {seen['gaps']}, dropped in the sinks {dropped}; "
+          f"publish() {summary(times['publish'])}; late {summary(times['late'])}")
 
 
 def main() -> None:

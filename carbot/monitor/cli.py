@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--interval must be above 0")
     laptop.require("jsonschema")
     from carbot.monitor.fleet import Fleet
-    from carbot.telemetry.session import open_session
+    from carbot.telemetry.session import open_session, sequence_of
 
     config, source = laptop.config_from(args)
     fleet = Fleet()
@@ -45,8 +45,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         session.liveliness().declare_subscriber(
             "carbot/*", lambda s: fleet.liveliness(str(s.key_expr), s.kind == zenoh.SampleKind.PUT), history=True)
-        session.declare_subscriber(
-            "carbot/*/*", lambda s: fleet.sample(str(s.key_expr), s.payload.to_bytes(), time.monotonic()))
+        session.declare_subscriber("carbot/*/*", lambda s: fleet.sample(
+            str(s.key_expr), s.payload.to_bytes(), time.monotonic(), sequence_of(s)))
         end = None if args.duration is None else time.monotonic() + args.duration
         if args.text:
             _text(fleet, args.interval, end)

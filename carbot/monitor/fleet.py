@@ -21,7 +21,7 @@ from carbot.telemetry.schemas import SCHEMAS
 
 log = logging.getLogger(__name__)
 
-COLUMNS = ("car", "link", "state", "reason", "target", "D", "speed", "lidar", "drive", "age")
+COLUMNS = ("car", "link", "state", "reason", "target", "D", "speed", "lidar", "drive", "lost", "age")
 VALIDATORS = {topic: jsonschema.Draft202012Validator(SCHEMAS[topic]) for topic in codec.JSON_TOPICS}
 HISTORY = 600  # (time, value) pairs of D and of speed kept per car for the page's plots: 10 min at 1 Hz steps
 
@@ -32,6 +32,8 @@ class Car:
     latest: dict[str, dict] = field(default_factory=dict)  # topic -> decoded message
     last_seen: float | None = None                         # monotonic time of its last message
     bad: int = 0                                           # payloads that did not decode
+    lost: int = 0                                          # samples missing from the keys' sequence numbers
+    sequence: dict[str, int] = field(default_factory=dict) # topic -> last sequence number seen
     cost: deque = field(default_factory=lambda: deque(maxlen=HISTORY))   # (t, D) from views
     speed: deque = field(default_factory=lambda: deque(maxlen=HISTORY))  # (t, speed) from controls
 
@@ -47,11 +49,15 @@ class Fleet:
             with self._lock:
                 self._cars.setdefault(parts[1], Car()).alive = alive
 
-    def sample(self, key: str, payload: bytes, now: float) -> None:
+    def sample(self, key: str, payload: bytes, now: float, sequence: int | None = None) -> None:
+        """One sample; `sequence` is its attachment's number (codec.counter), None when it has none."""
         parts = key.split("/")
         if len(parts) != 3 or parts[0] != "carbot" or parts[2] not in codec.TOPICS:
             return  # commands and anything else under carbot/** are not telemetry
         car, topic = parts[1], parts[2]
+        if sequence is not None:
+            with self._lock:
+                _count_gap(self._cars.setdefault(car, Car()), topic, sequence)
         try:
             message = codec.decode(topic, payload)
             if topic in VALIDATORS:
@@ -88,6 +94,13 @@ class Fleet:
                 for name, car in sorted(self._cars.items())}}
 
 
+def _count_gap(car: Car, topic: str, sequence: int) -> None:
+    last = car.sequence.get(topic)
+    if last is not None and sequence > last:
+        car.lost += sequence - last - 1
+    car.sequence[topic] = sequence  # a smaller number: the car restarted, count from here
+
+
 def _row(name: str, car: Car, now: float) -> dict[str, str]:
     state, view = car.latest.get("state", {}), car.latest.get("view", {})
     control, health = car.latest.get("control", {}), car.latest.get("health", {})
@@ -101,6 +114,7 @@ def _row(name: str, car: Car, now: float) -> dict[str, str]:
         "speed": f"{control['speed']:.2f}" if control else "-",
         "lidar": health.get("lidar", "-"),
         "drive": health.get("drive", "-"),
+        "lost": str(car.lost),
         "age": "-" if car.last_seen is None else f"{now - car.last_seen:.1f}s",
     }
 

@@ -10,6 +10,10 @@ shape the JSON Schemas in carbot/telemetry/schemas/ describe.
 Encoding raises ValueError for a message it cannot represent; the sender
 drops it and counts it. Decoding raises ValueError for a payload that is not
 a version-1 message of its topic.
+
+Every sample also carries, as its zenoh attachment, a sequence number per key
+(u64, from 1, counting what the car handed to zenoh): a receiver sees from
+its gaps what the network or zenoh's DROP lost (`sequence`, `counter`).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ BINARY_TOPICS = ("scan", "view")
 TOPICS = BINARY_TOPICS + JSON_TOPICS
 
 _HEAD = struct.Struct("<2sBB")
+_SEQUENCE = struct.Struct("<Q")
 _SCAN = struct.Struct("<QddI")     # seq, start, end (s, the car's clock), n
 _VIEW = struct.Struct("<idII")     # target_index, cost, bins, targets
 MAX_SAMPLES = 65536                # far above the A1M8's ~400 returns per revolution
@@ -151,3 +156,15 @@ def _decode_view(body: memoryview) -> dict[str, Any]:
     target_index, cost, bins, targets = _VIEW.unpack_from(body)
     arrays = _arrays(body, _VIEW.size, [("psi", "<f4", bins), ("target", "<f4", bins), ("costs", "<f4", targets)])
     return {"v": VERSION, "target_index": target_index, "cost": cost, **arrays}
+
+
+def sequence(n: int) -> bytes:
+    """The attachment of a key's n-th sample."""
+    return _SEQUENCE.pack(n)
+
+
+def counter(attachment: bytes | None) -> int | None:
+    """The sequence number an attachment carries; None for none or a foreign one."""
+    if attachment is None or len(attachment) != _SEQUENCE.size:
+        return None
+    return _SEQUENCE.unpack(attachment)[0]

@@ -37,6 +37,7 @@ class ZenohTelemetry:
         if config.commands.enabled and on_command is not None:
             # Matches carbot/<car>/cmd/x and, by key-expression intersection, carbot/*/cmd/x.
             self._commands = self._session.declare_subscriber(f"{PREFIX}/{car}/cmd/*", self._command)
+        self._sequence = dict.fromkeys(codec.TOPICS, 0)  # per key; only the worker thread touches it
         self._outbox = Outbox(self._send, config.queue, name=f"telemetry-{car}")
 
     @property
@@ -51,7 +52,8 @@ class ZenohTelemetry:
         self._session.close()  # undeclares the token: monitors see the car leave
 
     def _send(self, topic: str, payload: bytes) -> None:
-        self._publishers[topic].put(payload)
+        self._sequence[topic] += 1
+        self._publishers[topic].put(payload, attachment=codec.sequence(self._sequence[topic]))
 
     def _command(self, sample) -> None:
         # zenoh's thread: anything raised here would only be printed by zenoh, so nothing is.

@@ -4,7 +4,8 @@ Each key `carbot/<car>/<topic>` becomes a channel of that name holding the
 decoded message (the schema `carbot.<topic>` of carbot/telemetry/schemas.py);
 each scan is written a second time on `carbot/<car>/laserscan` as
 `foxglove.LaserScan`, so Foxglove's 3D panel draws it. Messages are stamped
-with the time they arrived (log_time = publish_time, unix ns).
+with the time they arrived (log_time = publish_time, unix ns) and the car's
+per-key sequence number (MCAP `sequence`).
 """
 
 from __future__ import annotations
@@ -40,21 +41,21 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     laptop.require("mcap")
-    from carbot.telemetry.session import open_session
+    from carbot.telemetry.session import open_session, sequence_of
 
     config, source = laptop.config_from(args)
     try:
         out = open(args.out, "wb")  # noqa: SIM115 (opened here for the error message, closed by `with` below)
     except OSError as exc:
         raise UserError(f"{args.out}: cannot write ({exc.strerror or exc})") from None
-    arrived: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
+    arrived: queue.SimpleQueue[tuple[str, bytes, int, int]] = queue.SimpleQueue()
     with out:
         session = open_session(config, source)
         recorder = Recorder(out)
         try:
             # zenoh's threads only enqueue; the file is written here, on one thread
             session.declare_subscriber("carbot/*/*", lambda s: arrived.put(
-                (str(s.key_expr), s.payload.to_bytes(), time.time_ns())))
+                (str(s.key_expr), s.payload.to_bytes(), time.time_ns(), sequence_of(s) or 0)))
             end = None if args.duration is None else time.monotonic() + args.duration
             while end is None or time.monotonic() < end:
                 try:
@@ -82,7 +83,8 @@ class Recorder:
         self.written = 0
         self.skipped = 0
 
-    def add(self, key: str, payload: bytes, time_ns: int) -> None:
+    def add(self, key: str, payload: bytes, time_ns: int, sequence: int = 0) -> None:
+        """One sample; `sequence` is the car's per-key number (MCAP keeps its low 32 bits)."""
         parts = key.split("/")
         if len(parts) != 3 or parts[2] not in codec.TOPICS:
             return  # commands are not telemetry
@@ -94,22 +96,25 @@ class Recorder:
             self.skipped += 1
             log.warning("%s: undecodable, skipped (%s)", key, exc)
             return
-        self._write(key, f"carbot.{topic}", SCHEMAS[topic], data, time_ns)
+        sequence %= 2**32
+        self._write(key, f"carbot.{topic}", SCHEMAS[topic], data, time_ns, sequence)
         if topic == "scan":
             self._write(f"carbot/{car}/laserscan", "foxglove.LaserScan", LASER_SCAN,
-                        _json(laser_scan(message, f"{car}/lidar", time_ns)), time_ns)
+                        _json(laser_scan(message, f"{car}/lidar", time_ns)), time_ns, sequence)
 
     def finish(self) -> None:
         self._writer.finish()
 
-    def _write(self, channel: str, schema_name: str, schema: dict, data: bytes, time_ns: int) -> None:
+    def _write(self, channel: str, schema_name: str, schema: dict, data: bytes, time_ns: int,
+               sequence: int) -> None:
         if schema_name not in self._schemas:
             self._schemas[schema_name] = self._writer.register_schema(
                 name=schema_name, encoding="jsonschema", data=json.dumps(schema).encode())
         if channel not in self.channels:
             self.channels[channel] = self._writer.register_channel(
                 topic=channel, message_encoding="json", schema_id=self._schemas[schema_name])
-        self._writer.add_message(self.channels[channel], log_time=time_ns, publish_time=time_ns, data=data)
+        self._writer.add_message(self.channels[channel], log_time=time_ns, publish_time=time_ns, data=data,
+                                 sequence=sequence)
         self.written += 1
 
 

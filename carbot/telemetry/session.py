@@ -1,4 +1,4 @@
-"""Opening a zenoh session from TelemetryConfig: the one place that imports zenoh for the car and the laptop."""
+"""Zenoh sessions from TelemetryConfig, for the car and the laptop, and what a sample carries besides its payload."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import json
 import re
 
 from carbot.errors import UserError
+from carbot.telemetry import codec
 from carbot.telemetry.config import TelemetryConfig, read_password, zenoh_config
 
 CAR_NAME = re.compile(r"[A-Za-z0-9_.-]+")  # one zenoh key chunk: no '/', and none of zenoh's '*', '$', '?', '#'
@@ -29,3 +30,8 @@ def open_session(config: TelemetryConfig, source: str = "<config>"):
         return zenoh.open(zenoh.Config.from_json5(settings))
     except zenoh.ZError as exc:  # an endpoint it cannot parse or bind, an unreadable certificate, ...
         raise UserError(f"{source}: telemetry: zenoh refused the configuration: {exc}") from None
+
+
+def sequence_of(sample) -> int | None:
+    """The per-key sequence number a car's sample carries (codec.sequence), None without one."""
+    return codec.counter(None if sample.attachment is None else sample.attachment.to_bytes())
