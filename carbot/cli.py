@@ -21,10 +21,13 @@ def _subcommands():
     from carbot.drivers import calibrate, lidar_cli
     from carbot.fakes import cli as fake_lidar_cli
     from carbot.fakes import hil_cli, pigpiod_cli
+    from carbot.monitor import cli as monitor_cli
     from carbot.perception import cli as perception_cli
     from carbot.sim import cli as sim_cli
+    from carbot.telemetry import record
 
-    return [daemon_cli, sim_cli, perception_cli, lidar_cli, fake_lidar_cli, calibrate, pigpiod_cli, hil_cli]
+    return [daemon_cli, sim_cli, perception_cli, lidar_cli, fake_lidar_cli, calibrate, pigpiod_cli, hil_cli,
+            monitor_cli, record]
 
 
 def build_parser() -> argparse.ArgumentParser:

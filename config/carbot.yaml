@@ -106,15 +106,41 @@ controller:
   resume_factor: 2.0  # converged cars resume once their cost D exceeds resume_factor x delta
   max_step: 0.5  # longest step (m): the paper's cars moved in steps of a few decimetres
   min_step: 0.02  # steps shorter than this (m) are not driven
+  turn_above: 0.5  # a car whose every arc raises D turns to face its place only while D is above this; below, it is as close as it can get and holds
   step_speed: 0.5  # speed (m/s) a step is driven at; its length sets its time
 # limits that outrank the algorithm
 safety:
   body_clearance: 0.6  # no step may bring this car's centre closer than this (m) to another car's: two 0.45 x 0.30 m bodies cannot touch beyond 0.54 m
   wall_clearance: 0.35  # closest the car's centre may come to a wall (m)
+  point_clearance: 0.35  # closest the car's centre may come to any lidar return (m): what perception took for no car (a missed car, a person, a box) is no less solid
   column_clearance: 0.55  # closest the car's centre may come to the column's centre (m)
   max_scan_age_s: 0.25  # while moving, no new scan for this long stops the car (lidar lost)
   max_step_s: 2.0  # longest a single step may last
   retry_s: 0.5  # while holding on a fault, how often to try again
+# publishing over Eclipse Zenoh, and commands (docs/telemetry.md)
+telemetry:
+  enabled: false  # publish telemetry over zenoh (off: no socket, no zenoh import)
+  mode: "peer"  # peer: no router needed; client: through a router
+  connect: []  # endpoints to connect to, e.g. tcp/192.168.1.20:7447
+  listen: ["tcp/[::]:7447"]  # endpoints to listen on (peer mode)
+  multicast: true  # multicast scouting: find peers on the LAN without endpoints
+  queue: 256  # messages waiting to be sent; when full the oldest is dropped and counted
+  # certificates for tls/ endpoints
+  tls:
+    root_ca: ""  # CA certificate that signed the peers' certificates
+    cert: ""  # this node's certificate (presented when listening and, with mutual, connecting)
+    key: ""  # this node's private key
+    mutual: true  # require a certificate from peers that connect (mTLS)
+  # zenoh user/password authentication
+  auth:
+    user: ""  # the name this node presents
+    password: ""  # its password (or password_file)
+    password_file: ""  # a file holding the password (first line), kept out of the config
+    dictionary_file: ""  # the `user:password` lines this node accepts from its peers
+  # e-stop, resume, parameters
+  commands:
+    enabled: false  # accept stop/resume/params commands (needs auth)
+    max_bytes: 4096  # larger command payloads are refused unread
 # `carbot run --dry-run`: the simulated room
 dry_run:
   scene: "lab6x5_square"  # scene YAML, or the name of one in config/scenes

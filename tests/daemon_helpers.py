@@ -7,9 +7,8 @@ import dataclasses
 from carbot.config import load
 from carbot.daemon.config import DaemonConfig, Loaded, load_config
 from carbot.daemon.dryrun import load_world
-from carbot.daemon.ports import NullTelemetry
-from carbot.daemon.service import Service
-from carbot.daemon.sim import SimDrive, SimLidar
+from carbot.daemon.dryrun import sim_service as build_service
+from carbot.telemetry import NullTelemetry
 
 
 class SilentNotifier:
@@ -43,6 +42,5 @@ def loaded_with(**sections) -> Loaded:
 def sim_service(loaded: Loaded, notifier=None):
     """A service on the dry run's world; returns (service, world, lidar, drive)."""
     world, car = load_world(loaded)
-    lidar = SimLidar(world, car, loaded.config.lidar, loaded.config.dry_run.seed)
-    drive = SimDrive(world, car, loaded.config.drive)
-    return Service(loaded, lidar, drive, NullTelemetry(), notifier or SilentNotifier()), world, lidar, drive
+    service = build_service(loaded, world, car, NullTelemetry(), notifier or SilentNotifier())
+    return service, world, service.lidar, service.drive

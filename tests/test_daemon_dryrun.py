@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from carbot.daemon import virtual_time
-from carbot.daemon.dryrun import dry_run, load_world, measure
-from carbot.daemon.ports import NullTelemetry
+from carbot.daemon.dryrun import dry_run, load_world, measure, sim_service as build_service
+from carbot.telemetry import NullTelemetry
 from carbot.perception import Perception
 from daemon_helpers import SilentNotifier, loaded_with, sim_service
 
@@ -18,7 +18,8 @@ from daemon_helpers import SilentNotifier, loaded_with, sim_service
 def test_the_car_drives_into_the_free_place(reverse):
     loaded = loaded_with(drive={"throttle": {"reverse": reverse}})
     world, car = load_world(loaded)
-    result = virtual_time.run(dry_run(loaded, world, car, NullTelemetry(), SilentNotifier(), 100, False, None))
+    service = build_service(loaded, world, car, NullTelemetry(), SilentNotifier())
+    result = virtual_time.run(dry_run(service, world, car, 100, False, None))
     assert result.state == "converged"
     assert result.true_cost < loaded.config.params.delta  # measured on the ground truth, not on belief
     assert result.shape_error < 0.1
@@ -28,7 +29,8 @@ def test_the_car_drives_into_the_free_place(reverse):
 def test_continuous_mode_gets_there_too():
     loaded = loaded_with(controller={"mode": "continuous"})
     world, car = load_world(loaded)
-    result = virtual_time.run(dry_run(loaded, world, car, NullTelemetry(), SilentNotifier(), 400, False, 300.0))
+    service = build_service(loaded, world, car, NullTelemetry(), SilentNotifier())
+    result = virtual_time.run(dry_run(service, world, car, 400, False, 300.0))
     assert result.state == "converged"
     assert result.true_cost < 2 * loaded.config.params.delta
 

@@ -5,40 +5,18 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
-import threading
 
 import jsonschema
 import pytest
-import zenoh
 from telemetry_messages import messages
-from zenoh_helpers import free_endpoint, loopback, wait_until
+from zenoh_helpers import Inbox, free_endpoint, loopback, wait_until
 
 from carbot.errors import UserError
 from carbot.telemetry import Command, codec, open_telemetry
 from carbot.telemetry.schemas import SCHEMAS
-from carbot.telemetry.session import open_session, sequence_of
+from carbot.telemetry.session import open_session
 
 PASSWORD = "lab-password"
-
-
-class Inbox:
-    """A monitor-side subscriber on carbot/** that keeps (key, encoding, payload)."""
-
-    def __init__(self, session):
-        self.samples: list[tuple[str, str, bytes]] = []
-        self.sequences: dict[str, list[int | None]] = {}
-        self._lock = threading.Lock()
-        # REMOTE: a session's own puts (the intruder's commands) are not what it managed to read
-        self._sub = session.declare_subscriber("carbot/**", self._on, allowed_origin=zenoh.Locality.REMOTE)
-
-    def _on(self, sample) -> None:
-        with self._lock:
-            self.samples.append((str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes()))
-            self.sequences.setdefault(str(sample.key_expr), []).append(sequence_of(sample))
-
-    def keys(self) -> set[str]:
-        with self._lock:
-            return {key for key, _, _ in self.samples}
 
 
 @pytest.fixture

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import socket
+import threading
 import time
 from collections.abc import Callable
 
+import zenoh
+
 from carbot.config import load
 from carbot.telemetry import TelemetryConfig
+from carbot.telemetry.session import sequence_of
 
 
 def free_endpoint() -> str:
@@ -30,3 +34,23 @@ def wait_until(condition: Callable[[], bool], timeout: float = 5.0, poll: Callab
         poll()
         time.sleep(0.02)
     return bool(condition())
+
+
+class Inbox:
+    """A monitor-side subscriber on carbot/** that keeps (key, encoding, payload)."""
+
+    def __init__(self, session):
+        self.samples: list[tuple[str, str, bytes]] = []
+        self.sequences: dict[str, list[int | None]] = {}
+        self._lock = threading.Lock()
+        # REMOTE: a session's own puts (the intruder's commands) are not what it managed to read
+        self._sub = session.declare_subscriber("carbot/**", self._on, allowed_origin=zenoh.Locality.REMOTE)
+
+    def _on(self, sample) -> None:
+        with self._lock:
+            self.samples.append((str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes()))
+            self.sequences.setdefault(str(sample.key_expr), []).append(sequence_of(sample))
+
+    def keys(self) -> set[str]:
+        with self._lock:
+            return {key for key, _, _ in self.samples}

@@ -83,7 +83,7 @@ def _with_overrides(loaded, args):
 
 def _on_the_car(loaded) -> int:
     from carbot.daemon.notify import Notifier
-    from carbot.daemon.ports import NullTelemetry, ThreadedDrive
+    from carbot.daemon.ports import ThreadedDrive
     from carbot.daemon.service import Service
     from carbot.drivers.lidar import Lidar
     from carbot.drivers.servos import PigpioDrive
@@ -91,26 +91,37 @@ def _on_the_car(loaded) -> int:
     cfg = loaded.config
     log.info("carbot %s: lidar %s, pigpiod %s:%s, formation %s", cfg.car, cfg.lidar.port,
              cfg.drive.host or "localhost", cfg.drive.port or 8888, loaded.formation.name)
-    service = Service(loaded, Lidar(cfg.lidar), ThreadedDrive(PigpioDrive(cfg.drive)), NullTelemetry(),
+    telemetry = _telemetry(loaded, lambda command: service.on_command(command))
+    service = Service(loaded, Lidar(cfg.lidar), ThreadedDrive(PigpioDrive(cfg.drive)), telemetry,
                       Notifier.from_environment())
     asyncio.run(service.run())
     return 0
 
 
+def _telemetry(loaded, on_command):
+    from carbot.telemetry import open_telemetry
+
+    cfg = loaded.config
+    return open_telemetry(cfg.telemetry, cfg.car, on_command, loaded.source)
+
+
 def _dry_run(loaded, args) -> int:
     from carbot.daemon import virtual_time
-    from carbot.daemon.dryrun import dry_run, load_world, plot
+    from carbot.daemon.dryrun import dry_run, load_world, plot, sim_service
     from carbot.daemon.notify import Notifier
-    from carbot.daemon.ports import NullTelemetry
 
     world, car = load_world(loaded)
     log.info("dry run: car %s in %s, formation %s", car, loaded.config.dry_run.scene, loaded.formation.name)
-    main = dry_run(loaded, world, car, NullTelemetry(), Notifier.from_environment(), args.max_steps,
-                   args.keep_running, timeout=None)
     fast = args.fast or not loaded.config.dry_run.realtime
+    if fast and loaded.config.telemetry.enabled:
+        raise UserError("--fast runs on a simulated clock; telemetry needs the real one (drop --fast)")
+    telemetry = _telemetry(loaded, lambda command: service.on_command(command))
+    service = sim_service(loaded, world, car, telemetry, Notifier.from_environment())
+    main = dry_run(service, world, car, args.max_steps, args.keep_running, timeout=None)
     result = virtual_time.run(main) if fast else asyncio.run(main)
     print(result.summary(), flush=True)
     if args.plot:
         plot(world, car, loaded, result, args.plot)
         print(f"picture: {args.plot}", file=sys.stderr)
-    return 0 if result.state == "converged" or args.keep_running else 1
+    stopped = result.state == "converged" or result.state.startswith("stopped by") or args.keep_running
+    return 0 if stopped else 1

@@ -12,6 +12,7 @@ from carbot.drivers.lidar import LidarConfig
 from carbot.drivers.servos import DriveConfig
 from carbot.formation import Formation, Params
 from carbot.perception import PerceptionConfig
+from carbot.telemetry.config import TelemetryConfig
 from carbot.world.bicycle import BicycleConfig
 
 FORMATIONS_DIR = Path(__file__).resolve().parents[2] / "config" / "formations"
@@ -82,6 +83,8 @@ class DaemonConfig:
     params: Params = setting(default_factory=Params, doc="the formation algorithm (paper sections 2-3)")
     controller: ControllerConfig = setting(default_factory=ControllerConfig, doc="the control loop")
     safety: SafetyConfig = setting(default_factory=SafetyConfig, doc="limits that outrank the algorithm")
+    telemetry: TelemetryConfig = setting(default_factory=TelemetryConfig,
+                                         doc="publishing over Eclipse Zenoh, and commands (docs/telemetry.md)")
     dry_run: DryRunConfig = setting(default_factory=DryRunConfig, doc="`carbot run --dry-run`: the simulated room")
 
     def __post_init__(self) -> None:

@@ -20,10 +20,12 @@ from carbot.angles import wrap
 from carbot.daemon.config import Loaded
 from carbot.daemon.decide import Decision, decide, own_view
 from carbot.daemon.neighbours import NeighbourMemory
-from carbot.daemon.ports import DrivePort, NullTelemetry, ScanPort, TelemetrySink
+from carbot.daemon.ports import DrivePort, ScanPort
+from carbot.telemetry import NullTelemetry, TelemetrySink
 from carbot.drivers.drive import DriveError, DriveState, DriveUnavailable
 from carbot.drivers.lidar import Scan
 from carbot.perception import HeadingTracker, Perception, perceive
+from carbot.telemetry.messages import perception_message, scan_message
 from carbot.world.bicycle import Bicycle
 from carbot.world.geometry import Pose
 
@@ -56,6 +58,7 @@ class Controller:
         self.drive = drive
         self.telemetry = telemetry or NullTelemetry()
         self.params = self.config.params
+        self._formation = loaded.formation
         self.targets = loaded.formation.targets(self.params)
         self.bicycle = Bicycle(self.config.vehicle)
         self.tracker = HeadingTracker()
@@ -72,6 +75,8 @@ class Controller:
         self.ready = asyncio.Event()  # armed, and the lidar has given a complete scan
         self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
         self._gist: tuple = ()
+        self._health_sent = -float("inf")
+        self._previous_cycle_t: float | None = None
         self._estop = asyncio.Event()
         self._resume = asyncio.Event()
 
@@ -85,6 +90,13 @@ class Controller:
     def resume(self) -> None:
         self._estop.clear()
         self._resume.set()
+
+    def set_params(self, params) -> None:
+        """New algorithm parameters (a telemetry command), from the next plan on; the formation
+        must still fit them (FormationError otherwise, and nothing changes)."""
+        targets = self._formation.targets(params)
+        self.params, self.targets = params, targets
+        log.info("parameters changed: %s", params)
 
     # ---- the loop -----------------------------------------------------------------
 
@@ -201,8 +213,8 @@ class Controller:
                               self.config.controller, self.config.safety, self.bicycle,
                               reverse=self.config.drive.throttle.reverse != "disabled")
         cycle = Cycle(_now(), scan, seen, decision, _now() - scan.end)
-        self.last_cycle = cycle
         self._publish(cycle)
+        self.last_cycle = cycle
         # Every step, and every change of what the car does; not the same "holding" every scan.
         gist = (seen.status, decision and decision.kind, decision and decision.reason)
         if gist != self._gist or (decision is not None and decision.step is not None):
@@ -321,25 +333,29 @@ class Controller:
     def _publish(self, cycle: Cycle) -> None:
         publish = self.telemetry.publish
         scan, seen = cycle.scan, cycle.seen
-        publish("scan", {"seq": scan.seq, "start": scan.start, "end": scan.end, "angle": scan.angle,
-                         "distance": scan.distance, "quality": scan.quality})
+        publish("scan", scan_message(scan))
         publish("perception", perception_message(seen))
-        if cycle.decision is not None:
-            psi = own_view(cycle.decision, self.params)
-            index = cycle.decision.target
-            publish("view", {"psi": psi, "target": None if index is None else self.targets.views[index],
-                             "target_index": index, "cost": cycle.decision.cost})
-        publish("health", {"lidar": self.lidar.state, "drive": self.drive.state.value,
-                           "latency_ms": cycle.latency * 1000.0})
+        decision = cycle.decision
+        psi = None if decision is None or decision.target is None else own_view(decision, self.params)
+        if psi is not None:
+            publish("view", {"psi": psi, "target": self.targets.views[decision.target],
+                             "target_index": decision.target, "cost": decision.cost, "costs": decision.costs})
+        if self.last_cycle is None or cycle.t - self._health_sent >= 1.0:
+            self._health_sent = cycle.t
+            previous = self._previous_cycle_t
+            publish("health", {"lidar": self.lidar.state, "drive": self.drive.state.value,
+                               "cycle_ms": 0.0 if previous is None else (cycle.t - previous) * 1000.0,
+                               "latency_ms": cycle.latency * 1000.0, "cpu_temp_c": cpu_temperature()})
+        self._previous_cycle_t = cycle.t
 
 
-def perception_message(seen: Perception) -> dict:
-    return {"status": seen.status, "reason": seen.reason, "heading": seen.heading,
-            "column": None if seen.column is None else list(seen.column),
-            "neighbours": [{"x": n.x, "y": n.y, "range": n.range, "bearing": n.bearing, "yaw": n.yaw,
-                            "points": n.points} for n in seen.neighbours],
-            "walls": [{"side": w.side, "distance": w.distance, "points": w.points} for w in seen.walls],
-            "points": seen.points}
+def cpu_temperature() -> float | None:
+    """The SoC's temperature (°C) where Linux tells it (a Pi does), else None."""
+    try:
+        with open("/sys/class/thermal/thermal_zone0/temp") as f:
+            return int(f.read().strip()) / 1000.0
+    except (OSError, ValueError):
+        return None
 
 
 def _describe(steps: int, cycle: Cycle) -> list[str]:

@@ -15,6 +15,7 @@ clear arc that leaves it facing most nearly that way.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Literal
 
@@ -43,6 +44,7 @@ class Decision:
     step: CarStep | None
     reason: str                 # why, in words
     relative: np.ndarray        # the neighbours planned with (M x 2, global frame)
+    costs: np.ndarray | None = None  # D to every target
 
 
 def decide(seen: Perception, returns: np.ndarray, targets: Targets, params: Params, speed: float,
@@ -57,6 +59,12 @@ def decide(seen: Perception, returns: np.ndarray, targets: Targets, params: Para
     except CollisionError:
         return Decision("blocked", None, None, None, 0.0, None, "a car within r_d: no view", rel)
     cost = float(chosen.costs[chosen.target])
+    return dataclasses.replace(_decide(chosen, cost, rel, seen, returns, targets, params, speed, converged,
+                                       controller, safety, bicycle, reverse), costs=chosen.costs)
+
+
+def _decide(chosen, cost, rel, seen, returns, targets, params, speed, converged, controller, safety, bicycle,
+            reverse) -> Decision:
     # Hysteresis: a car in its place stays there until its cost clearly rises again.
     threshold = params.delta * (controller.resume_factor if converged else 1.0)
     if cost < threshold:

@@ -16,7 +16,7 @@ import numpy as np
 
 from carbot.daemon.config import SCENES_DIR, Loaded, resolve
 from carbot.daemon.controller import Controller
-from carbot.daemon.ports import TelemetrySink
+from carbot.telemetry import TelemetrySink
 from carbot.daemon.service import Service
 from carbot.daemon.sim import SimDrive, SimLidar, SimWorld
 from carbot.errors import UserError
@@ -52,11 +52,16 @@ def load_world(loaded: Loaded) -> tuple[SimWorld, str]:
     return SimWorld(scene, cfg.vehicle), cfg.dry_run.car
 
 
-async def dry_run(loaded: Loaded, world: SimWorld, car: str, telemetry: TelemetrySink, notifier,
-                  max_steps: int, keep_running: bool, timeout: float | None) -> DryRunResult:
+def sim_service(loaded: Loaded, world: SimWorld, car: str, telemetry: TelemetrySink, notifier) -> Service:
+    """The service with the simulated lidar and drive of `car` in `world`."""
     cfg = loaded.config
-    service = Service(loaded, SimLidar(world, car, cfg.lidar, cfg.dry_run.seed), SimDrive(world, car, cfg.drive),
-                      telemetry, notifier)
+    return Service(loaded, SimLidar(world, car, cfg.lidar, cfg.dry_run.seed), SimDrive(world, car, cfg.drive),
+                   telemetry, notifier)
+
+
+async def dry_run(service: Service, world: SimWorld, car: str, max_steps: int, keep_running: bool,
+                  timeout: float | None) -> DryRunResult:
+    loaded = service.loaded
     started = asyncio.get_running_loop().time()
 
     ended_in: list[str] = []
@@ -69,7 +74,7 @@ async def dry_run(loaded: Loaded, world: SimWorld, car: str, telemetry: Telemetr
 
     run = service.run(until=done)
     controller = await (asyncio.wait_for(run, timeout) if timeout else run)
-    state = ended_in[0] if ended_in else controller.state
+    state = ended_in[0] if ended_in else f"stopped by {service.stopped_by}" if service.stopped_by else controller.state
     return measure(loaded, world, car, state, controller.steps, asyncio.get_running_loop().time() - started)
 
 

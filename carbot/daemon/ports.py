@@ -3,7 +3,7 @@
 The real lidar driver (`carbot.drivers.lidar.Lidar`) is already asynchronous
 and fits `ScanPort` as it is; the pigpio drive blocks, so `ThreadedDrive`
 runs its calls in a thread. The in-process fakes (`carbot.daemon.sim`) fit
-the same ports.
+the same ports. The telemetry port is `carbot.telemetry.TelemetrySink`.
 """
 
 from __future__ import annotations
@@ -35,21 +35,6 @@ class DrivePort(Protocol):
     async def drive_step(self, angle: float, speed: float, duration: float) -> None: ...
     async def stop(self) -> None: ...
     async def close(self) -> None: ...
-
-
-class TelemetrySink(Protocol):
-    def publish(self, topic: str, message: dict) -> None: ...  # never blocks, never raises
-    def close(self) -> None: ...
-
-
-class NullTelemetry:
-    """Telemetry off."""
-
-    def publish(self, topic: str, message: dict) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
 
 
 class ThreadedDrive:

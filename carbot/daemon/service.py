@@ -14,7 +14,9 @@ from collections.abc import Callable
 
 from carbot.daemon.config import Loaded
 from carbot.daemon.controller import Controller
-from carbot.daemon.ports import DrivePort, ScanPort, TelemetrySink
+from carbot.daemon.ports import DrivePort, ScanPort
+from carbot.errors import UserError
+from carbot.telemetry import TelemetrySink
 
 log = logging.getLogger("carbot.daemon")
 
@@ -27,10 +29,35 @@ class Service:
         self.telemetry = telemetry
         self.notifier = notifier
         self.controller = Controller(loaded, lidar, drive, telemetry)
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self.stopped_by: str | None = None  # "done" (the until condition), or the signal's name
+
+    def on_command(self, command) -> None:
+        """A validated telemetry command (carbot.telemetry.Command), from any thread."""
+        loop = self._loop
+        if loop is None:
+            log.warning("command %s ignored: the service is not running", command.kind)
+            return
+        try:
+            loop.call_soon_threadsafe(self._command, command)
+        except RuntimeError:  # the loop has closed: the car is stopped anyway
+            pass
+
+    def _command(self, command) -> None:
+        log.info("command: %s", command.kind)
+        if command.kind == "stop":
+            self.controller.estop()
+        elif command.kind == "resume":
+            self.controller.resume()
+        else:
+            try:
+                self.controller.set_params(command.apply(self.controller.params))
+            except UserError as exc:  # e.g. r_d above r_s, or places now closer than 2 r_s
+                log.warning("parameters refused: %s", exc)
 
     async def run(self, until: Callable[[Controller], bool] | None = None, signals: bool = True) -> Controller:
         """Run until cancelled, a signal, or `until(controller)` holds after a state change."""
-        loop = asyncio.get_running_loop()
+        loop = self._loop = asyncio.get_running_loop()
         control = asyncio.current_task()
         controller = self.controller
         stopped_by: list[str] = []
@@ -38,6 +65,7 @@ class Service:
         def stop(why: str) -> None:
             if not stopped_by:
                 stopped_by.append(why)
+                self.stopped_by = why
                 control.cancel()
 
         controller.listeners.append(lambda c: self.notifier.status(f"{c.state}: {c.reason}" if c.reason else c.state))
@@ -61,6 +89,7 @@ class Service:
             for helper in helpers:
                 helper.cancel()
             self.notifier.stopping()
+            self._loop = None
             await asyncio.shield(self._shut_down())
         return controller
 

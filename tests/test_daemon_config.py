@@ -1,0 +1,76 @@
+"""config/carbot.yaml documents every setting, and bad configs are refused with the key named."""
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from carbot.config import ConfigError
+from carbot.daemon.config import DaemonConfig, load_config
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "config" / "carbot.yaml"
+
+
+def _keys(cls, prefix=""):
+    for f in dataclasses.fields(cls):
+        key = f"{prefix}{f.name}"
+        yield key
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        if dataclasses.is_dataclass(default):
+            yield from _keys(type(default), key + ".")
+
+
+def _flat(mapping, prefix=""):
+    for name, value in mapping.items():
+        yield f"{prefix}{name}"
+        if isinstance(value, dict):
+            yield from _flat(value, f"{prefix}{name}.")
+
+
+def test_the_shipped_config_lists_every_setting_and_loads():
+    assert set(_flat(yaml.safe_load(CONFIG.read_text()))) == set(_keys(DaemonConfig))
+    loaded = load_config(CONFIG)
+    assert dataclasses.replace(loaded.config, car="x") == dataclasses.replace(load_config(None).config, car="x")
+
+
+def test_every_setting_in_the_shipped_config_has_a_comment():
+    lines = [line for line in CONFIG.read_text().splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    bare = [line for line in lines if "#" not in line and not line.rstrip().endswith(":")]
+    assert bare == []
+
+
+@pytest.mark.parametrize("text, key", [
+    ("params:\n  tau: -1\n", "params.tau"),
+    ("controller:\n  mode: sideways\n", "controller.mode"),
+    ("drive:\n  throttle:\n    reverse_max_us: 1600\n", "drive.throttle"),
+    ("formation:\n  file: nowhere\n", "formation.file"),
+    ("lidar:\n  prot: /dev/ttyUSB0\n", "lidar.prot"),
+    ("safety: 3\n", "safety"),
+])
+def test_a_bad_config_names_the_key(tmp_path, text, key):
+    path = tmp_path / "carbot.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as caught:
+        load_config(path)
+    assert caught.value.key.startswith(key)
+
+
+def test_the_service_refuses_to_start_on_a_bad_config(tmp_path):
+    path = tmp_path / "carbot.yaml"
+    path.write_text("safety:\n  body_clearance: -0.6\n")
+    for command in (["run", "--config", str(path)], ["config", "check", str(path)]):
+        done = subprocess.run([sys.executable, "-m", "carbot.cli", *command], capture_output=True, text=True,
+                              timeout=60)
+        assert done.returncode == 2
+        assert "safety.body_clearance" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_config_check_explains_a_good_file():
+    done = subprocess.run([sys.executable, "-m", "carbot.cli", "config", "check", str(CONFIG)],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0
+    assert "ok" in done.stdout and "square4" in done.stdout
