@@ -18,6 +18,7 @@ EXIT_USAGE = 2
 
 def _subcommands():
     from carbot.daemon import cli as daemon_cli
+    from carbot.daemon import replay
     from carbot.drivers import calibrate, lidar_cli
     from carbot.fakes import cli as fake_lidar_cli
     from carbot.fakes import hil_cli, pigpiod_cli
@@ -27,7 +28,7 @@ def _subcommands():
     from carbot.telemetry import record
 
     return [daemon_cli, sim_cli, perception_cli, lidar_cli, fake_lidar_cli, calibrate, pigpiod_cli, hil_cli,
-            monitor_cli, record]
+            monitor_cli, record, replay]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -45,7 +45,8 @@ class Cycle:
 
     t: float
     scan: Scan
-    seen: Perception
+    perceived: Perception   # what perception made of this scan alone (published, and what replay redoes)
+    seen: Perception        # after the heading tracker and the memory of cars: what was planned with
     decision: Decision | None
     latency: float  # s from the scan's end to the step commanded (or the decision made)
 
@@ -201,8 +202,8 @@ class Controller:
 
     def _plan(self, scan: Scan) -> Cycle:
         self._set_state("planning")
-        seen = self.tracker.update(perceive(scan.angle, scan.distance, scan.quality, self.config.perception),
-                                   self._turned)
+        raw = perceive(scan.angle, scan.distance, scan.quality, self.config.perception)
+        seen = self.tracker.update(raw, self._turned)
         self._turned = 0.0
         decision = None
         if seen.ok:
@@ -212,7 +213,7 @@ class Controller:
             decision = decide(seen, returns, self.targets, self.params, self.speed, self.in_place,
                               self.config.controller, self.config.safety, self.bicycle,
                               reverse=self.config.drive.throttle.reverse != "disabled")
-        cycle = Cycle(_now(), scan, seen, decision, _now() - scan.end)
+        cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end)
         self._publish(cycle)
         self.last_cycle = cycle
         # Every step, and every change of what the car does; not the same "holding" every scan.
@@ -332,9 +333,8 @@ class Controller:
 
     def _publish(self, cycle: Cycle) -> None:
         publish = self.telemetry.publish
-        scan, seen = cycle.scan, cycle.seen
-        publish("scan", scan_message(scan))
-        publish("perception", perception_message(seen))
+        publish("scan", scan_message(cycle.scan))
+        publish("perception", perception_message(cycle.perceived))
         decision = cycle.decision
         psi = None if decision is None or decision.target is None else own_view(decision, self.params)
         if psi is not None:

@@ -1,0 +1,113 @@
+"""`carbot replay IN.mcap`: a recorded run's scans through perception and the planner again, offline.
+
+Each recorded scan is perceived again with the config given (the defaults
+otherwise), and compared with the perception the car published for it; the
+planner then says what it would do with that perception alone (at rest, not
+yet in place: the live run's tracker and memory of cars are not replayed).
+With other settings (`--config`), the same run shows what they would change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import numpy as np
+
+from carbot.errors import UserError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("replay", help="run a recording's scans through perception and the planner again",
+                       description=__doc__.splitlines()[0])
+    p.add_argument("recording", metavar="IN.mcap", help="a file from `carbot record`")
+    p.add_argument("--config", help="the car's config to replay with (default: built-in defaults)")
+    p.add_argument("--car", help="only this car's scans (default: every car in the recording)")
+    p.add_argument("--json", action="store_true", help="one JSON object per scan instead of a line of text")
+    p.set_defaults(run=run)
+
+
+def read_recording(path: str) -> dict[str, dict[str, list[dict]]]:
+    """car -> topic -> messages in recorded order, for the scan and perception topics."""
+    from mcap.reader import make_reader
+
+    cars: dict[str, dict[str, list[dict]]] = {}
+    try:
+        with open(path, "rb") as f:
+            for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+                parts = channel.topic.split("/")
+                if len(parts) == 3 and parts[2] in ("scan", "perception"):
+                    cars.setdefault(parts[1], {"scan": [], "perception": []})[parts[2]].append(
+                        json.loads(message.data))
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except Exception as exc:  # mcap's own errors for a file that is not MCAP
+        raise UserError(f"{path}: not an MCAP recording ({exc})") from None
+    return cars
+
+
+def same_perception(a: dict, b: dict, tolerance: float = 1e-3) -> bool:
+    """Equal status, and heading, column and neighbours within `tolerance` (recordings hold float32)."""
+    if a["status"] != b["status"]:
+        return False
+    if (a["heading"] is None) != (b["heading"] is None) or len(a["neighbours"]) != len(b["neighbours"]):
+        return False
+    if a["heading"] is not None and abs(math.remainder(a["heading"] - b["heading"], math.tau)) > tolerance:
+        return False
+    if (a["column"] is None) != (b["column"] is None):
+        return False
+    pairs = [(a["column"], b["column"])] if a["column"] else []
+    pairs += [((m["x"], m["y"]), (n["x"], n["y"])) for m, n in zip(a["neighbours"], b["neighbours"])]
+    return all(math.dist(p, q) <= tolerance for p, q in pairs)
+
+
+def run(args: argparse.Namespace) -> int:
+    from carbot.daemon.config import load_config
+    from carbot.daemon.decide import decide
+    from carbot.perception import perceive
+    from carbot.telemetry.messages import perception_message
+    from carbot.world.bicycle import Bicycle
+
+    loaded = load_config(args.config)
+    cfg = loaded.config
+    targets = loaded.formation.targets(cfg.params)
+    bicycle = Bicycle(cfg.vehicle)
+    reverse = cfg.drive.throttle.reverse != "disabled"
+    cars = read_recording(args.recording)
+    if args.car:
+        if args.car not in cars:
+            raise UserError(f"--car: no scans of {args.car!r} in {args.recording} (cars: {', '.join(cars) or 'none'})")
+        cars = {args.car: cars[args.car]}
+    total = same = 0
+    for car, topics in cars.items():
+        for k, scan in enumerate(topics["scan"]):
+            angle, distance = np.array(scan["angle"], dtype=float), np.array(scan["distance"], dtype=float)
+            seen = perceive(angle, distance, np.array(scan["quality"]), cfg.perception)
+            again = json.loads(json.dumps(perception_message(seen)))
+            live = topics["perception"][k] if k < len(topics["perception"]) else None
+            match = live is not None and same_perception(again, live)
+            total, same = total + 1, same + match
+            plan = None
+            if seen.ok:
+                theta = angle + seen.heading
+                returns = np.column_stack([distance * np.cos(theta), distance * np.sin(theta)])
+                plan = decide(seen, returns, targets, cfg.params, 0.0, False, cfg.controller, cfg.safety,
+                              bicycle, reverse)
+            _show(args.json, car, scan["seq"], seen, plan, match)
+    print(f"carbot replay: {total} scans, {same} perceived as in the live run", flush=True)
+    return 0
+
+
+def _show(as_json: bool, car: str, seq: int, seen, plan, match: bool) -> None:
+    step = plan.step if plan is not None else None
+    if as_json:
+        print(json.dumps({"car": car, "seq": seq, **seen.to_json(), "as_live": match,
+                          "plan": None if plan is None else {
+                              "kind": plan.kind, "target": plan.target, "cost": plan.cost,
+                              "steering": None if step is None else step.steering,
+                              "distance": None if step is None else step.distance}}))
+        return
+    what = seen.status if plan is None else f"place {plan.target}, D {plan.cost:.3f}: {plan.kind}" + (
+        f" {step.distance:+.2f} m at {step.steering:+.2f} rad" if step is not None else "")
+    print(f"{car} scan {seq}: {len(seen.neighbours)} cars, {what}{'' if match else '  (differs from the live run)'}")

@@ -1,0 +1,39 @@
+"""Record a dry run's telemetry, replay it: perception gives what the car published live."""
+
+import json
+import subprocess
+import sys
+
+from zenoh_helpers import free_endpoint
+
+from carbot.cli import main
+
+
+def test_record_then_replay_gives_the_live_perception(tmp_path, capsys):
+    endpoint = free_endpoint()
+    config = tmp_path / "carbot.yaml"
+    config.write_text(f"car: car5\ndrive: {{throttle: {{arm_s: 0.2}}}}\n"
+                      f"telemetry: {{enabled: true, multicast: false, listen: ['{endpoint}']}}\n")
+    recording = tmp_path / "run.mcap"
+    daemon = subprocess.Popen([sys.executable, "-m", "carbot.cli", "run", "--dry-run", "--config", str(config)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        subprocess.run([sys.executable, "-m", "carbot.cli", "record", str(recording), "--duration", "12",
+                        "--connect", endpoint, "--no-multicast"], check=True, capture_output=True, timeout=60)
+    finally:
+        daemon.terminate()
+        daemon.wait(timeout=10)
+    assert main(["replay", str(recording), "--config", str(config), "--json"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    replayed = [json.loads(line) for line in lines[:-1]]
+    assert len(replayed) >= 3
+    assert all(r["as_live"] for r in replayed)
+    assert all(r["car"] == "car5" and r["status"] == "ok" and len(r["neighbours"]) == 3 for r in replayed)
+    assert lines[-1] == f"carbot replay: {len(replayed)} scans, {len(replayed)} perceived as in the live run"
+
+
+def test_replay_of_a_file_that_is_not_a_recording_is_a_clear_error(tmp_path, capsys):
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"not mcap at all")
+    assert main(["replay", str(bad)]) == 2
+    assert "not an MCAP recording" in capsys.readouterr().err
