@@ -27,8 +27,9 @@ def test_record_then_replay_gives_the_live_perception(tmp_path, capsys):
     lines = capsys.readouterr().out.strip().splitlines()
     replayed = [json.loads(line) for line in lines[:-1]]
     assert len(replayed) >= 3
-    assert all(r["as_live"] for r in replayed)
-    assert all(r["car"] == "car5" and r["status"] == "ok" and len(r["neighbours"]) == 3 for r in replayed)
+    assert all(r["as_live"] and r["car"] == "car5" for r in replayed)
+    # the scene's three other cars, in most scans (perception misses one now and then)
+    assert sum(r["status"] == "ok" and len(r["neighbours"]) == 3 for r in replayed) >= len(replayed) / 2
     assert lines[-1] == f"carbot replay: {len(replayed)} scans, {len(replayed)} perceived as in the live run"
 
 

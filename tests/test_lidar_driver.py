@@ -271,6 +271,7 @@ async def test_shutdown_stops_scanning_and_motor_and_closes_the_port(fake):
     assert not fake.scanning
 
 
+@pytest.mark.filterwarnings("error::pytest.PytestUnhandledThreadExceptionWarning")  # the reader must not crash
 async def test_shutdown_while_the_lidar_is_gone_does_not_hang(fake):
     config = test_config(fake.port)
     async with Lidar(config) as lidar:

@@ -43,6 +43,7 @@ import asyncio
 import atexit
 import errno
 import logging
+import termios
 import threading
 import time
 from collections import deque
@@ -231,7 +232,8 @@ class _Device(rplidar.RPLidar):
 
 
 # What a misbehaving device or link can raise; anything else is a bug and ends the reader.
-LINK_ERRORS = (rplidar.RPLidarException, serial.SerialException, OSError)
+# termios.error: pyserial's flush on a port whose device has gone (EIO), not an OSError.
+LINK_ERRORS = (rplidar.RPLidarException, serial.SerialException, OSError, termios.error)
 
 
 def open_device(config: LidarConfig, timeout: float | None = None) -> _Device:
