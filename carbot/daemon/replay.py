@@ -28,18 +28,24 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def read_recording(path: str) -> dict[str, dict[str, list[dict]]]:
-    """car -> topic -> messages in recorded order, for the scan and perception topics."""
+def read_recording(path: str) -> dict[str, list[tuple[dict, dict | None]]]:
+    """car -> its scans in recorded order, each with the perception published for it (None if
+    the recording lacks it). The daemon publishes a scan and then its perception, so a
+    perception belongs to the scan that arrived just before it."""
     from mcap.reader import make_reader
 
-    cars: dict[str, dict[str, list[dict]]] = {}
+    cars: dict[str, list[tuple[dict, dict | None]]] = {}
     try:
         with open(path, "rb") as f:
-            for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
                 parts = channel.topic.split("/")
-                if len(parts) == 3 and parts[2] in ("scan", "perception"):
-                    cars.setdefault(parts[1], {"scan": [], "perception": []})[parts[2]].append(
-                        json.loads(message.data))
+                if len(parts) != 3 or parts[2] not in ("scan", "perception"):
+                    continue
+                scans = cars.setdefault(parts[1], [])
+                if parts[2] == "scan":
+                    scans.append((json.loads(message.data), None))
+                elif scans and scans[-1][1] is None:
+                    scans[-1] = (scans[-1][0], json.loads(message.data))
     except OSError as exc:
         raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
     except Exception as exc:  # mcap's own errors for a file that is not MCAP
@@ -80,12 +86,11 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"--car: no scans of {args.car!r} in {args.recording} (cars: {', '.join(cars) or 'none'})")
         cars = {args.car: cars[args.car]}
     total = same = 0
-    for car, topics in cars.items():
-        for k, scan in enumerate(topics["scan"]):
+    for car, scans in cars.items():
+        for scan, live in scans:
             angle, distance = np.array(scan["angle"], dtype=float), np.array(scan["distance"], dtype=float)
             seen = perceive(angle, distance, np.array(scan["quality"]), cfg.perception)
             again = json.loads(json.dumps(perception_message(seen)))
-            live = topics["perception"][k] if k < len(topics["perception"]) else None
             match = live is not None and same_perception(again, live)
             total, same = total + 1, same + match
             plan = None
