@@ -1,0 +1,124 @@
+"""`carbot run` as its own process, in hardware in the loop: its real rplidar and pigpio clients talk
+to the fake A1M8 (a pty) and the fake pigpiod (TCP) of a simulated car in the lab of
+config/scenes/lab6x5_square.yaml, where cars b, c, d stand in three corners of the square and car a
+must take the fourth. Everything runs in real time; what is asserted is read from the fakes (pulses
+with their times, the car's true pose, contacts) and from carbot's own log and sd_notify messages.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from carbot.daemon.config import load_config
+from carbot.drivers.servos import DriveConfig
+from carbot.fakes.hil import HilWorld
+from carbot.formation import cost_matrix, view
+from carbot.world import Scene, load_scene
+from carbot_process import TEST_CONFIG, Carbot
+from notify_socket import FakeNotifySocket
+
+CAL = DriveConfig()  # the HIL car's wiring and calibration, and carbot's defaults alike
+STEER, ESC = CAL.steering.gpio, CAL.throttle.gpio
+NEUTRAL = CAL.throttle.neutral_us
+CRUISE = 1600  # the ESC pulse of a step's 0.5 m/s (the default speed table)
+FREE_PLACE = (3.0, 3.0)
+START_S = 10.0  # carbot's start: imports, lidar spin-up, pigpio connect, arming
+CONVERGE_S = 60.0  # about 12 steps of about 1.3 s each here; generous for a loaded machine
+
+
+@pytest.fixture
+def config(tmp_path):
+    path = tmp_path / "carbot.yaml"
+    path.write_text(TEST_CONFIG)
+    return path
+
+
+@pytest.fixture
+def world():
+    with HilWorld(load_scene("lab6x5_square")) as w:
+        yield w
+
+
+@pytest.fixture
+def car(world, tmp_path):
+    # Through a link, as udev's /dev/rplidar would be: a replugged pty gets a new name.
+    return world.add_car("a", link=tmp_path / "rplidar")
+
+
+def true_cost(world: HilWorld, car, params) -> float:
+    """D of car a's true view to the nearest place of the formation (as the dry run's `measure`)."""
+    here = np.array([car.pose.x, car.pose.y])
+    others = np.array([world.scene.pose(n)[:2] for n in world.scene.car_names if n != car.name]) - here
+    targets = load_config(None).formation.targets(params)
+    return float(cost_matrix(view(others, params), targets.views, params).min())
+
+
+def assert_pulses_within_limits(car) -> None:
+    steering, throttle = car.pigpiod.history(STEER), car.pigpiod.history(ESC)
+    assert steering and throttle
+    lo, hi = CAL.steering.right_us, CAL.steering.left_us
+    assert all(c.width == 0 or lo <= c.width <= hi for c in steering), [c.width for c in steering]
+    lo, hi = CAL.throttle.reverse_max_us, CAL.throttle.forward_max_us
+    assert all(c.width == 0 or lo <= c.width <= hi for c in throttle), [c.width for c in throttle]
+
+
+def wait_mid_step(car, timeout: float = START_S + 10.0) -> float:
+    """Wait for the ESC to reach a step's cruise pulse (a step has most of its 0.5-1 s still to go)."""
+    assert car.pigpiod.wait_for(lambda: car.pigpiod.pulse(ESC) >= CRUISE, timeout), "carbot never drove"
+    return time.monotonic()
+
+
+def neutral_after(car, t: float) -> float:
+    """When the ESC pulse first went to neutral (or off) after `t`."""
+    assert car.pigpiod.wait_for(lambda: any(c.t >= t and c.width <= NEUTRAL for c in car.pigpiod.history(ESC)),
+                                2.0), "the throttle never went back to neutral"
+    return next(c.t for c in car.pigpiod.history(ESC) if c.t >= t and c.width <= NEUTRAL)
+
+
+def test_the_daemon_drives_the_car_into_the_free_place_and_is_ready_only_once_armed_and_scanning(
+        world, car, config):
+    params = load_config(None).config.params
+    assert true_cost(world, car, params) > 1.0  # a starts far from its place
+    with FakeNotifySocket(watchdog_usec=1_000_000) as notify, Carbot(car, config, notify.env()) as carbot:
+        ready = notify.wait_for(lambda m: m.ready, START_S)
+        assert ready is not None, carbot.log()
+        converged = carbot.wait_for_line(r"state converged", CONVERGE_S)
+        pose = car.pose
+        stopped = carbot.signal(signal.SIGTERM)
+        assert carbot.proc.wait(5.0) == 0, carbot.log()
+    # READY only after the ESC saw neutral for arm_s and the lidar gave a complete revolution.
+    armed = car.pigpiod.history(ESC)[0]
+    assert armed.width == NEUTRAL and ready.t >= armed.t + 0.2
+    scan_started = next(t for t, cmd, _ in car.lidar.commands if cmd == 0x20)  # SCAN
+    assert ready.t >= scan_started + car.lidar.sent_revolutions()[0].duration_s
+    assert len([t for t in notify.pings() if ready.t < t < stopped]) >= (stopped - ready.t) / 0.5 - 2
+    # On the ground truth: in the free corner, D below delta, and nothing touched on the way.
+    assert np.hypot(pose.x - FREE_PLACE[0], pose.y - FREE_PLACE[1]) < 0.1
+    assert true_cost(world, car, params) < params.delta
+    assert world.collisions() == []
+    assert_pulses_within_limits(car)
+    assert converged < stopped
+
+
+def test_the_lidar_unplugged_mid_step_stops_the_car_within_0_3_s_and_it_resumes_on_replug(world, car, config):
+    params = load_config(None).config.params
+    with Carbot(car, config) as carbot:
+        wait_mid_step(car)
+        unplugged = time.monotonic()
+        car.lidar.disconnect()
+        neutral = neutral_after(car, unplugged)
+        held = carbot.wait_for_line(r"state holding \(lidar lost", 5.0, after=unplugged)
+        car.lidar.reconnect()
+        replugged = time.monotonic()
+        carbot.wait_for_line(r"state converged", CONVERGE_S, after=replugged)
+    assert neutral - unplugged <= 0.3
+    assert held > unplugged
+    # It drove again after the replug, and got there.
+    assert any(c.t > replugged and c.width >= CRUISE for c in car.pigpiod.history(ESC))
+    assert true_cost(world, car, params) < params.delta
+    assert world.collisions() == []
+    assert_pulses_within_limits(car)
