@@ -147,6 +147,15 @@ def test_refuse_crash_and_restart(fake, pi):
     again.stop()
 
 
+def test_refuse_takes_no_more_connections_and_accept_gets_the_port_back_at_once(fake):
+    for _ in range(2):
+        fake.refuse()
+        with pytest.raises(ConnectionRefusedError):
+            socket.create_connection(("127.0.0.1", fake.port), timeout=1.0).close()
+        fake.accept()  # at once, no connection having come in between
+        client(fake.port).stop()
+
+
 def test_freeze_stops_scripts_but_not_the_pulses(fake, pi):
     sid = pi.store_script(b"tag 0 s 18 1600 mils 20 s 18 1700 mils 20 jmp 0")
     fake.wait_for(lambda: pi.script_status(sid)[0] == pigpio.PI_SCRIPT_HALTED, 1.0)

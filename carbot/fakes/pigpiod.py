@@ -135,6 +135,13 @@ class FakePigpiod:
         with self._lock:
             listener, self._listener = self._listener, None
         if listener is not None:
+            # close() alone leaves the socket listening while _accept_loop's thread is blocked in
+            # accept() on it (the kernel keeps it for the call): it would take one more connection,
+            # and hold the port against accept(). shutdown() ends the listening and that accept().
+            try:
+                listener.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
             listener.close()
 
     def accept(self) -> None:
