@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 import pytest
@@ -89,6 +90,23 @@ def test_step_lasts_its_duration_inside_pigpiod(fake, drive):
     # MILS never sleeps short; on a loaded machine it sleeps long.
     assert 0.29 <= back.t - went.t <= 0.45
     assert time.monotonic() - start < 0.6
+
+
+def test_a_step_cut_short_goes_neutral_at_once_whichever_thread_gets_the_lock_first(fake, drive):
+    # stop() (from the daemon's worker thread, on a fault or SIGTERM) sets the interrupt, then takes
+    # the lock. If the stepping thread wakes and takes the lock first, it must end the motion itself:
+    # waiting for the script to halt would leave the throttle on until the deadman (0.25 s) ran out.
+    # Setting only the interrupt is that order of the race.
+    stepping = threading.Thread(target=drive.drive_step, args=(0.0, 1.0, 5.0))
+    stepping.start()
+    assert fake.wait_for(lambda: fake.pulse(ESC_GPIO) > NEUTRAL, 1.0)
+    asked = time.monotonic()
+    drive._interrupt.set()
+    stepping.join(1.0)
+    assert not stepping.is_alive()
+    neutral = next(c.t for c in fake.history(ESC_GPIO) if c.t >= asked and c.width == NEUTRAL)
+    assert neutral - asked < 0.1
+    assert drive.state == DriveState.READY
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -241,7 +241,10 @@ class PigpioDrive(Drive):
                     self._refresh()
             with self._lock:
                 if self._state == DriveState.MOVING:
-                    self._wait_halted()
+                    if self._interrupt.is_set():
+                        self._stop_motion()  # cut short: now, not when the deadman runs out
+                    else:
+                        self._wait_halted()
         finally:
             self._interrupt.clear()
 
