@@ -13,7 +13,8 @@ import time
 import numpy as np
 import pytest
 
-from carbot.daemon.config import load_config
+from carbot.config import read_yaml
+from carbot.daemon.config import SCENES_DIR, load_config
 from carbot.drivers.servos import DriveConfig
 from carbot.fakes.hil import HilWorld
 from carbot.formation import cost_matrix, view
@@ -115,6 +116,7 @@ def test_the_lidar_unplugged_mid_step_stops_the_car_within_0_3_s_and_it_resumes_
         car.lidar.reconnect()
         replugged = time.monotonic()
         carbot.wait_for_line(r"state converged", CONVERGE_S, after=replugged)
+    print(f"lidar unplugged -> throttle neutral: {neutral - unplugged:.3f} s")
     assert neutral - unplugged <= 0.3
     assert held > unplugged
     # It drove again after the replug, and got there.
@@ -122,3 +124,69 @@ def test_the_lidar_unplugged_mid_step_stops_the_car_within_0_3_s_and_it_resumes_
     assert true_cost(world, car, params) < params.delta
     assert world.collisions() == []
     assert_pulses_within_limits(car)
+
+
+def lab_with(**objects) -> Scene:
+    """The lab of lab6x5_square.yaml with more objects in it."""
+    return Scene.from_dict({**read_yaml(SCENES_DIR / "lab6x5_square.yaml"), **objects})
+
+
+def test_the_column_hidden_holds_the_car(config, tmp_path):
+    # A crate over the column (someone stacked boxes around it): the walls are there, the reference
+    # column is not, so the car cannot know its heading.
+    crate = {"centre": [5.5, 4.5], "size": [0.7, 0.7]}
+    with HilWorld(lab_with(boxes=[crate])) as world:
+        car = world.add_car("a", link=tmp_path / "rplidar")
+        with Carbot(car, config) as carbot:
+            carbot.wait_for_line(r"state holding \(heading lost: no_column", START_S + 5.0)
+            time.sleep(2.0)  # watch it hold, ten revolutions long
+            log = carbot.log()
+    assert "state moving" not in log and "step 1" not in log
+    assert all(c.width in (NEUTRAL, 0) for c in car.pigpiod.history(ESC))
+    assert car.odometer == 0.0
+
+
+def test_pigpiod_killed_mid_step_holds_and_the_car_drives_again_once_it_is_back(car, config):
+    with Carbot(car, config) as carbot:
+        wait_mid_step(car)
+        crashed = time.monotonic()
+        car.pigpiod.crash()  # its pulses stop with it: the ESC's signal-loss cut-off
+        carbot.wait_for_line(r"state holding \(pigpio lost", 5.0, after=crashed)
+        car.pigpiod.restart()
+        restarted = time.monotonic()
+        assert car.pigpiod.wait_for(lambda: any(c.t > restarted and c.width >= CRUISE
+                                                for c in car.pigpiod.history(ESC)), 15.0), carbot.log()
+        assert carbot.proc.poll() is None
+    lost = [c for c in car.pigpiod.history(ESC) if crashed <= c.t <= restarted]
+    assert [c.width for c in lost] == [0]  # the crash cut the pulses, and nothing came while it was down
+    after = [c for c in car.pigpiod.history(ESC) if c.t > restarted]
+    drove = next(c for c in after if c.width > NEUTRAL)
+    assert after[0].width == NEUTRAL and drove.t - after[0].t >= 0.2  # armed again (arm_s) before driving
+    assert_pulses_within_limits(car)
+
+
+def test_kill_9_mid_step_leaves_the_throttle_at_neutral_within_0_5_s(car, config):
+    with Carbot(car, config) as carbot:
+        wait_mid_step(car)
+        killed = carbot.signal(signal.SIGKILL)
+        carbot.proc.wait()
+    # Nobody is left to say stop: the motion script's deadman inside pigpiod does.
+    neutral = neutral_after(car, killed)
+    print(f"kill -9 -> throttle neutral: {neutral - killed:.3f} s")
+    assert neutral - killed <= 0.5
+    assert car.pigpiod.pulse(ESC) == NEUTRAL
+
+
+def test_sigterm_mid_step_exits_0_with_the_throttle_neutral_within_0_5_s_then_the_pulses_off(car, config):
+    with Carbot(car, config) as carbot:
+        wait_mid_step(car)
+        terminated = carbot.signal(signal.SIGTERM)
+        assert carbot.proc.wait(5.0) == 0, carbot.log()
+        assert "stopping (SIGTERM)" in carbot.log()
+    neutral = neutral_after(car, terminated)
+    print(f"SIGTERM -> throttle neutral: {neutral - terminated:.3f} s")
+    assert neutral - terminated <= 0.5
+    for gpio in (ESC, STEER):
+        last = car.pigpiod.history(gpio)[-1]
+        assert last.width == 0 and last.t >= neutral  # off, and only after neutral
+    assert [c.width for c in car.pigpiod.history(ESC) if c.t >= neutral] in ([NEUTRAL, 0], [0])
