@@ -3,11 +3,14 @@ to the fake A1M8 (a pty) and the fake pigpiod (TCP) of a simulated car in the la
 config/scenes/lab6x5_square.yaml, where cars b, c, d stand in three corners of the square and car a
 must take the fourth. Everything runs in real time; what is asserted is read from the fakes (pulses
 with their times, the car's true pose, contacts) and from carbot's own log and sd_notify messages.
+The watchdog's tests, at the end, run the service in process: a stuck loop cannot be made from outside.
 """
 
 from __future__ import annotations
 
+import asyncio
 import signal
+import threading
 import time
 
 import numpy as np
@@ -15,11 +18,14 @@ import pytest
 
 from carbot.config import read_yaml
 from carbot.daemon.config import SCENES_DIR, load_config
+from carbot.daemon.notify import Notifier
 from carbot.drivers.servos import DriveConfig
 from carbot.fakes.hil import HilWorld
 from carbot.formation import cost_matrix, view
+from carbot.perception import Perception
 from carbot.world import Scene, load_scene
 from carbot_process import TEST_CONFIG, Carbot
+from daemon_helpers import loaded_with, sim_service
 from notify_socket import FakeNotifySocket
 
 CAL = DriveConfig()  # the HIL car's wiring and calibration, and carbot's defaults alike
@@ -190,3 +196,102 @@ def test_sigterm_mid_step_exits_0_with_the_throttle_neutral_within_0_5_s_then_th
         last = car.pigpiod.history(gpio)[-1]
         assert last.width == 0 and last.t >= neutral  # off, and only after neutral
     assert [c.width for c in car.pigpiod.history(ESC) if c.t >= neutral] in ([NEUTRAL, 0], [0])
+
+
+# ---- the loop stuck: in process, on the real clock, with the in-process fakes -------------------
+# From outside, a stuck loop cannot be made honestly (SIGSTOP stops the watchdog's feeder too), so
+# the service runs here, in a thread of its own, and the test makes its control loop hang.
+
+STUCK = {"drive": {"throttle": {"arm_s": 0.2}},
+         # A healthy loop beats at least every max_step_s + settle_s + 2 retry_s = 1.0 s here.
+         "safety": {"max_step_s": 0.5, "retry_s": 0.1}}
+WATCHDOG_USEC = 200_000  # pings every 0.1 s
+
+
+class ServiceThread:
+    """A Service run by its own event loop in a thread, so that its loop can block without the test's."""
+
+    def __init__(self, service):
+        self.service = service
+        self.loop = asyncio.new_event_loop()
+        self._started = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="service", daemon=True)
+        self._thread.start()
+        assert self._started.wait(5.0)
+
+    def _run(self) -> None:
+        async def main():
+            self.task = asyncio.current_task()
+            self._started.set()
+            await self.service.run(signals=False)
+
+        try:
+            self.loop.run_until_complete(main())
+        except asyncio.CancelledError:
+            pass
+        finally:
+            self.loop.close()
+
+    def stop(self) -> None:
+        self.loop.call_soon_threadsafe(self.task.cancel)
+        self._thread.join(10.0)
+        assert not self._thread.is_alive()
+
+
+def test_a_control_loop_blocked_in_a_call_stops_feeding_the_watchdog(monkeypatch):
+    service, *_ = sim_service(loaded_with(**STUCK))
+    entered, release = threading.Event(), threading.Event()
+
+    def stuck_perceive(*args, **kwargs):
+        entered.set()
+        release.wait(30.0)  # a perception that never returns, blocking the event loop's thread
+        return Perception("no_column", reason="released")
+
+    monkeypatch.setattr("carbot.daemon.controller.perceive", stuck_perceive)
+    with FakeNotifySocket(watchdog_usec=WATCHDOG_USEC) as notify:
+        service.notifier = Notifier(notify.address, WATCHDOG_USEC)
+        running = ServiceThread(service)
+        try:
+            ready = notify.wait_for(lambda m: m.ready, 10.0)
+            assert ready is not None and entered.wait(10.0)
+            blocked = time.monotonic()
+            # One ping may have been on its way; none after, for five watchdog timeouts.
+            late = notify.wait_for(lambda m: m.watchdog and m.t > blocked + 0.1, 5 * WATCHDOG_USEC / 1e6)
+        finally:
+            release.set()
+            running.stop()
+    assert late is None
+    before = [m for m in notify.messages if m.t <= blocked]
+    assert any(m.status and m.status.startswith("arming") for m in before)
+    assert any(m.watchdog for m in before if m.t > ready.t)
+
+
+def test_a_control_loop_awaiting_what_never_comes_stops_feeding_the_watchdog(caplog):
+    loaded = loaded_with(**STUCK)
+    service, _, _, drive = sim_service(loaded)
+    hung = threading.Event()
+    released = asyncio.Event()
+
+    async def wedged_step(*args):
+        hung.set()
+        await released.wait()  # a drive call that never returns: the loop waits on, beating no more
+
+    drive.drive_step = wedged_step
+    safety, settle = loaded.config.safety, loaded.config.controller.settle_s
+    allowance = safety.max_step_s + settle + 2 * safety.retry_s
+    with FakeNotifySocket(watchdog_usec=WATCHDOG_USEC) as notify:
+        service.notifier = Notifier(notify.address, WATCHDOG_USEC)
+        running = ServiceThread(service)
+        try:
+            assert notify.wait_for(lambda m: m.ready, 10.0) is not None
+            assert hung.wait(10.0)
+            wedged = time.monotonic()
+            # The last beat came before the step began; after the allowance, and a ping on its way, none.
+            silent_from = wedged + allowance + 0.1
+            late = notify.wait_for(lambda m: m.watchdog and m.t > silent_from, silent_from + 1.0 - time.monotonic())
+        finally:
+            running.loop.call_soon_threadsafe(released.set)
+            running.stop()
+    assert late is None
+    assert any(wedged < t < wedged + allowance - 0.3 for t in notify.pings())  # fed while it may be healthy
+    assert "the control loop shows no progress" in caplog.text
