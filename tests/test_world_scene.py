@@ -78,6 +78,16 @@ def test_the_sensing_car_is_left_out_of_its_own_obstacles():
     assert cast((3.0, 2.5), np.array([0.0]), without)[0] == pytest.approx(3.0)  # the east wall
 
 
+def test_a_box_set_down_at_runtime_is_seen_by_the_next_scan():
+    scene = Scene.from_dict(lab(boxes=[{"centre": [1.0, 4.0], "size": [0.2, 0.2]}]))
+    assert cast((3.0, 2.5), np.array([0.0]), scene.obstacles(exclude="a"))[0] == pytest.approx(3.0)
+    assert scene.add_box((4.0, 2.5), (0.4, 0.4)) == "boxes[1]"
+    assert cast((3.0, 2.5), np.array([0.0]), scene.obstacles(exclude="a"))[0] == pytest.approx(0.8)
+    assert [key for key, _ in scene.blocks] == ["column", "boxes[0]", "boxes[1]"]
+    with pytest.raises(ValueError, match=r"boxes\[2\] at \[6.0, 1.0\] is not inside the room"):
+        scene.add_box((6.0, 1.0), (0.4, 0.4))
+
+
 @pytest.mark.parametrize("data, key, words", [
     (lab(cars=[{"name": "a", "pose": [3, 2.5, 0], "colour": "red"}]), "cars[0].colour", "unknown key"),
     (lab(cars=[{"name": "a", "pose": "3,2.5,0"}]), "cars[0].pose", "expected a list"),

@@ -156,6 +156,19 @@ class Scene:
         car, pose = self.cars[self._known(name)], self._poses[name]
         return rectangle((pose.x, pose.y), car.length, car.width, pose.yaw)
 
+    def add_box(self, centre: tuple[float, float], size: tuple[float, float], yaw: float = 0.0) -> str:
+        """Set a box down in the room now (somebody puts one there); the next scan sees it. Returns
+        its key, numbered on from the scene file's boxes. Not checked against the cars, and not known
+        to a HilWorld's contact record, which takes the fixed objects at its start."""
+        box = BoxConfig(centre=tuple(centre), size=tuple(size), yaw=yaw)
+        key = f"boxes[{sum(k.startswith('boxes[') for k, _ in self._blocks)}]"
+        corners = rectangle(box.centre, box.size[0], box.size[1], box.yaw)
+        if not contains(self.room, corners).all():
+            raise ValueError(f"{key} at {list(box.centre)} is not inside the room")
+        self._blocks.append((key, corners))
+        self._static = self._static_obstacles()
+        return key
+
     @property
     def blocks(self) -> list[tuple[str, np.ndarray]]:
         """The fixed convex solids (column, boxes, square chair legs) as (scene-file key, corners)."""
