@@ -16,14 +16,13 @@ import time
 import numpy as np
 import pytest
 
-from carbot.config import read_yaml
-from carbot.daemon.config import SCENES_DIR, load_config
+from carbot.daemon.config import load_config
 from carbot.daemon.notify import Notifier
 from carbot.drivers.servos import DriveConfig
 from carbot.fakes.hil import HilWorld
 from carbot.formation import cost_matrix, view
 from carbot.perception import Perception
-from carbot.world import Scene, load_scene
+from carbot.world import load_scene
 from carbot_process import TEST_CONFIG, Carbot
 from daemon_helpers import loaded_with, sim_service
 from notify_socket import FakeNotifySocket
@@ -132,24 +131,20 @@ def test_the_lidar_unplugged_mid_step_stops_the_car_within_0_3_s_and_it_resumes_
     assert_pulses_within_limits(car)
 
 
-def lab_with(**objects) -> Scene:
-    """The lab of lab6x5_square.yaml with more objects in it."""
-    return Scene.from_dict({**read_yaml(SCENES_DIR / "lab6x5_square.yaml"), **objects})
-
-
-def test_the_column_hidden_holds_the_car(config, tmp_path):
-    # A crate over the column (someone stacked boxes around it): the walls are there, the reference
-    # column is not, so the car cannot know its heading.
-    crate = {"centre": [5.5, 4.5], "size": [0.7, 0.7]}
-    with HilWorld(lab_with(boxes=[crate])) as world:
-        car = world.add_car("a", link=tmp_path / "rplidar")
-        with Carbot(car, config) as carbot:
-            carbot.wait_for_line(r"state holding \(heading lost: no_column", START_S + 5.0)
-            time.sleep(2.0)  # watch it hold, ten revolutions long
-            log = carbot.log()
-    assert "state moving" not in log and "step 1" not in log
-    assert all(c.width in (NEUTRAL, 0) for c in car.pigpiod.history(ESC))
-    assert car.odometer == 0.0
+def test_the_column_hidden_mid_run_holds_the_car(world, car, config):
+    with Carbot(car, config) as carbot:
+        wait_mid_step(car)
+        # A crate set down over the column: the walls are there, the reference column is not, so the
+        # car cannot know its heading.
+        world.scene.add_box(tuple(world.scene.column_centre), (0.7, 0.7))
+        hidden = time.monotonic()
+        held = carbot.wait_for_line(r"state holding \(heading lost: no_column", 5.0, after=hidden)
+        time.sleep(2.0)  # watch it hold, ten revolutions long
+        after = "".join(line for t, line in carbot.lines if t > held)
+        assert carbot.proc.poll() is None
+    assert "state moving" not in after and "step " not in after
+    assert not any(c.t > held and c.width != NEUTRAL for c in car.pigpiod.history(ESC))
+    assert world.collisions() == []
 
 
 def test_pigpiod_killed_mid_step_holds_and_the_car_drives_again_once_it_is_back(car, config):
