@@ -9,6 +9,7 @@ The watchdog's tests, at the end, run the service in process: a stuck loop canno
 from __future__ import annotations
 
 import asyncio
+import re
 import signal
 import threading
 import time
@@ -30,7 +31,8 @@ from notify_socket import FakeNotifySocket
 CAL = DriveConfig()  # the HIL car's wiring and calibration, and carbot's defaults alike
 STEER, ESC = CAL.steering.gpio, CAL.throttle.gpio
 NEUTRAL = CAL.throttle.neutral_us
-CRUISE = 1600  # the ESC pulse of a step's 0.5 m/s (the default speed table)
+STEP_SPEED = 0.5  # m/s, controller.step_speed
+CRUISE = 1600  # its ESC pulse (the default speed table)
 FREE_PLACE = (3.0, 3.0)
 START_S = 10.0  # carbot's start: imports, lidar spin-up, pigpio connect, arming
 CONVERGE_S = 60.0  # about 12 steps of about 1.3 s each here; generous for a loaded machine
@@ -72,10 +74,14 @@ def assert_pulses_within_limits(car) -> None:
     assert all(c.width == 0 or lo <= c.width <= hi for c in throttle), [c.width for c in throttle]
 
 
-def wait_mid_step(car, timeout: float = START_S + 10.0) -> float:
-    """Wait for the ESC to reach a step's cruise pulse (a step has most of its 0.5-1 s still to go)."""
+def wait_mid_step(car, carbot, timeout: float = START_S + 10.0) -> float:
+    """Wait for the ESC to reach a step's cruise pulse; when that step would end by itself: the ESC
+    leaving neutral, plus the step's length (carbot's log) at the step speed."""
     assert car.pigpiod.wait_for(lambda: car.pigpiod.pulse(ESC) >= CRUISE, timeout), "carbot never drove"
-    return time.monotonic()
+    history = car.pigpiod.history(ESC)
+    began = next(c.t for prev, c in zip(history[-2::-1], history[::-1]) if prev.width <= NEUTRAL)
+    steps = re.findall(r"step \d+: .*: ([+-][0-9.]+) m at steering", carbot.log())
+    return began + abs(float(steps[-1])) / STEP_SPEED
 
 
 def neutral_after(car, t: float) -> float:
@@ -92,7 +98,7 @@ def test_the_daemon_drives_the_car_into_the_free_place_and_is_ready_only_once_ar
     with FakeNotifySocket(watchdog_usec=1_000_000) as notify, Carbot(car, config, notify.env()) as carbot:
         ready = notify.wait_for(lambda m: m.ready, START_S)
         assert ready is not None, carbot.log()
-        converged = carbot.wait_for_line(r"state converged", CONVERGE_S)
+        carbot.wait_for_line(r"state converged", CONVERGE_S)
         pose = car.pose
         stopped = carbot.signal(signal.SIGTERM)
         assert carbot.proc.wait(5.0) == 0, carbot.log()
@@ -107,23 +113,21 @@ def test_the_daemon_drives_the_car_into_the_free_place_and_is_ready_only_once_ar
     assert true_cost(world, car, params) < params.delta
     assert world.collisions() == []
     assert_pulses_within_limits(car)
-    assert converged < stopped
 
 
 def test_the_lidar_unplugged_mid_step_stops_the_car_within_0_3_s_and_it_resumes_on_replug(world, car, config):
     params = load_config(None).config.params
     with Carbot(car, config) as carbot:
-        wait_mid_step(car)
+        step_ends = wait_mid_step(car, carbot)
         unplugged = time.monotonic()
         car.lidar.disconnect()
         neutral = neutral_after(car, unplugged)
-        held = carbot.wait_for_line(r"state holding \(lidar lost", 5.0, after=unplugged)
+        carbot.wait_for_line(r"state holding \(lidar lost", 5.0, after=unplugged)
         car.lidar.reconnect()
         replugged = time.monotonic()
         carbot.wait_for_line(r"state converged", CONVERGE_S, after=replugged)
     print(f"lidar unplugged -> throttle neutral: {neutral - unplugged:.3f} s")
-    assert neutral - unplugged <= 0.3
-    assert held > unplugged
+    assert neutral - unplugged <= 0.3 and neutral < step_ends - 0.1  # the fault cut the step short
     # It drove again after the replug, and got there.
     assert any(c.t > replugged and c.width >= CRUISE for c in car.pigpiod.history(ESC))
     assert true_cost(world, car, params) < params.delta
@@ -133,7 +137,7 @@ def test_the_lidar_unplugged_mid_step_stops_the_car_within_0_3_s_and_it_resumes_
 
 def test_the_column_hidden_mid_run_holds_the_car(world, car, config):
     with Carbot(car, config) as carbot:
-        wait_mid_step(car)
+        wait_mid_step(car, carbot)
         # A crate set down over the column: the walls are there, the reference column is not, so the
         # car cannot know its heading.
         world.scene.add_box(tuple(world.scene.column_centre), (0.7, 0.7))
@@ -149,7 +153,7 @@ def test_the_column_hidden_mid_run_holds_the_car(world, car, config):
 
 def test_pigpiod_killed_mid_step_holds_and_the_car_drives_again_once_it_is_back(car, config):
     with Carbot(car, config) as carbot:
-        wait_mid_step(car)
+        wait_mid_step(car, carbot)
         crashed = time.monotonic()
         car.pigpiod.crash()  # its pulses stop with it: the ESC's signal-loss cut-off
         carbot.wait_for_line(r"state holding \(pigpio lost", 5.0, after=crashed)
@@ -168,25 +172,25 @@ def test_pigpiod_killed_mid_step_holds_and_the_car_drives_again_once_it_is_back(
 
 def test_kill_9_mid_step_leaves_the_throttle_at_neutral_within_0_5_s(car, config):
     with Carbot(car, config) as carbot:
-        wait_mid_step(car)
+        step_ends = wait_mid_step(car, carbot)
         killed = carbot.signal(signal.SIGKILL)
         carbot.proc.wait()
     # Nobody is left to say stop: the motion script's deadman inside pigpiod does.
     neutral = neutral_after(car, killed)
     print(f"kill -9 -> throttle neutral: {neutral - killed:.3f} s")
-    assert neutral - killed <= 0.5
+    assert neutral - killed <= 0.5 and neutral < step_ends - 0.1
     assert car.pigpiod.pulse(ESC) == NEUTRAL
 
 
 def test_sigterm_mid_step_exits_0_with_the_throttle_neutral_within_0_5_s_then_the_pulses_off(car, config):
     with Carbot(car, config) as carbot:
-        wait_mid_step(car)
+        step_ends = wait_mid_step(car, carbot)
         terminated = carbot.signal(signal.SIGTERM)
         assert carbot.proc.wait(5.0) == 0, carbot.log()
         assert "stopping (SIGTERM)" in carbot.log()
     neutral = neutral_after(car, terminated)
     print(f"SIGTERM -> throttle neutral: {neutral - terminated:.3f} s")
-    assert neutral - terminated <= 0.5
+    assert neutral - terminated <= 0.5 and neutral < step_ends - 0.1
     for gpio in (ESC, STEER):
         last = car.pigpiod.history(gpio)[-1]
         assert last.width == 0 and last.t >= neutral  # off, and only after neutral
