@@ -79,9 +79,12 @@ def wait_mid_step(car, carbot, timeout: float = START_S + 10.0) -> float:
     leaving neutral, plus the step's length (carbot's log) at the step speed."""
     assert car.pigpiod.wait_for(lambda: car.pigpiod.pulse(ESC) >= CRUISE, timeout), "carbot never drove"
     history = car.pigpiod.history(ESC)
-    began = next(c.t for prev, c in zip(history[-2::-1], history[::-1]) if prev.width <= NEUTRAL)
-    steps = re.findall(r"step \d+: .*: ([+-][0-9.]+) m at steering", carbot.log())
-    return began + abs(float(steps[-1])) / STEP_SPEED
+    rest, began = next((prev.t, c.t) for prev, c in zip(history[-2::-1], history[::-1]) if prev.width <= NEUTRAL)
+    # Logged after the car came to rest and before the step began; it may reach us after the pulse did.
+    step = re.compile(r"step \d+: .*: ([+-][0-9.]+) m at steering")
+    logged = carbot.wait_for_line(step.pattern, 2.0, after=rest)
+    distance = next(float(m[1]) for t, line in carbot.lines if t == logged and (m := step.search(line)))
+    return began + abs(distance) / STEP_SPEED
 
 
 def neutral_after(car, t: float) -> float:
