@@ -100,7 +100,7 @@ def test_the_daemon_drives_the_car_into_the_free_place_and_is_ready_only_once_ar
     assert true_cost(world, car, params) > 1.0  # a starts far from its place
     with FakeNotifySocket(watchdog_usec=1_000_000) as notify, Carbot(car, config, notify.env()) as carbot:
         ready = notify.wait_for(lambda m: m.ready, START_S)
-        assert ready is not None, carbot.log()
+        assert ready is not None and ready.pid == carbot.proc.pid, carbot.log()
         carbot.wait_for_line(r"state converged", CONVERGE_S)
         pose = car.pose
         stopped = carbot.signal(signal.SIGTERM)
