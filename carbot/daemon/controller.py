@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -71,6 +72,7 @@ class Controller:
         self.speed = 0.0           # the double integrator's speed: the last step's
         self.in_place = False      # converged, holding in its place
         self.last_cycle: Cycle | None = None
+        self.cycles: deque[tuple[float, float]] = deque(maxlen=10_000)  # (when, latency) of recent cycles
         self.progress = 0.0        # loop time of the last sign of life (the watchdog's food)
         self.listeners: list[Callable[[Controller], None]] = []  # called on every state change
         self.ready = asyncio.Event()  # armed, and the lidar has given a complete scan
@@ -214,6 +216,7 @@ class Controller:
                               self.config.controller, self.config.safety, self.bicycle,
                               reverse=self.config.drive.throttle.reverse != "disabled")
         cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end)
+        self.cycles.append((cycle.t, cycle.latency))
         self._publish(cycle)
         self.last_cycle = cycle
         # Every step, and every change of what the car does; not the same "holding" every scan.

@@ -9,6 +9,8 @@ its body came to the other cars'.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,11 +35,14 @@ class DryRunResult:
     true_cost: float            # D of this car's true view to the nearest target
     shape_error: float          # m, all the scene's cars against the formation
     closest_centres: float      # m, the least distance from this car's centre to another's during the run
+    latency_ms: float           # median, scan complete -> decision made
+    period_ms: float            # median time between two control cycles
 
     def summary(self) -> str:
         return (f"{self.state} after {self.steps} steps, {self.sim_time:.1f} s; true D {self.true_cost:.3f}, "
                 f"shape error {self.shape_error:.3f} m, closest approach to another car "
-                f"{self.closest_centres:.2f} m (centre to centre)")
+                f"{self.closest_centres:.2f} m (centre to centre); control cycle: latency median "
+                f"{self.latency_ms:.2f} ms, period median {self.period_ms:.1f} ms")
 
 
 def load_world(loaded: Loaded) -> tuple[SimWorld, str]:
@@ -75,10 +80,16 @@ async def dry_run(service: Service, world: SimWorld, car: str, max_steps: int, k
     run = service.run(until=done)
     controller = await (asyncio.wait_for(run, timeout) if timeout else run)
     state = ended_in[0] if ended_in else f"stopped by {service.stopped_by}" if service.stopped_by else controller.state
-    return measure(loaded, world, car, state, controller.steps, asyncio.get_running_loop().time() - started)
+    result = measure(loaded, world, car, state, controller.steps, asyncio.get_running_loop().time() - started)
+    times = np.array([t for t, _ in controller.cycles])
+    latencies = [latency for _, latency in controller.cycles]
+    return dataclasses.replace(
+        result, latency_ms=float(np.median(latencies)) * 1000.0 if latencies else math.nan,
+        period_ms=float(np.median(np.diff(times))) * 1000.0 if len(times) > 1 else math.nan)
 
 
 def measure(loaded: Loaded, world: SimWorld, car: str, state: str, steps: int, sim_time: float) -> DryRunResult:
+    """The run's outcome on the ground truth (the timing fields are left to the caller: NaN)."""
     scene = world.scene
     params = loaded.config.params
     positions = {name: np.array(scene.pose(name)[:2]) for name in scene.car_names}
@@ -89,7 +100,7 @@ def measure(loaded: Loaded, world: SimWorld, car: str, state: str, steps: int, s
     track = np.array([(x, y) for _, x, y, _ in world.trajectory(car)] or [positions[car]])
     still = np.array([positions[name] for name in scene.car_names if name != car])
     closest = float(np.hypot(track[:, None, 0] - still[None, :, 0], track[:, None, 1] - still[None, :, 1]).min())
-    return DryRunResult(state, steps, sim_time, true_cost, error, closest)
+    return DryRunResult(state, steps, sim_time, true_cost, error, closest, math.nan, math.nan)
 
 
 def plot(world: SimWorld, car: str, loaded: Loaded, result: DryRunResult, path: str | Path) -> None:
