@@ -194,7 +194,7 @@ class HilWorld:
         self.sensor = sensor or A1M8()
         self._lock = threading.Lock()
         self._cars: dict[str, HilCar] = {}
-        self._clearances = _Clearances(scene, time.monotonic())
+        self._clearances = Clearances(scene, time.monotonic())
         self._closed = False
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="hil-physics", daemon=True)
@@ -287,7 +287,7 @@ class HilWorld:
                 self._clearances.update(now, moved)
 
 
-class _Clearances:
+class Clearances:
     """The least distance seen between each car's body and everything else, and contacts as they begin.
 
     Exact distances between outlines, computed for a car that moved against

@@ -69,6 +69,16 @@ def random_scene(seed: int) -> Scene:
                             "posts": posts, "chairs": chairs}, source=f"random_scene({seed})")
 
 
+def random_car_poses(width: float, height: float, count: int, rng: np.random.Generator,
+                     taken: list[np.ndarray] | None = None) -> list[list[float]]:
+    """`count` random car poses [x, y, yaw] in a width x height room, clear of the `taken` outlines
+    and of each other by CAR_CLEARANCE; fewer where no room is left for one."""
+    placer = _Placer(width, height)
+    placer.taken.extend(taken or [])
+    poses = (placer.place_car(rng) for _ in range(count))
+    return [pose for pose in poses if pose is not None]
+
+
 def _unlike_car_side(rng: np.random.Generator) -> float:
     while True:
         side = rng.uniform(0.15, 1.2)

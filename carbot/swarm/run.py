@@ -1,0 +1,130 @@
+"""The in-process swarm: N carbot services on one simulated clock, one SimWorld between them.
+
+Each car has its own config, lidar, drive, controller and service, exactly
+as `carbot run` builds them on a car; the only thing they have in common is
+the room they move in. What came of it is measured on the world's ground
+truth: Definition 2.3 on the true cost matrix, the shape error, and the
+distances between the car bodies, sampled every SAMPLE_S of simulated time.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from carbot.daemon import virtual_time
+from carbot.daemon.config import Loaded, load_config
+from carbot.daemon.notify import Notifier
+from carbot.daemon.ports import NullTelemetry
+from carbot.daemon.service import Service
+from carbot.daemon.sim import SimDrive, SimLidar, SimWorld
+from carbot.fakes.hil import Clearances
+from carbot.formation import CollisionError, converged, cost_matrix, shape_error, view
+from carbot.world import Scene
+
+SAMPLE_S = 0.05  # s between body-distance samples: 2.5 cm of travel at the default step speed
+# Simulated seconds a car may use per step before the run is given up (a step, settling and a few
+# scans take ~2 s): cars that hold for good would otherwise never reach max_steps.
+STEP_BUDGET_S = 3.0
+
+
+@dataclass(frozen=True)
+class SwarmResult:
+    formation: str
+    cars: int
+    seed: int
+    converged: bool            # every controller in place at once, and Definition 2.3 on the truth then
+    steps: int                 # the most steps any car drove
+    sim_time: float            # s of simulated (or, with --hil, real) time
+    min_body_distance: float   # m, the least distance between two car bodies during the run
+    collisions: int            # times two car outlines began to overlap or touch
+    fixed_contacts: int        # times a car touched a wall or the column
+    shape_error: float         # m, at the end
+    in_place: int              # cars whose controller was in place at the end
+
+    def summary(self) -> str:
+        verdict = "converged" if self.converged else "did not converge"
+        return (f"{self.formation}, {self.cars} cars, seed {self.seed}: {verdict} after {self.steps} steps, "
+                f"{self.sim_time:.1f} s; shape error {self.shape_error:.3f} m; closest bodies "
+                f"{self.min_body_distance:.3f} m; collisions {self.collisions}; {self.in_place}/{self.cars} "
+                f"cars in place")
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def truly_converged(scene: Scene, loaded: Loaded) -> bool:
+    """Definition 2.3 on the cars' true positions: each car's true view of all the others."""
+    params = loaded.config.params
+    positions = np.array([scene.pose(name)[:2] for name in scene.car_names])
+    try:
+        views = np.stack([view(np.delete(positions, i, axis=0) - positions[i], params)
+                          for i in range(len(positions))])
+    except CollisionError:  # two cars within r_d: no views, certainly no formation
+        return False
+    return converged(cost_matrix(views, loaded.formation.targets(params).views, params), params.delta)
+
+
+def final_shape_error(scene: Scene, loaded: Loaded) -> float:
+    return shape_error(np.array([scene.pose(name)[:2] for name in scene.car_names]), loaded.formation.positions)
+
+
+def run_swarm(scene: Scene, config: str | Path, max_steps: int, seed: int) -> tuple[SwarmResult, SimWorld]:
+    """Run the swarm on the simulated clock; every car loads `config` for itself."""
+    cars = [load_config(config) for _ in scene.car_names]
+    world = SimWorld(scene, cars[0].config.vehicle)
+    return virtual_time.run(_swarm(world, cars, max_steps, seed)), world
+
+
+async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int) -> SwarmResult:
+    scene, loop = world.scene, asyncio.get_running_loop()
+    names = scene.car_names
+    services = [Service(loaded, SimLidar(world, name, loaded.config.lidar, seed=seed * 1000 + k),
+                        SimDrive(world, name, loaded.config.drive), NullTelemetry(), Notifier(None))
+                for k, (name, loaded) in enumerate(zip(names, cars))]
+    controllers = [s.controller for s in services]
+    done = asyncio.Event()
+    verdict: list[bool] = []
+
+    def check(_changed) -> None:
+        if done.is_set():
+            return
+        if all(c.in_place for c in controllers):
+            world.advance()
+            if truly_converged(scene, cars[0]):
+                verdict.append(True)
+                done.set()
+        elif max(c.steps for c in controllers) >= max_steps:
+            done.set()
+
+    for c in controllers:
+        c.listeners.append(check)
+    clearances = Clearances(scene, loop.time())
+
+    async def sample() -> None:
+        while True:
+            world.advance()
+            clearances.update(loop.time(), names)
+            await asyncio.sleep(SAMPLE_S)
+
+    started = loop.time()
+    tasks = [asyncio.ensure_future(s.run(signals=False)) for s in services] + [asyncio.ensure_future(sample())]
+    try:
+        await asyncio.wait_for(done.wait(), max_steps * STEP_BUDGET_S)
+    except asyncio.TimeoutError:
+        pass
+    finally:
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+    world.advance()
+    clearances.update(loop.time(), names)
+    contacts = clearances.contacts
+    collisions = sum(contact.other in scene.cars for contact in contacts)
+    return SwarmResult(cars[0].formation.name, len(names), seed, bool(verdict), max(c.steps for c in controllers),
+                       loop.time() - started, clearances.closest_cars(), collisions, len(contacts) - collisions,
+                       final_shape_error(scene, cars[0]), sum(c.in_place for c in controllers))
