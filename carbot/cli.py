@@ -23,8 +23,10 @@ def _subcommands():
     from carbot.fakes import hil_cli, pigpiod_cli
     from carbot.perception import cli as perception_cli
     from carbot.sim import cli as sim_cli
+    from carbot.swarm import cli as swarm_cli
 
-    return [daemon_cli, sim_cli, perception_cli, lidar_cli, fake_lidar_cli, calibrate, pigpiod_cli, hil_cli]
+    return [daemon_cli, sim_cli, perception_cli, lidar_cli, fake_lidar_cli, calibrate, pigpiod_cli, hil_cli,
+            swarm_cli]
 
 
 def build_parser() -> argparse.ArgumentParser:

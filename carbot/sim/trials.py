@@ -48,14 +48,21 @@ def run_trials(scenario: Scenario, trials: int, formations: list[str], dynamics:
     """Every cell of formation x dynamics x assignment x kernel, `trials` random starts each."""
     cells = [Cell(*c) for c in itertools.product(formations, dynamics, assignments, kernels)]
     work = [Trial(cell, seed, scenario) for cell in cells for seed in range(trials)]
+    results = parallel_map(run_trial, work, jobs, progress)
+    return [_summarise(cell, [r for r in results if r["cell"] == cell], scenario) for cell in cells]
+
+
+def parallel_map(function, work: list, jobs: int | None = None, progress: bool = False,
+                 chunksize: int = 4) -> list:
+    """function over work on `jobs` processes (default: all cores), in order; progress on stderr."""
     jobs = jobs or os.cpu_count() or 1
     results = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        for done, result in enumerate(pool.map(run_trial, work, chunksize=4), start=1):
+        for done, result in enumerate(pool.map(function, work, chunksize=chunksize), start=1):
             results.append(result)
             if progress and (done % max(1, len(work) // 20) == 0 or done == len(work)):
                 print(f"  {done}/{len(work)} trials", file=sys.stderr, flush=True)
-    return [_summarise(cell, [r for r in results if r["cell"] == cell], scenario) for cell in cells]
+    return results
 
 
 def _summarise(cell: Cell, results: list[dict], scenario: Scenario) -> dict:

@@ -10,7 +10,6 @@ distances between the car bodies, sampled every SAMPLE_S of simulated time.
 from __future__ import annotations
 
 import asyncio
-import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -57,10 +56,13 @@ class SwarmResult:
         return asdict(self)
 
 
-def truly_converged(scene: Scene, loaded: Loaded) -> bool:
+def positions(scene: Scene) -> np.ndarray:
+    return np.array([scene.pose(name)[:2] for name in scene.car_names])
+
+
+def truly_converged(positions: np.ndarray, loaded: Loaded) -> bool:
     """Definition 2.3 on the cars' true positions: each car's true view of all the others."""
     params = loaded.config.params
-    positions = np.array([scene.pose(name)[:2] for name in scene.car_names])
     try:
         views = np.stack([view(np.delete(positions, i, axis=0) - positions[i], params)
                           for i in range(len(positions))])
@@ -69,15 +71,15 @@ def truly_converged(scene: Scene, loaded: Loaded) -> bool:
     return converged(cost_matrix(views, loaded.formation.targets(params).views, params), params.delta)
 
 
-def final_shape_error(scene: Scene, loaded: Loaded) -> float:
-    return shape_error(np.array([scene.pose(name)[:2] for name in scene.car_names]), loaded.formation.positions)
+Trajectories = dict[str, list[tuple[float, float, float, float]]]  # car -> (t, x, y, yaw)
 
 
-def run_swarm(scene: Scene, config: str | Path, max_steps: int, seed: int) -> tuple[SwarmResult, SimWorld]:
+def run_swarm(scene: Scene, config: str | Path, max_steps: int, seed: int) -> tuple[SwarmResult, Trajectories]:
     """Run the swarm on the simulated clock; every car loads `config` for itself."""
     cars = [load_config(config) for _ in scene.car_names]
     world = SimWorld(scene, cars[0].config.vehicle)
-    return virtual_time.run(_swarm(world, cars, max_steps, seed)), world
+    result = virtual_time.run(_swarm(world, cars, max_steps, seed))
+    return result, {name: world.trajectory(name) for name in scene.car_names}
 
 
 async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int) -> SwarmResult:
@@ -95,7 +97,7 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
             return
         if all(c.in_place for c in controllers):
             world.advance()
-            if truly_converged(scene, cars[0]):
+            if truly_converged(positions(scene), cars[0]):
                 verdict.append(True)
                 done.set()
         elif max(c.steps for c in controllers) >= max_steps:
@@ -127,4 +129,4 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
     collisions = sum(contact.other in scene.cars for contact in contacts)
     return SwarmResult(cars[0].formation.name, len(names), seed, bool(verdict), max(c.steps for c in controllers),
                        loop.time() - started, clearances.closest_cars(), collisions, len(contacts) - collisions,
-                       final_shape_error(scene, cars[0]), sum(c.in_place for c in controllers))
+                       shape_error(positions(scene), cars[0].formation.positions), sum(c.in_place for c in controllers))

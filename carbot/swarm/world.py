@@ -20,6 +20,10 @@ DEFAULT_ROOM = "room10x8"
 COLUMN_MARGIN = 0.30  # m kept free around the column at the start, beyond the cars' own clearance
 
 
+def room_for(formation: str) -> str:
+    return ROOMS.get(formation, DEFAULT_ROOM)
+
+
 def swarm_scene(room: str, cars: int, seed: int) -> Scene:
     """The room of scene file `room` (a rectangle) with cars c0..c{N-1} at random poses from `seed`."""
     base = load_scene(room)

@@ -1,0 +1,72 @@
+"""The swarm's Monte Carlo table: formation x ESC reverse mode, random starts, on all cores."""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from carbot.sim.trials import parallel_map
+from carbot.swarm.config import check_cars, write_config
+from carbot.swarm.run import run_swarm
+from carbot.swarm.world import room_for, swarm_scene
+
+
+@dataclass(frozen=True)
+class Trial:
+    formation: str
+    reverse: str
+    seed: int
+    max_steps: int
+
+
+def run_trial(trial: Trial) -> dict:
+    with tempfile.TemporaryDirectory(prefix="carbot-swarm-") as tmp:
+        config = Path(tmp) / "car.yaml"
+        cars = check_cars(write_config(config, trial.formation, trial.reverse), None)
+        result, _ = run_swarm(swarm_scene(room_for(trial.formation), cars, trial.seed), config, trial.max_steps,
+                              trial.seed)
+    return {"formation": trial.formation, "reverse": trial.reverse, **result.to_json()}
+
+
+def run_trials(trials: int, formations: list[str], reverses: list[str], max_steps: int, jobs: int | None = None,
+               progress: bool = False) -> list[dict]:
+    """`trials` seeds (0..trials-1) for every formation and reverse mode; one summary row per cell."""
+    with tempfile.TemporaryDirectory(prefix="carbot-swarm-") as tmp:
+        for formation in formations:  # a bad formation fails here, not in a worker
+            write_config(Path(tmp) / "check.yaml", formation)
+    cells = [(f, r) for f in formations for r in reverses]
+    work = [Trial(f, r, seed, max_steps) for f, r in cells for seed in range(trials)]
+    results = parallel_map(run_trial, work, jobs, progress, chunksize=1)
+    return [_summarise(f, r, [x for x in results if (x["formation"], x["reverse"]) == (f, r)]) for f, r in cells]
+
+
+def _summarise(formation: str, reverse: str, results: list[dict]) -> dict:
+    steps = np.array([r["steps"] for r in results if r["converged"]], dtype=float)
+    return {
+        "formation": formation, "cars": results[0]["cars"], "reverse": reverse, "trials": len(results),
+        "success_rate": sum(r["converged"] for r in results) / len(results),
+        "median_steps": float(np.median(steps)) if steps.size else None,
+        "p95_steps": float(np.percentile(steps, 95)) if steps.size else None,
+        "trials_with_collision": sum(r["collisions"] > 0 for r in results),
+        "worst_min_body_distance": min(r["min_body_distance"] for r in results),
+        "median_sim_time": float(np.median([r["sim_time"] for r in results])),
+    }
+
+
+def format_table(rows: list[dict], max_steps: int) -> str:
+    head = (f"{'formation':<10} {'cars':>4} {'reverse':<10} {'trials':>6} {'success':>8} {'med st':>7} "
+            f"{'p95 st':>7} {'collide':>8} {'min body':>9}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        med = "-" if r["median_steps"] is None else f"{r['median_steps']:.0f}"
+        p95 = "-" if r["p95_steps"] is None else f"{r['p95_steps']:.0f}"
+        lines.append(f"{r['formation']:<10} {r['cars']:>4} {r['reverse']:<10} {r['trials']:>6} "
+                     f"{100 * r['success_rate']:7.1f}% {med:>7} {p95:>7} {r['trials_with_collision']:>8} "
+                     f"{r['worst_min_body_distance']:9.3f}")
+    lines.append(f"(success: every controller in place at once and Definition 2.3 on the true positions, within "
+                 f"{max_steps} steps; collide: trials with car bodies touching; min body: least distance "
+                 f"between two car bodies over all trials, m)")
+    return "\n".join(lines)
