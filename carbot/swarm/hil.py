@@ -47,16 +47,18 @@ def run_hil_swarm(scene: Scene, config: Path, loaded: Loaded, seed: int, timeout
                         [sys.executable, "-m", "carbot.cli", "run", "--config", str(config), "--lidar", car.port,
                          "--pigpio", car.pigpio_address], env=env, stdout=out, stderr=subprocess.STDOUT))
             started = time.monotonic()
-            converged = False
+            converged, ended = False, "timeout"
             while time.monotonic() - started < timeout and all(d.poll() is None for d in daemons):
                 states = [_last_state(log.read_text(errors="replace")) for log in logs]
                 if all(s == "converged" for s in states):
                     truth = np.array([car.pose[:2] for car in cars])
                     if truly_converged(truth, loaded):
-                        converged = True
+                        converged, ended = True, "converged"
                         break
                 time.sleep(POLL_S)
             elapsed = time.monotonic() - started
+            if not converged and any(d.poll() is not None for d in daemons):
+                ended = "a daemon exited"
         finally:
             for daemon in daemons:
                 daemon.terminate()
@@ -72,7 +74,7 @@ def run_hil_swarm(scene: Scene, config: Path, loaded: Loaded, seed: int, timeout
         texts = [log.read_text(errors="replace") for log in logs]
         steps = max((int(n) for text in texts for n in _STEP.findall(text)), default=0)
         in_place = sum(_last_state(text) == "converged" for text in texts)
-        result = SwarmResult(loaded.formation.name, len(names), seed, converged, steps, elapsed,
+        result = SwarmResult(loaded.formation.name, len(names), seed, converged, ended, steps, elapsed,
                              world.min_car_distance(), collisions, len(contacts) - collisions,
                              shape_error(truth, loaded.formation.positions), in_place)
         return result, {car.name: car.trajectory for car in cars}

@@ -29,6 +29,9 @@ SAMPLE_S = 0.05  # s between body-distance samples: 2.5 cm of travel at the defa
 # Simulated seconds a car may use per step before the run is given up (a step, settling and a few
 # scans take ~2 s): cars that hold for good would otherwise never reach max_steps.
 STEP_BUDGET_S = 3.0
+# With no car stepping for this long, the swarm is deadlocked: the world stands still, and so do the
+# scans the cars decide on (but for the lidar's noise), so giving up early changes no verdict.
+STALL_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -37,6 +40,7 @@ class SwarmResult:
     cars: int
     seed: int
     converged: bool            # every controller in place at once, and Definition 2.3 on the truth then
+    ended: str                 # why the run ended: converged, max_steps, stalled (no car stepped), timeout
     steps: int                 # the most steps any car drove
     sim_time: float            # s of simulated (or, with --hil, real) time
     min_body_distance: float   # m, the least distance between two car bodies during the run
@@ -46,7 +50,7 @@ class SwarmResult:
     in_place: int              # cars whose controller was in place at the end
 
     def summary(self) -> str:
-        verdict = "converged" if self.converged else "did not converge"
+        verdict = "converged" if self.converged else f"did not converge ({self.ended})"
         return (f"{self.formation}, {self.cars} cars, seed {self.seed}: {verdict} after {self.steps} steps, "
                 f"{self.sim_time:.1f} s; shape error {self.shape_error:.3f} m; closest bodies "
                 f"{self.min_body_distance:.3f} m; collisions {self.collisions}; {self.in_place}/{self.cars} "
@@ -90,7 +94,7 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
                 for k, (name, loaded) in enumerate(zip(names, cars))]
     controllers = [s.controller for s in services]
     done = asyncio.Event()
-    verdict: list[bool] = []
+    ended: list[str] = []
 
     def check(_changed) -> None:
         if done.is_set():
@@ -98,9 +102,10 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
         if all(c.in_place for c in controllers):
             world.advance()
             if truly_converged(positions(scene), cars[0]):
-                verdict.append(True)
+                ended.append("converged")
                 done.set()
         elif max(c.steps for c in controllers) >= max_steps:
+            ended.append("max_steps")
             done.set()
 
     for c in controllers:
@@ -116,9 +121,7 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
     started = loop.time()
     tasks = [asyncio.ensure_future(s.run(signals=False)) for s in services] + [asyncio.ensure_future(sample())]
     try:
-        await asyncio.wait_for(done.wait(), max_steps * STEP_BUDGET_S)
-    except asyncio.TimeoutError:
-        pass
+        ended.append(await _watch(done, controllers, started, max_steps * STEP_BUDGET_S))
     finally:
         for task in tasks:
             task.cancel()
@@ -127,6 +130,27 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
     clearances.update(loop.time(), names)
     contacts = clearances.contacts
     collisions = sum(contact.other in scene.cars for contact in contacts)
-    return SwarmResult(cars[0].formation.name, len(names), seed, bool(verdict), max(c.steps for c in controllers),
-                       loop.time() - started, clearances.closest_cars(), collisions, len(contacts) - collisions,
-                       shape_error(positions(scene), cars[0].formation.positions), sum(c.in_place for c in controllers))
+    return SwarmResult(cars[0].formation.name, len(names), seed, ended[0] == "converged", ended[0],
+                       max(c.steps for c in controllers), loop.time() - started, clearances.closest_cars(),
+                       collisions, len(contacts) - collisions,
+                       shape_error(positions(scene), cars[0].formation.positions),
+                       sum(c.in_place for c in controllers))
+
+
+async def _watch(done: asyncio.Event, controllers, started: float, limit: float) -> str:
+    """Wait for `done`; end the run as "stalled" when no car has stepped for STALL_S, or at `limit` s."""
+    loop = asyncio.get_running_loop()
+    steps, since = -1, started
+    while not done.is_set():
+        now = loop.time()
+        if sum(c.steps for c in controllers) != steps:
+            steps, since = sum(c.steps for c in controllers), now
+        if now - since > STALL_S:
+            return "stalled"
+        if now - started > limit:
+            return "timeout"
+        try:
+            await asyncio.wait_for(done.wait(), 1.0)
+        except asyncio.TimeoutError:
+            pass
+    return "done"  # check() said why
