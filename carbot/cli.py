@@ -25,10 +25,11 @@ def _subcommands():
     from carbot.monitor import cli as monitor_cli
     from carbot.perception import cli as perception_cli
     from carbot.sim import cli as sim_cli
+    from carbot.swarm import cli as swarm_cli
     from carbot.telemetry import record
 
-    return [daemon_cli, sim_cli, perception_cli, lidar_cli, fake_lidar_cli, calibrate, pigpiod_cli, hil_cli,
-            monitor_cli, record, replay]
+    return [daemon_cli, sim_cli, swarm_cli, perception_cli, lidar_cli, fake_lidar_cli, calibrate, pigpiod_cli,
+            hil_cli, monitor_cli, record, replay]
 
 
 def build_parser() -> argparse.ArgumentParser:
