@@ -33,7 +33,8 @@ import numpy as np
 from carbot.config import load
 from carbot.daemon.config import DaemonConfig, load_config
 from carbot.daemon.dryrun import load_world
-from carbot.daemon.ports import NullTelemetry, ThreadedDrive
+from carbot.daemon.ports import ThreadedDrive
+from carbot.telemetry import NullTelemetry
 from carbot.daemon.service import Service
 from carbot.daemon.sim import SimDrive, SimLidar
 from carbot.drivers.lidar import Lidar

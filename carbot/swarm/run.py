@@ -18,7 +18,7 @@ import numpy as np
 from carbot.daemon import virtual_time
 from carbot.daemon.config import Loaded, load_config
 from carbot.daemon.notify import Notifier
-from carbot.daemon.ports import NullTelemetry
+from carbot.telemetry import NullTelemetry
 from carbot.daemon.service import Service
 from carbot.daemon.sim import SimDrive, SimLidar, SimWorld
 from carbot.fakes.hil import Clearances
