@@ -87,7 +87,7 @@ def run_case(cars: int, seconds: float, case: str) -> dict:
         time.sleep(seconds)
         for p in processes:
             p.terminate()
-        outputs = [p.communicate(timeout=60)[0] for p in processes]
+        outputs = [p.communicate(timeout=180)[0] for p in processes]
         if session is not None:
             session.close()
     timings = [tuple(map(float, m.groups())) for m in (SUMMARY.search(o) for o in outputs) if m]
