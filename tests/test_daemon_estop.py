@@ -7,7 +7,7 @@ import sys
 import time
 
 import pytest
-from zenoh_helpers import free_endpoint, loopback, wait_until
+from zenoh_helpers import Inbox, free_endpoint, loopback, wait_until
 
 from carbot.fakes.hil import HilWorld
 from carbot.telemetry.session import open_session
@@ -36,6 +36,9 @@ def running_car(tmp_path):
         laptop = open_session(loopback(connect=[endpoint],
                                        auth={"user": "laptop", "password": PASSWORD, "dictionary_file": str(peers)}))
         try:
+            # as an operator would: see the car (its link is up) before commanding it
+            inbox = Inbox(laptop)
+            assert wait_until(lambda: "carbot/car1/state" in inbox.keys(), timeout=30)
             yield car, laptop, daemon
         finally:
             laptop.close()
@@ -54,6 +57,7 @@ def test_estop_reaches_the_car_and_the_throttle_is_neutral_within_0_3_s(running_
     laptop.put("carbot/*/cmd/stop", b"")
     assert wait_until(lambda: not _moving(car), timeout=2)
     neutral = next(c.t for c in car.pigpiod.history(ESC) if c.t >= sent and c.width in (0, NEUTRAL))
+    print(f"e-stop to neutral: {neutral - sent:.3f} s")
     assert neutral - sent <= 0.3
     # held: no throttle for a while, then resume drives again
     time.sleep(2.0)
