@@ -65,6 +65,7 @@ def decide(seen: Perception, returns: np.ndarray, targets: Targets, params: Para
 
 def _decide(chosen, cost, rel, seen, returns, targets, params, speed, converged, controller, safety, bicycle,
             reverse) -> Decision:
+    """The decision once the place is chosen (`decide` adds every target's D to it)."""
     # Hysteresis: a car in its place stays there until its cost clearly rises again.
     threshold = params.delta * (controller.resume_factor if converged else 1.0)
     if cost < threshold:
