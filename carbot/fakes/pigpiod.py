@@ -138,11 +138,7 @@ class FakePigpiod:
             # close() alone leaves the socket listening while _accept_loop's thread is blocked in
             # accept() on it (the kernel keeps it for the call): it would take one more connection,
             # and hold the port against accept(). shutdown() ends the listening and that accept().
-            try:
-                listener.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
-            listener.close()
+            _hang_up(listener)
 
     def accept(self) -> None:
         """Listen again (on the same port) after refuse()."""
@@ -154,11 +150,7 @@ class FakePigpiod:
             clients, self._clients = set(self._clients), set()
             self._notify_handles.clear()
         for sock in clients:
-            try:
-                sock.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
-            sock.close()
+            _hang_up(sock)
 
     def crash(self) -> None:
         """pigpiod exits: connections drop, new ones are refused, pulses stop, scripts are gone."""
@@ -406,6 +398,15 @@ class FakePigpiod:
         else:
             script.stop()
         return 0
+
+
+def _hang_up(sock: socket.socket) -> None:
+    """Shut a socket down (waking any thread blocked on it), then close it."""
+    try:
+        sock.shutdown(socket.SHUT_RDWR)
+    except OSError:
+        pass
+    sock.close()
 
 
 def _int32(value: int) -> int:
