@@ -106,17 +106,18 @@ controller:
   resume_factor: 2.0  # converged cars resume once their cost D exceeds resume_factor x delta
   max_step: 0.5  # longest step (m): the paper's cars moved in steps of a few decimetres
   min_step: 0.02  # steps shorter than this (m) are not driven
-  turn_above: 0.5  # a car whose every arc raises D turns to face its place only while D is above this; below, it is as close as it can get and holds
+  give_way_after: [3, 15]  # a car blocked for a random number of plans in this range (min, max) gives way: it steps to where it leaves the nearest car most room
   step_speed: 0.5  # speed (m/s) a step is driven at; its length sets its time
 # limits that outrank the algorithm
 safety:
-  body_clearance: 0.6  # no step may bring this car's centre closer than this (m) to another car's: two 0.45 x 0.30 m bodies cannot touch beyond 0.54 m
-  wall_clearance: 0.35  # closest the car's centre may come to a wall (m)
-  point_clearance: 0.35  # closest the car's centre may come to any lidar return (m): what perception took for no car (a missed car, a person, a box) is no less solid
+  body_gap: 0.12  # closest this car's body may come to another car's (m, outline to outline, the outline perception fits); each may close half the free gap meanwhile
+  wall_gap: 0.1  # closest the car's body may come to a wall (m)
+  point_gap: 0.1  # closest the car's body may come to any lidar return (m): what perception took for no car (a missed car, a person, a box) is no less solid
   column_clearance: 0.55  # closest the car's centre may come to the column's centre (m)
   max_scan_age_s: 0.25  # while moving, no new scan for this long stops the car (lidar lost)
   max_step_s: 2.0  # longest a single step may last
   retry_s: 0.5  # while holding on a fault, how often to try again
+  column_hidden_s: 60.0  # with the column hidden (by another car, say), drive on the walls and the tracked heading for at most this long (s), then hold
 # publishing over Eclipse Zenoh, and commands (docs/telemetry.md)
 telemetry:
   enabled: false  # publish telemetry over zenoh (off: no socket, no zenoh import)

@@ -61,12 +61,12 @@ def test_a_bad_config_names_the_key(tmp_path, text, key):
 
 def test_the_service_refuses_to_start_on_a_bad_config(tmp_path):
     path = tmp_path / "carbot.yaml"
-    path.write_text("safety:\n  body_clearance: -0.6\n")
+    path.write_text("safety:\n  body_gap: -0.6\n")
     for command in (["run", "--config", str(path)], ["config", "check", str(path)]):
         done = subprocess.run([sys.executable, "-m", "carbot.cli", *command], capture_output=True, text=True,
                               timeout=60)
         assert done.returncode == 2
-        assert "safety.body_clearance" in done.stderr and "Traceback" not in done.stderr
+        assert "safety.body_gap" in done.stderr and "Traceback" not in done.stderr
 
 
 def test_config_check_explains_a_good_file():

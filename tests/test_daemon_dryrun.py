@@ -13,6 +13,8 @@ from carbot.telemetry import NullTelemetry
 from carbot.perception import Perception
 from daemon_helpers import SilentNotifier, loaded_with, sim_service
 
+PERCEPTION_SLACK = 0.03  # m: perception places a car to a few cm (docs/perception.md)
+
 
 @pytest.mark.parametrize("reverse", ["disabled", "double_tap"])
 def test_the_car_drives_into_the_free_place(reverse):
@@ -23,7 +25,7 @@ def test_the_car_drives_into_the_free_place(reverse):
     assert result.state == "converged"
     assert result.true_cost < loaded.config.params.delta  # measured on the ground truth, not on belief
     assert result.shape_error < 0.1
-    assert result.closest_centres >= loaded.config.safety.body_clearance
+    assert result.closest_bodies >= loaded.config.safety.body_gap - PERCEPTION_SLACK
 
 
 def test_continuous_mode_gets_there_too():
@@ -105,6 +107,51 @@ def test_lost_heading_holds_without_moving(monkeypatch):
     assert service.controller.state in ("holding", "stopping")
     assert service.controller.steps == 0
     assert np.allclose(world.scene.pose("a"), start)
+
+
+def _hide_the_column_after_a_step(service, world):
+    """A crate set over the column once the car has driven a step (its heading tracked by then)."""
+    def hide() -> None:
+        if service.controller.steps >= 1 and not hide.done:
+            world.scene.add_box(tuple(world.scene.column_centre), (0.7, 0.7))
+            hide.done = True
+    hide.done = False
+    return hide
+
+
+def test_with_the_column_hidden_mid_run_the_car_drives_on_by_the_walls_into_its_place():
+    loaded = loaded_with()
+    service, world, _, _ = sim_service(loaded)
+    hide = _hide_the_column_after_a_step(service, world)
+    blind_steps = []
+
+    def watch() -> bool:
+        hide()
+        cycle = service.controller.last_cycle
+        if hide.done and cycle is not None and cycle.decision is not None and not cycle.seen.column_seen:
+            blind_steps.append(service.controller.steps)
+        return service.controller.state == "converged"
+
+    _run_until(service, watch)
+    assert hide.done and blind_steps, "the column was hidden and the car planned without it"
+    result = measure(loaded, world, "a", "converged", service.controller.steps, 0.0)
+    assert result.true_cost < loaded.config.params.delta
+    assert result.closest_bodies >= loaded.config.safety.body_gap - PERCEPTION_SLACK
+
+
+def test_with_the_column_hidden_longer_than_column_hidden_s_the_car_holds():
+    service, world, _, _ = sim_service(loaded_with(safety={"column_hidden_s": 1.0}))
+    hide = _hide_the_column_after_a_step(service, world)
+    held = []  # (when, steps) of every hold for the column once it was hidden
+
+    def on_state(c) -> None:
+        if hide.done and c.state == "holding" and "no_column" in c.reason:
+            held.append((asyncio.get_running_loop().time(), c.steps))
+
+    service.controller.listeners.append(on_state)
+    _run_until(service, lambda: hide() or (bool(held) and asyncio.get_running_loop().time() > held[0][0] + 5.0))
+    assert held, "the car never held for the hidden column"
+    assert service.controller.steps == held[0][1]  # and it did not move on
 
 
 def test_pigpio_lost_holds_then_recovers():

@@ -138,11 +138,13 @@ def test_the_lidar_unplugged_mid_step_stops_the_car_within_0_3_s_and_it_resumes_
     assert_pulses_within_limits(car)
 
 
-def test_the_column_hidden_mid_run_holds_the_car(world, car, config):
+def test_the_column_hidden_longer_than_column_hidden_s_holds_the_car(world, car, tmp_path):
+    config = tmp_path / "short-memory.yaml"
+    config.write_text(TEST_CONFIG + "safety: {column_hidden_s: 0.5}\n")
     with Carbot(car, config) as carbot:
         wait_mid_step(car, carbot)
-        # A crate set down over the column: the walls are there, the reference column is not, so the
-        # car cannot know its heading.
+        # A crate set down over the column: the walls are there, the reference column is not; the car
+        # goes on by the walls and the heading it tracked for column_hidden_s, then cannot know it.
         world.scene.add_box(tuple(world.scene.column_centre), (0.7, 0.7))
         hidden = time.monotonic()
         held = carbot.wait_for_line(r"state holding \(heading lost: no_column", 5.0, after=hidden)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import random
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,6 +21,7 @@ import numpy as np
 from carbot.angles import wrap
 from carbot.daemon.config import Loaded
 from carbot.daemon.decide import Decision, decide, own_view
+from carbot.daemon.motion import Footprint
 from carbot.daemon.neighbours import NeighbourMemory
 from carbot.daemon.ports import DrivePort, ScanPort
 from carbot.telemetry import NullTelemetry, TelemetrySink
@@ -54,7 +56,8 @@ class Cycle:
 
 class Controller:
     def __init__(self, loaded: Loaded, lidar: ScanPort, drive: DrivePort,
-                 telemetry: TelemetrySink | None = None):
+                 telemetry: TelemetrySink | None = None, seed: int | None = None):
+        """`seed`: of the waits before giving way (None: the system's entropy, as on a car)."""
         self.config = loaded.config
         self.lidar = lidar
         self.drive = drive
@@ -63,6 +66,7 @@ class Controller:
         self._formation = loaded.formation
         self.targets = loaded.formation.targets(self.params)
         self.bicycle = Bicycle(self.config.vehicle)
+        self.footprint = Footprint(self.config.perception.car_length, self.config.perception.car_width)
         self.tracker = HeadingTracker()
         self.memory = NeighbourMemory(car_length=self.config.perception.car_length,
                                       car_width=self.config.perception.car_width)
@@ -77,6 +81,10 @@ class Controller:
         self.listeners: list[Callable[[Controller], None]] = []  # called on every state change
         self.ready = asyncio.Event()  # armed, and the lidar has given a complete scan
         self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
+        self._column_seen_at = -math.inf  # when a scan last showed the column
+        self._random = random.Random(seed)
+        self._blocked = 0  # plans in a row that found no step
+        self._patience = self._random.randint(*self.config.controller.give_way_after)
         self._gist: tuple = ()
         self._health_sent = -float("inf")
         self._previous_cycle_t: float | None = None
@@ -205,7 +213,15 @@ class Controller:
     def _plan(self, scan: Scan) -> Cycle:
         self._set_state("planning")
         raw = perceive(scan.angle, scan.distance, scan.quality, self.config.perception)
-        seen = self.tracker.update(raw, self._turned)
+        seen = raw
+        if raw.ok:
+            self._column_seen_at = _now()
+        elif raw.status == "no_column" and self.tracker.heading is not None and \
+                _now() - self._column_seen_at <= self.config.safety.column_hidden_s:
+            # The column hidden (another car in front of it): the walls and the heading tracked so far.
+            seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception,
+                            heading_hint=wrap(self.tracker.heading + self._turned))
+        seen = self.tracker.update(seen, self._turned)
         self._turned = 0.0
         decision = None
         if seen.ok:
@@ -213,8 +229,10 @@ class Controller:
             global_angle = scan.angle + seen.heading
             returns = np.column_stack([scan.distance * np.cos(global_angle), scan.distance * np.sin(global_angle)])
             decision = decide(seen, returns, self.targets, self.params, self.speed, self.in_place,
-                              self.config.controller, self.config.safety, self.bicycle,
-                              reverse=self.config.drive.throttle.reverse != "disabled")
+                              self.config.controller, self.config.safety, self.footprint, self.bicycle,
+                              reverse=self.config.drive.throttle.reverse != "disabled",
+                              give_way=self._blocked >= self._patience)
+            self._note_blocked(decision.kind == "blocked")
         cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end)
         self.cycles.append((cycle.t, cycle.latency))
         self._publish(cycle)
@@ -226,6 +244,15 @@ class Controller:
                 log.info("%s", line)
             self._gist = gist
         return cycle
+
+    def _note_blocked(self, blocked: bool) -> None:
+        """Count plans blocked in a row; once the car drives again, draw how many it waits next time.
+        A random wait: two cars blocking each other alike do not give way alike."""
+        if blocked:
+            self._blocked += 1
+        else:
+            self._blocked = 0
+            self._patience = self._random.randint(*self.config.controller.give_way_after)
 
     async def _step(self, decision: Decision, heading: float) -> None:
         """Drive the decision's step; stop at once if the lidar goes quiet or an e-stop comes."""
@@ -254,6 +281,7 @@ class Controller:
             raise _Fault(f"pigpio lost: {exc}") from None
         except BaseException:
             self.memory.forget()  # a step cut short: where the car stands is not known
+            self._column_seen_at = -math.inf  # nor which way it faces, without the column
             if not motion.done():
                 await asyncio.shield(self._neutral())
             raise

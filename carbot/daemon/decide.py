@@ -1,37 +1,38 @@
 """One perception in, the step this car drives out: the paper's planner on a car.
 
-The paper's rule (10) picks, among K directions, the move whose predicted
-view is closest to the target's. A car cannot move in any direction, so here
-the candidates are the moves it can make: arcs across its steering lock
-(the paper's angular limit, ±0.35 rad), forward and, where the ESC allows,
-backwards, as long as the speed law (11) allows (its change per step limited
-as in the double integrator (12)) and shorter. The target is chosen as in the
-formation library (`assign`), the others are assumed still, every arc is
-checked for clearance, and the clear arc with the lowest predicted D is
-driven, if it lowers D. If none does while D still falls in some direction
-(the car faces away from its place and cannot reverse), the car turns: the
-clear arc that leaves it facing most nearly that way.
+The target is chosen as in the formation library (`assign`), and the
+paper's own agent is run from here with the others assumed still: its rule
+(10) and speed law (11), step after step until it stops, find the goal, the
+point where this car's view is nearest the target's. A car cannot move in
+any direction, so it then drives towards that goal as a car can: of the arcs
+across its steering lock (the paper's angular limit, ±0.35 rad), forward and,
+where the ESC allows, backwards, the clear one that leaves the shortest way
+left to the goal (a full-lock turn, then straight: `motion.reach`). A car
+facing away from its goal so turns round; the speed law (its change per step
+limited as in the double integrator (12)) sets the length of the straight
+part.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
 from carbot.daemon.config import ControllerConfig, SafetyConfig
-from carbot.daemon.motion import CarStep, arcs, obstruction, path
-from carbot.angles import wrap
+from carbot.daemon.motion import CarStep, Footprint, arcs, obstructions, paths, reach
 from carbot.formation import Params, Targets, assign, plan_step, radial_speed
 from carbot.formation.view import CollisionError, costs_of_configurations, view
 from carbot.perception import Perception
 from carbot.world.bicycle import Bicycle
 
-Kind = Literal["step", "turn", "converged", "blocked"]
+Kind = Literal["step", "give_way", "converged", "blocked"]
 
-REVERSE_PENALTY = 1.02  # reversing must be a little better than going forward to be chosen
+GOAL_ITERATIONS = 30   # the paper's agent converges in 4-13 steps from a random start (README)
+GOAL_PRECISION = 0.005  # m: a step of the paper's agent shorter than this ends the search for the goal
 
 
 @dataclass(frozen=True)
@@ -48,75 +49,108 @@ class Decision:
 
 
 def decide(seen: Perception, returns: np.ndarray, targets: Targets, params: Params, speed: float,
-           converged: bool, controller: ControllerConfig, safety: SafetyConfig, bicycle: Bicycle,
-           reverse: bool) -> Decision:
+           converged: bool, controller: ControllerConfig, safety: SafetyConfig, footprint: Footprint,
+           bicycle: Bicycle, reverse: bool, give_way: bool = False) -> Decision:
     """The step for this perception (which must be ok). `returns`: the scan's points (relative,
     global frame); `speed`: the last step's speed (the double integrator's state); `converged`:
-    whether the car was holding in its place; `reverse`: whether the car may reverse."""
+    whether the car was holding in its place; `footprint`: the cars' outline; `reverse`: whether
+    the car may reverse."""
     rel = np.array([(n.x, n.y) for n in seen.neighbours], dtype=float).reshape(-1, 2)
     try:
         chosen = assign(rel, targets, params)
     except CollisionError:
         return Decision("blocked", None, None, None, 0.0, None, "a car within r_d: no view", rel)
     cost = float(chosen.costs[chosen.target])
-    return dataclasses.replace(_decide(chosen, cost, rel, seen, returns, targets, params, speed, converged,
-                                       controller, safety, bicycle, reverse), costs=chosen.costs)
+    heading = float(seen.heading)
+
+    def clear(steps: list[CarStep]) -> list[str | None]:
+        return obstructions(paths(bicycle, heading, steps), seen, returns, safety, footprint)
+
+    decision = _decide(chosen, cost, rel, seen, targets, params, speed, converged, controller, clear, bicycle,
+                       reverse)
+    if give_way and decision.kind == "blocked":
+        decision = _give_way(decision, seen, controller, clear, footprint, bicycle, reverse)
+    return dataclasses.replace(decision, costs=chosen.costs)
 
 
-def _decide(chosen, cost, rel, seen, returns, targets, params, speed, converged, controller, safety, bicycle,
+def _decide(chosen, cost, rel, seen, targets, params, speed, converged, controller, clear, bicycle,
             reverse) -> Decision:
-    """The decision once the place is chosen (`decide` adds every target's D to it)."""
+    """The decision once the place is chosen (`decide` adds every target's D to it); `clear(steps)`
+    says what each step would come too close to."""
     # Hysteresis: a car in its place stays there until its cost clearly rises again.
     threshold = params.delta * (controller.resume_factor if converged else 1.0)
     if cost < threshold:
         return Decision("converged", chosen.target, cost, cost, 0.0, None, f"D < {threshold:g}", rel)
+    goal = _goal(rel, targets, params)
+    heading = float(seen.heading)
+    # The body centre's circle at full lock (the rear axle's is smaller).
+    radius = math.hypot(bicycle.turning_radius(bicycle.config.max_steering), bicycle.config.rear_axle)
+    now = float(reach(np.array([[0.0, 0.0, heading]]), goal, radius, reverse)[0])
+    if np.hypot(*goal) < controller.min_step:
+        return Decision("blocked", chosen.target, cost, cost, 0.0, None, "no move lowers D: waiting for the others",
+                        rel)
 
+    # The speed law (11) sets the straight part of the way; a detour (turning round) is driven at
+    # the longest step.
     wanted = min(radial_speed(cost, params), speed + params.accel_limit)
-    length = min(wanted * params.step_time, controller.max_step)
+    length = min(max(wanted * params.step_time, now - float(np.hypot(*goal))), controller.max_step, now)
     if length < controller.min_step:
         return Decision("blocked", chosen.target, cost, cost, wanted, None, "the speed law asks for no step", rel)
-    heading = float(seen.heading)
     candidates = arcs(bicycle, heading, length, reverse)
     if len(rel):  # the view is not defined within r_d of a car: such arcs are out anyway
         candidates = [c for c in candidates
                       if np.hypot(rel[:, 0] - c.end.x, rel[:, 1] - c.end.y).min() > params.r_d * 1.01]
     if not candidates:
         return Decision("blocked", chosen.target, cost, cost, 0.0, None, "boxed in by cars", rel)
-    ends = np.array([(c.end.x, c.end.y) for c in candidates])
-    predicted = costs_of_configurations(rel[None] - ends[:, None, :], targets.views[chosen.target], params)
-    predicted = predicted * np.where([c.distance < 0 for c in candidates], REVERSE_PENALTY, 1.0)
-    blocked = "no step lowers D"
-    for k in np.argsort(predicted):
-        if not predicted[k] < cost:
-            break
-        why = obstruction(path(bicycle, heading, candidates[k]), seen, returns, safety)
+    ends = np.array([c.end for c in candidates])
+    left = reach(ends, goal, radius, reverse)
+    blocked = "no step brings it nearer its goal"
+    nearer = [k for k in np.argsort(left) if left[k] < now - controller.min_step / 2]
+    for k, why in zip(nearer, clear([candidates[k] for k in nearer])):
         if why is None:
             step = candidates[k]
-            return Decision("step", chosen.target, cost, float(predicted[k]), wanted * step.length / length,
-                            step, "towards its place", rel)
-        blocked = f"the steps that lower D are blocked by {why}"
-    turn = None
-    if cost > controller.turn_above:
-        turn = _turn(rel, targets, params, seen, returns, safety, bicycle, heading, candidates)
-    if turn is not None:
-        k, direction = turn
-        return Decision("turn", chosen.target, cost, float(predicted[k]), 0.0, candidates[k],
-                        f"{blocked}: turning towards {np.degrees(direction):.0f}°", rel)
+            predicted = costs_of_configurations(rel[None] - ends[k, :2], targets.views[chosen.target], params)
+            return Decision("step", chosen.target, cost, float(predicted[0]), wanted * min(1.0, step.length / length),
+                            step, f"towards its goal {now:.2f} m away", rel)
+        blocked = f"the steps towards its goal are blocked by {why}"
     return Decision("blocked", chosen.target, cost, cost, 0.0, None, blocked, rel)
 
 
-def _turn(rel, targets, params, seen, returns, safety, bicycle, heading, candidates) -> tuple[int, float] | None:
-    """No arc lowers D, yet D falls in some direction (the car faces away from its place): the
-    clear arc that leaves the car facing most nearly that way (its index), and the direction."""
-    free = plan_step(rel, targets, params, "single", sensing_radius=targets.sensing_radius)
-    if free.mode != "move":
-        return None
-    order = sorted(range(len(candidates)),
-                   key=lambda k: (abs(wrap(free.direction - candidates[k].end.yaw)), -candidates[k].length))
-    for k in order:
-        if obstruction(path(bicycle, heading, candidates[k]), seen, returns, safety) is None:
-            return k, free.direction
-    return None
+def _give_way(blocked: Decision, seen: Perception, controller: ControllerConfig, clear, footprint: Footprint,
+              bicycle: Bicycle, reverse: bool) -> Decision:
+    """A car blocked for a while (by another, or in a spot where nothing it can do helps) makes
+    room: the clear step of half the longest that leaves it farthest from the nearest car. The
+    others' view of it changes, and so does theirs of the way."""
+    heading = float(seen.heading)
+    candidates = arcs(bicycle, heading, controller.max_step / 2, reverse)
+    ends = np.array([c.end for c in candidates])
+    if seen.neighbours:
+        cars = np.array([(n.x, n.y, n.yaw) for n in seen.neighbours])
+        room = footprint.gaps(ends, cars).min(axis=1)
+    else:
+        room = np.zeros(len(candidates))
+    order = np.argsort(-room)
+    for k, why in zip(order, clear([candidates[k] for k in order])):
+        if why is None:
+            return dataclasses.replace(blocked, kind="give_way", step=candidates[k],
+                                       reason=f"giving way ({blocked.reason})")
+    return blocked
+
+
+def _goal(rel: np.ndarray, targets: Targets, params: Params) -> np.ndarray:
+    """Where the paper's agent would go with the others still: its rule (10) and speed law (11)
+    followed from here until it stops (a point agent moves in any direction; the car then drives
+    there as it can). Relative, global frame (m)."""
+    goal = np.zeros(2)
+    for _ in range(GOAL_ITERATIONS):
+        try:
+            plan = plan_step(rel - goal, targets, params, "single", sensing_radius=targets.sensing_radius)
+        except CollisionError:
+            break
+        if plan.mode != "move" or plan.speed * plan.step_time < GOAL_PRECISION:
+            break
+        goal = goal + plan.displacement
+    return goal
 
 
 def own_view(decision: Decision, params: Params) -> np.ndarray | None:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from carbot.daemon.config import SCENES_DIR, Loaded, resolve
+from carbot.daemon.motion import Footprint
 from carbot.daemon.controller import Controller
 from carbot.telemetry import TelemetrySink
 from carbot.daemon.service import Service
@@ -34,14 +35,14 @@ class DryRunResult:
     sim_time: float
     true_cost: float            # D of this car's true view to the nearest target
     shape_error: float          # m, all the scene's cars against the formation
-    closest_centres: float      # m, the least distance from this car's centre to another's during the run
+    closest_bodies: float       # m, the least gap between this car's body and another's during the run
     latency_ms: float           # median, scan complete -> decision made
     period_ms: float            # median time between two control cycles
 
     def summary(self) -> str:
         return (f"{self.state} after {self.steps} steps, {self.sim_time:.1f} s; true D {self.true_cost:.3f}, "
                 f"shape error {self.shape_error:.3f} m, closest approach to another car "
-                f"{self.closest_centres:.2f} m (centre to centre); control cycle: latency median "
+                f"{self.closest_bodies:.2f} m (body to body); control cycle: latency median "
                 f"{self.latency_ms:.2f} ms, period median {self.period_ms:.1f} ms")
 
 
@@ -61,7 +62,7 @@ def sim_service(loaded: Loaded, world: SimWorld, car: str, telemetry: TelemetryS
     """The service with the simulated lidar and drive of `car` in `world`."""
     cfg = loaded.config
     return Service(loaded, SimLidar(world, car, cfg.lidar, cfg.dry_run.seed), SimDrive(world, car, cfg.drive),
-                   telemetry, notifier)
+                   telemetry, notifier, seed=cfg.dry_run.seed)
 
 
 async def dry_run(service: Service, world: SimWorld, car: str, max_steps: int, keep_running: bool,
@@ -97,9 +98,10 @@ def measure(loaded: Loaded, world: SimWorld, car: str, state: str, steps: int, s
     targets = loaded.formation.targets(params)
     true_cost = float(cost_matrix(view(others, params), targets.views, params)[0].min())
     error = shape_error(np.array(list(positions.values())), loaded.formation.positions)
-    track = np.array([(x, y) for _, x, y, _ in world.trajectory(car)] or [positions[car]])
-    still = np.array([positions[name] for name in scene.car_names if name != car])
-    closest = float(np.hypot(track[:, None, 0] - still[None, :, 0], track[:, None, 1] - still[None, :, 1]).min())
+    track = np.array([pose for _, *pose in world.trajectory(car)] or [scene.pose(car)])
+    still = np.array([scene.pose(name) for name in scene.car_names if name != car])
+    body = scene.cars[car]  # the scene's cars are alike (DESIGN.md 1)
+    closest = float(Footprint(body.length, body.width).gaps(track, still).min())
     return DryRunResult(state, steps, sim_time, true_cost, error, closest, math.nan, math.nan)
 
 

@@ -2,12 +2,13 @@
 
 A car cannot move sideways: a step is an arc, the steering angle held for a
 distance (negative: reversing). Clearance is checked along the arc in the
-car's relative global frame (the car at the origin). Another car r metres away may itself step up to half of
-its free distance (r - body_clearance)/2 meanwhile, so this car's path must
-keep body_clearance plus that much from it: two cars stepping at once then
-stay apart (the formation library's safe-step rule, applied to car bodies),
-and moving away from a car is always allowed. Walls and the column keep
-their own clearances.
+car's relative global frame (the car at the origin), body outline to body
+outline: two cars side by side may pass closer than nose to nose. Another car
+with a free gap g to this one may itself close half of (g - body_gap)
+meanwhile, so this car's path must keep body_gap plus that much from it: two
+cars stepping at once then stay apart (the formation library's safe-step
+rule, applied to car bodies), and moving away from a car is always allowed.
+Every lidar return, the walls and the column keep their own clearances.
 """
 
 from __future__ import annotations
@@ -17,12 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from carbot.angles import TWO_PI
 from carbot.daemon.config import SafetyConfig
 from carbot.perception import Perception
 from carbot.world.bicycle import Bicycle
 from carbot.world.geometry import Pose
 
-_PATH_SAMPLES = 8  # points along an arc at which clearance is checked, its end included
+_PATH_SAMPLES = 8  # poses along an arc at which clearance is checked, its end included
+REVERSE_PENALTY = 1.2  # reversing (a double tap, and back) counts this much longer than driving forward
+_CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
 
 _WALL_NORMALS = {"north": (0.0, 1.0), "south": (0.0, -1.0), "east": (1.0, 0.0), "west": (-1.0, 0.0)}
 
@@ -49,40 +53,131 @@ def arcs(bicycle: Bicycle, heading: float, length: float, reverse: bool, steerin
     fractions of `length`, forward and (if allowed) backwards."""
     limit = bicycle.config.max_steering
     start = Pose(0.0, 0.0, heading)
-    distances = [f * length for f in fractions] + ([-f * length for f in fractions] if reverse else [])
-    return [CarStep(float(a), d, bicycle.advance(start, float(a), d))
-            for a in np.linspace(-limit, limit, steerings) for d in distances]
+    distances = np.array([f * length for f in fractions] + ([-f * length for f in fractions] if reverse else []))
+    steps = []
+    for a in np.linspace(-limit, limit, steerings):
+        ends = bicycle.along(start, float(a), distances)
+        steps += [CarStep(float(a), float(d), Pose(*map(float, end))) for d, end in zip(distances, ends)]
+    return steps
 
 
-def path(bicycle: Bicycle, heading: float, step: CarStep) -> np.ndarray:
-    """Points of the body's centre along the step (relative to where it starts), its end last."""
+def reach(poses: np.ndarray, goal: np.ndarray, radius: float, reverse: bool) -> np.ndarray:
+    """How far (m) a car at each pose (x, y, yaw) must drive to pass over `goal` (x, y): a full-lock
+    turn towards it, then straight on (Dubins' CS path; a goal inside the turning circle on its
+    side is reached around the other one, which overestimates a little); backwards too if
+    `reverse`, counted REVERSE_PENALTY longer."""
+    dx, dy = goal[0] - poses[:, 0], goal[1] - poses[:, 1]
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    ahead, left = c * dx + s * dy, c * dy - s * dx  # the goal in each car's own frame
+    forward = np.minimum(_turn_then_straight(ahead, left, radius), _turn_then_straight(ahead, -left, radius))
+    if not reverse:
+        return forward
+    backward = np.minimum(_turn_then_straight(-ahead, left, radius), _turn_then_straight(-ahead, -left, radius))
+    return np.minimum(forward, REVERSE_PENALTY * backward)
+
+
+def _turn_then_straight(ahead: np.ndarray, left: np.ndarray, radius: float) -> np.ndarray:
+    """Length of a left turn at `radius` until facing the point (ahead, left), then straight to it;
+    inf for a point inside the turning circle."""
+    u, v = ahead, left - radius                      # from the circle's centre
+    d = np.hypot(u, v)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tangent = np.arctan2(v, u) - np.arccos(np.clip(radius / d, -1.0, 1.0))  # where the car leaves the circle
+    arc = np.mod(tangent + np.pi / 2, TWO_PI)       # from the start, at -90° round the centre
+    arc = np.where(arc > TWO_PI - 1e-9, 0.0, arc)
+    return np.where(d >= radius, radius * arc + np.sqrt(np.maximum(d * d - radius * radius, 0.0)), np.inf)
+
+
+def paths(bicycle: Bicycle, heading: float, steps: list[CarStep]) -> np.ndarray:
+    """Poses (x, y, yaw) of the body along each step relative to where it starts (steps x poses x 3):
+    that first, the end last."""
     start = Pose(0.0, 0.0, heading)
-    ends = [bicycle.advance(start, step.steering, step.distance * f)
-            for f in np.linspace(1.0 / _PATH_SAMPLES, 1.0, _PATH_SAMPLES)]
-    return np.array([(p.x, p.y) for p in ends])
+    fractions = np.linspace(0.0, 1.0, _PATH_SAMPLES + 1)
+    return np.array([bicycle.along(start, step.steering, fractions * step.distance) for step in steps]).reshape(
+        len(steps), _PATH_SAMPLES + 1, 3)
 
 
-def obstruction(points: np.ndarray, seen: Perception, returns: np.ndarray, safety: SafetyConfig) -> str | None:
-    """What a step along `points` would come too close to, or None. `returns`: the scan's
-    points (N x 2, relative, global frame)."""
-    if seen.neighbours:
-        cars = np.array([(n.x, n.y) for n in seen.neighbours])
-        now = np.hypot(cars[:, 0], cars[:, 1])
-        # A car already too close (a bad start, a pushed car): at least do not get closer.
-        needed = np.minimum(now, safety.body_clearance + (now - safety.body_clearance) / 2)
-        gaps = np.hypot(points[:, None, 0] - cars[None, :, 0], points[:, None, 1] - cars[None, :, 1])
-        worst = int(np.argmin(gaps.min(axis=0) - needed))
-        if gaps[:, worst].min() < needed[worst]:
-            return f"a car {now[worst]:.1f} m away"
+@dataclass(frozen=True)
+class Footprint:
+    """A car's outline (m): this car's and, as perception fits them, the others'."""
+
+    length: float
+    width: float
+
+    def corners(self, poses: np.ndarray) -> np.ndarray:
+        """The outline's corners at each pose (x, y, yaw): poses x 4 x 2."""
+        c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+        u, v = _CORNERS[:, 0] * self.length, _CORNERS[:, 1] * self.width
+        return np.stack([poses[:, :1] + c * u - s * v, poses[:, 1:2] + s * u + c * v], axis=-1)
+
+    def distance(self, points: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """Signed distance (m) from each point (..., 2) to the outline at each pose: poses x ...;
+        negative inside."""
+        shape = (len(poses),) + (1,) * (points.ndim - 1)
+        dx = points[None, ..., 0] - poses[:, 0].reshape(shape)
+        dy = points[None, ..., 1] - poses[:, 1].reshape(shape)
+        c, s = np.cos(poses[:, 2]).reshape(shape), np.sin(poses[:, 2]).reshape(shape)
+        qu = np.abs(c * dx + s * dy) - self.length / 2
+        qv = np.abs(c * dy - s * dx) - self.width / 2
+        return np.hypot(np.maximum(qu, 0.0), np.maximum(qv, 0.0)) + np.minimum(np.maximum(qu, qv), 0.0)
+
+    def gaps(self, poses: np.ndarray, others: np.ndarray) -> np.ndarray:
+        """Gap (m) between this outline at each pose and each other car (x, y, yaw): poses x others;
+        negative where they overlap. Between two convex outlines apart the gap is a corner's; they
+        overlap unless one of their four side directions separates them."""
+        mine = self.corners(poses)      # P x 4 x 2
+        theirs = self.corners(others)   # O x 4 x 2
+        gap = np.minimum(self.distance(mine, others).min(axis=-1).T,   # P x O
+                         self.distance(theirs, poses).min(axis=-1))
+        yaws = np.concatenate([np.broadcast_to(poses[:, None, 2], gap.shape)[..., None] + [0, np.pi / 2],
+                               np.broadcast_to(others[None, :, 2], gap.shape)[..., None] + [0, np.pi / 2]], axis=-1)
+        axes = np.stack([np.cos(yaws), np.sin(yaws)], axis=-1)              # P x O x 4 x 2
+        a = np.einsum("pkd,poad->poak", mine, axes)                          # P x O x 4 axes x 4 corners
+        b = np.einsum("okd,poad->poak", theirs, axes)
+        apart = (a.max(-1) < b.min(-1)) | (b.max(-1) < a.min(-1))
+        return np.where(apart.any(axis=-1), gap, -np.abs(gap))
+
+
+def obstructions(paths: np.ndarray, seen: Perception, returns: np.ndarray, safety: SafetyConfig,
+                 footprint: Footprint) -> list[str | None]:
+    """What each step along `paths` (`paths`: steps x poses x (x, y, yaw), relative to where the car
+    stands, global frame) would come too close to, or None. `returns`: the scan's points (N x 2,
+    relative, global frame). Whatever is already too close (a bad start, a pushed car) only must
+    not come closer."""
+    count, samples = paths.shape[:2]
+    poses = paths.reshape(-1, 3)
+    here = poses[:1]
+    why: list[str | None] = [None] * count
+
+    def blame(blocked: np.ndarray, reason) -> None:
+        for k in np.flatnonzero(blocked):
+            if why[k] is None:
+                why[k] = reason(k) if callable(reason) else reason
+
+    # Only what the body could come near on these paths matters.
+    half_diagonal = math.hypot(footprint.length, footprint.width) / 2
+    reach_of_body = np.hypot(poses[:, 0], poses[:, 1]).max() + half_diagonal
+    cars = np.array([(n.x, n.y, n.yaw) for n in seen.neighbours]).reshape(-1, 3)
+    cars = cars[np.hypot(cars[:, 0], cars[:, 1]) < reach_of_body + half_diagonal + safety.body_gap]
+    if len(cars):
+        now = footprint.gaps(here, cars)[0]
+        needed = np.minimum(now, safety.body_gap + (now - safety.body_gap) / 2)
+        short = footprint.gaps(poses, cars).reshape(count, samples, -1).min(axis=1) - needed  # steps x cars
+        worst = np.argmin(short, axis=1)
+        blame(short.min(axis=1) < 0, lambda k: f"a car {np.hypot(*cars[worst[k], :2]):.1f} m away")
+    returns = returns[np.hypot(returns[:, 0], returns[:, 1]) < reach_of_body + safety.point_gap]
     if len(returns):
-        gaps = np.hypot(points[:, None, 0] - returns[None, :, 0], points[:, None, 1] - returns[None, :, 1])
-        if gaps.min() < safety.point_clearance:
-            return "something the lidar sees"
+        # Returns within this car's own outline are its own (cables, the mount): left out.
+        now = footprint.distance(returns, here)[0]
+        outside = now > 0
+        needed = np.minimum(now[outside], safety.point_gap)
+        near = footprint.distance(returns[outside], poses).reshape(count, samples, -1).min(axis=1)
+        blame((near < needed).any(axis=1), "something the lidar sees")
+    corners = footprint.corners(poses)
     for wall in seen.walls:
-        normal = np.array(_WALL_NORMALS[wall.side])
-        if (points @ normal).max() > wall.distance - safety.wall_clearance:
-            return f"the {wall.side} wall"
+        toward = (corners @ np.array(_WALL_NORMALS[wall.side])).max(axis=1).reshape(count, samples)
+        blame(toward.max(axis=1) > max(wall.distance - safety.wall_gap, toward[0, 0]), f"the {wall.side} wall")
     if seen.column is not None:
-        if np.hypot(points[:, 0] - seen.column[0], points[:, 1] - seen.column[1]).min() < safety.column_clearance:
-            return "the column"
-    return None
+        away = np.hypot(poses[:, 0] - seen.column[0], poses[:, 1] - seen.column[1]).reshape(count, samples)
+        blame(away.min(axis=1) < min(safety.column_clearance, away[0, 0]), "the column")
+    return why

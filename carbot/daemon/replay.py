@@ -71,6 +71,7 @@ def same_perception(a: dict, b: dict, tolerance: float = 1e-3) -> bool:
 def run(args: argparse.Namespace) -> int:
     from carbot.daemon.config import load_config
     from carbot.daemon.decide import decide
+    from carbot.daemon.motion import Footprint
     from carbot.perception import perceive
     from carbot.telemetry.messages import perception_message
     from carbot.world.bicycle import Bicycle
@@ -79,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = loaded.config
     targets = loaded.formation.targets(cfg.params)
     bicycle = Bicycle(cfg.vehicle)
+    footprint = Footprint(cfg.perception.car_length, cfg.perception.car_width)
     reverse = cfg.drive.throttle.reverse != "disabled"
     cars = read_recording(args.recording)
     if args.car:
@@ -98,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
                 theta = angle + seen.heading
                 returns = np.column_stack([distance * np.cos(theta), distance * np.sin(theta)])
                 plan = decide(seen, returns, targets, cfg.params, 0.0, False, cfg.controller, cfg.safety,
-                              bicycle, reverse)
+                              footprint, bicycle, reverse)
             _show(args.json, car, scan["seq"], seen, plan, match)
     print(f"carbot replay: {total} scans, {same} perceived as in the live run", flush=True)
     return 0

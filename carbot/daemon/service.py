@@ -22,13 +22,14 @@ log = logging.getLogger("carbot.daemon")
 
 
 class Service:
-    def __init__(self, loaded: Loaded, lidar: ScanPort, drive: DrivePort, telemetry: TelemetrySink, notifier):
+    def __init__(self, loaded: Loaded, lidar: ScanPort, drive: DrivePort, telemetry: TelemetrySink, notifier,
+                 seed: int | None = None):
         self.loaded = loaded
         self.lidar = lidar
         self.drive = drive
         self.telemetry = telemetry
         self.notifier = notifier
-        self.controller = Controller(loaded, lidar, drive, telemetry)
+        self.controller = Controller(loaded, lidar, drive, telemetry, seed)
         self._loop: asyncio.AbstractEventLoop | None = None
         self.stopped_by: str | None = None  # "done" (the until condition), or the signal's name
 

@@ -31,13 +31,15 @@ from carbot.perception.walls import Room
 _AXES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # room frame directions k = 0..3
 MAX_TOLERANCE = 0.12  # m: the square searched is never grown by more, so walls behind stay out
 MIN_COVERAGE = 0.4    # the least share of the column's silhouette (in angle) its returns must span
+HINT_TOLERANCE = 0.35  # rad: the most a known heading may be off the nearest of the walls' four
 
 
 @dataclass(frozen=True, eq=False)
 class Column:
-    north: int             # the room frame direction (0..3) that is north
-    centre: np.ndarray     # room frame (m)
-    members: np.ndarray    # indices of its returns
+    north: int                 # the room frame direction (0..3) that is north
+    centre: np.ndarray | None  # room frame (m); None when neither seen nor placed by the north and east walls
+    members: np.ndarray        # indices of its returns
+    seen: bool = True          # False: north from a known heading (`column_from_heading`), the column not seen
 
 
 def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column | str:
@@ -46,11 +48,9 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
     half = config.column_size / 2
     found = []
     for north in range(4):
-        east = (north - 1) % 4
-        if not (np.isfinite(room.offsets[north]) and np.isfinite(room.offsets[east])):
+        centre = _predicted(room, north, config)
+        if centre is None:
             continue
-        centre = ((room.offsets[north] - config.column_from_north) * _AXES[north]
-                  + (room.offsets[east] - config.column_from_east) * _AXES[east])
         sigma = float(config.noise(np.hypot(*centre)))
         tolerance = min(2 * sigma, MAX_TOLERANCE) + 0.02
         off = np.abs(uv - centre) <= half + tolerance
@@ -65,6 +65,34 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
     if len(found) > 1:
         return "walls_ambiguous"
     return found[0]
+
+
+def column_from_heading(segs: Segments, room: Room, heading: float, config: PerceptionConfig) -> Column | str:
+    """North without the column, for a car whose heading is known from the last scans: the walls fix
+    the heading up to a quarter turn and `heading` picks the quarter ('no_column' if it lies too far
+    from all four). The column is placed where the walls put it, its returns (if any) kept out of
+    the cars."""
+    quarters = (np.pi / 2 - heading - room.orientation) / (np.pi / 2)
+    north = round(quarters)
+    if abs(quarters - north) * np.pi / 2 > HINT_TOLERANCE:
+        return "no_column"
+    north %= 4
+    centre = _predicted(room, north, config)
+    if centre is None:
+        return Column(north, None, np.empty(0, dtype=int), seen=False)
+    half = config.column_size / 2 + MAX_TOLERANCE
+    inside = np.all(np.abs(room.to_room(segs.xy) - centre) <= half, axis=1)
+    return Column(north, centre, np.flatnonzero(inside), seen=False)
+
+
+def _predicted(room: Room, north: int, config: PerceptionConfig) -> np.ndarray | None:
+    """Where the column stands (room frame) if room direction `north` is north; None without the north
+    and east walls."""
+    east = (north - 1) % 4
+    if not (np.isfinite(room.offsets[north]) and np.isfinite(room.offsets[east])):
+        return None
+    return ((room.offsets[north] - config.column_from_north) * _AXES[north]
+            + (room.offsets[east] - config.column_from_east) * _AXES[east])
 
 
 def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarray, centre: np.ndarray,

@@ -3,6 +3,10 @@
 prepare (valid returns, sorted) -> segment -> walls (room orientation) ->
 column (which wall is north) -> heading -> cars (outline fits) -> global frame.
 Every failure on the way is a status, never an exception.
+
+Given a heading hint (the heading tracked over the last scans), a scan whose
+column is hidden still gives an answer: the walls fix the heading up to a
+quarter turn, the hint picks the quarter (`column_seen` is then False).
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import numpy as np
 
 from carbot.angles import wrap
 from carbot.perception.cars import find_cars
-from carbot.perception.column import find_column
+from carbot.perception.column import column_from_heading, find_column
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.result import Neighbour, Perception, Wall, failed
 from carbot.perception.scan import prepare
@@ -24,8 +28,11 @@ _DEFAULT = PerceptionConfig()
 _SIDES = ("north", "west", "south", "east")  # counter-clockwise from north
 
 
-def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -> Perception:
-    """Perceive one scan given in the body frame: angle (rad, CCW), distance (m), quality (0 = no return)."""
+def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
+             heading_hint: float | None = None) -> Perception:
+    """Perceive one scan given in the body frame: angle (rad, CCW), distance (m), quality (0 = no return);
+    `heading_hint` (rad, global frame): the heading known from the last scans, used only if the
+    column is not seen."""
     config = config or _DEFAULT
     points = prepare(angle, distance, quality, config)
     if isinstance(points, str):
@@ -36,6 +43,8 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
     if room is None:
         return failed("no_walls", n)
     column = find_column(segs, room, config)
+    if column == "no_column" and heading_hint is not None:
+        column = column_from_heading(segs, room, heading_hint, config)
     if isinstance(column, str):
         return failed(column, n)
 
@@ -43,7 +52,8 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
     north = room.orientation + column.north * np.pi / 2
     heading = wrap(np.pi / 2 - north)
     # Body frame -> global frame is a rotation by the heading; room frame -> global by heading + orientation.
-    cx, cy = _rotation(heading + room.orientation) @ column.centre
+    centre = None if column.centre is None else tuple(float(c) for c in
+                                                       _rotation(heading + room.orientation) @ column.centre)
 
     pieces, candidates = _car_candidates(segs, room, column, config)
     cars = find_cars(pieces, candidates, config)
@@ -58,7 +68,7 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None) -
             neighbours.append(Neighbour(x, y, distance, math.atan2(y, x), float(yaw), car.points))
     walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), int(count))
                   for k, count in enumerate(np.bincount(room.wall, minlength=4)) if np.isfinite(room.offsets[k]))
-    return Perception("ok", float(heading), (float(cx), float(cy)), tuple(neighbours), walls, n)
+    return Perception("ok", float(heading), centre, tuple(neighbours), walls, n, column_seen=column.seen)
 
 
 def _car_candidates(segs, room, column, config: PerceptionConfig):

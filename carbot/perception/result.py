@@ -48,6 +48,7 @@ class Perception:
     walls: tuple[Wall, ...] = ()
     points: int = 0                             # valid returns used
     reason: str = field(default="", compare=False)
+    column_seen: bool = True                    # False: heading from the walls and a hint (`perceive`)
 
     @property
     def ok(self) -> bool:

@@ -90,7 +90,8 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
     scene, loop = world.scene, asyncio.get_running_loop()
     names = scene.car_names
     services = [Service(loaded, SimLidar(world, name, loaded.config.lidar, seed=seed * 1000 + k),
-                        SimDrive(world, name, loaded.config.drive), NullTelemetry(), Notifier(None))
+                        SimDrive(world, name, loaded.config.drive), NullTelemetry(), Notifier(None),
+                        seed=seed * 1000 + k)
                 for k, (name, loaded) in enumerate(zip(names, cars))]
     controllers = [s.controller for s in services]
     done = asyncio.Event()

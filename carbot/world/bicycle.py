@@ -74,16 +74,22 @@ class Bicycle:
 
     def advance(self, pose: Pose, steering: float, distance: float) -> Pose:
         """The body's pose after its rear axle has travelled `distance` (m) along its arc."""
+        x, y, yaw = self.along(pose, steering, np.array([float(distance)]))[0]
+        return Pose(float(x), float(y), float(yaw))
+
+    def along(self, pose: Pose, steering: float, distances: np.ndarray) -> np.ndarray:
+        """The body's poses (x, y, yaw; N x 3) after its rear axle has travelled each of `distances`
+        (m) along one arc."""
         cfg = self.config
-        turn = distance * math.tan(self.clamp(steering)) / cfg.wheelbase
+        distances = np.asarray(distances, dtype=float)
+        turn = distances * (math.tan(self.clamp(steering)) / cfg.wheelbase)
         # Rear-axle displacement in its own frame: (R sin a, R (1 - cos a)), written
         # with sinc so that it stays exact and finite as the turn goes to zero.
-        forward = distance * np.sinc(turn / math.pi)
-        left = distance * (turn / 2) * np.sinc(turn / (2 * math.pi)) ** 2
+        forward = distances * np.sinc(turn / math.pi)
+        left = distances * (turn / 2) * np.sinc(turn / (2 * math.pi)) ** 2
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        rear_x, rear_y = pose.x - cfg.rear_axle * c, pose.y - cfg.rear_axle * s
-        rear_x += forward * c - left * s
-        rear_y += forward * s + left * c
+        rear_x = pose.x - cfg.rear_axle * c + forward * c - left * s
+        rear_y = pose.y - cfg.rear_axle * s + forward * s + left * c
         yaw = pose.yaw + turn
-        return Pose(float(rear_x + cfg.rear_axle * math.cos(yaw)), float(rear_y + cfg.rear_axle * math.sin(yaw)),
-                    wrap(yaw))
+        return np.column_stack([rear_x + cfg.rear_axle * np.cos(yaw), rear_y + cfg.rear_axle * np.sin(yaw),
+                                wrap(yaw)])
