@@ -48,6 +48,7 @@ MAX_SHORT = 0.5        # of a sample step: the most a car may fall short of its 
 CLOSE_RANGE = 4.5      # m: within it a car needs CLOSE_MIN_POINTS returns (measured: no half-visible car lost)
 CLOSE_MIN_POINTS = 4
 MIN_COVERAGE = 0.45    # the least share of a car's silhouette (in angle) its returns must cover
+LONG_FACE_NOISE = 0.75  # sigmas of distance noise allowed along a straight face beyond a car's length
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,7 +87,8 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     centres = np.einsum("ck,ckd->cd", weights, body)
 
     car = ((residual[rows, best] <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
-           & (coverage[rows, best] >= MIN_COVERAGE) & _seen_past(segs, candidates, sigma))
+           & (coverage[rows, best] >= MIN_COVERAGE) & _seen_past(segs, candidates, sigma)
+           & ~_one_long_face(xy, first, sizes, sigma, residual[rows, best], config.car_length))
     yaws = wrap(_YAW[best] + shift * YAW_STEP)
     # Nearby, three returns are too few to tell a car from clutter; a car at least half visible shows more.
     car &= (sizes >= CLOSE_MIN_POINTS) | (np.hypot(*centres.T) > CLOSE_RANGE)
@@ -192,6 +194,29 @@ def _free(segs: Segments, outside: np.ndarray, centre, size: np.ndarray, sigma: 
             far = np.minimum(far, np.fmax(t1, t2))
     crosses = (near <= far) & (far > 0)
     return crosses & (distance > near + OUTLIER * sigma[:, None])
+
+
+def _one_long_face(xy, first, sizes, sigma, residual, length: float) -> np.ndarray:
+    """Whether each segment is one straight face longer than a car's longest side.
+
+    A car's returns longer than its long side must turn its corner: an L. When
+    a straight line explains them as well as the fitted outline does, they are
+    one face (a box's, seen whole or with an end hidden), and no car has a face
+    that long; the distance noise, part of which falls along the line, is
+    allowed for. A fit of an L to a straight face is how most boxes seen whole
+    passed for a car (measured: docs/perception.md).
+    """
+    # The line through each segment's returns (total least squares: the 2 x 2 scatter's eigenvectors).
+    mean = np.add.reduceat(xy, first) / sizes[:, None]
+    d = xy - np.repeat(mean, sizes, axis=0)
+    sxx, syy = np.add.reduceat(d * d, first).T
+    sxy = np.add.reduceat(d[:, 0] * d[:, 1], first)
+    across = (sxx + syy) / 2 - np.sqrt(((sxx - syy) / 2) ** 2 + sxy ** 2)  # the smaller eigenvalue
+    line_residual = across / (sigma ** 2 * sizes)
+    direction = np.repeat(np.arctan2(2 * sxy, sxx - syy) / 2, sizes)
+    along = d[:, 0] * np.cos(direction) + d[:, 1] * np.sin(direction)
+    extent = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
+    return (extent > length + LONG_FACE_NOISE * sigma) & (line_residual <= residual)
 
 
 def _seen_past(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> np.ndarray:
