@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 TWO_PI = 2.0 * np.pi
@@ -9,6 +11,9 @@ TWO_PI = 2.0 * np.pi
 
 def wrap(angle):
     """Wrap angles to [-pi, pi); a float for a float, an array for an array."""
+    if isinstance(angle, float):  # a single angle: Python's % is numpy's remainder (floored), at a fraction of its cost
+        wrapped = (angle + math.pi) % TWO_PI - math.pi
+        return wrapped - TWO_PI if wrapped >= math.pi else wrapped
     wrapped = np.remainder(np.asarray(angle, dtype=float) + np.pi, TWO_PI) - np.pi
     # remainder of a tiny negative number rounds up to exactly 2*pi; fold it back.
     wrapped = np.where(wrapped >= np.pi, wrapped - TWO_PI, wrapped)

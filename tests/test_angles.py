@@ -30,3 +30,8 @@ def test_tiny_negative_angles_do_not_wrap_to_plus_pi(a):
 def test_arrays_wrap_elementwise():
     out = wrap(np.array([0.0, math.pi, -math.pi, 3 * math.pi, 7.0]))
     assert np.allclose(out, [0.0, -math.pi, -math.pi, -math.pi, 7.0 - 2 * math.pi])
+
+
+@given(angles)
+def test_a_float_wraps_exactly_as_an_array_of_it(a):
+    assert wrap(a) == wrap(np.array([a]))[0]

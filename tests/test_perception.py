@@ -176,3 +176,19 @@ def test_a_car_a_few_decimetres_before_a_far_wall_is_found(seed, car):
     assert result.ok
     assert min(math.hypot(n.x - truth.neighbours[car][0], n.y - truth.neighbours[car][1])
                for n in result.neighbours) <= MATCH_DISTANCE
+
+
+def test_a_straight_face_a_little_longer_than_a_car_seen_whole_is_no_car():
+    # A box's 0.58 m face head-on at 3 m: its noisy returns fit a car's L (0.45 m side and a bit of the
+    # 0.30 m one) as well as a line, and no car has a face that long.
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [1.0, 2.0, 0.4]}],
+                             "boxes": [{"centre": [4.5, 2.3], "size": [0.8, 0.58], "yaw": 0.0}]})
+    results = [perceive(*scan_of(scene, seed=seed)) for seed in range(10)]
+    assert sum(result.ok for result in results) >= 8  # the column seen
+    assert all(result.neighbours == () for result in results)
+
+
+@given(st.floats(min_value=0.0, max_value=20.0))
+def test_the_noise_of_one_distance_is_the_noise_model_s(distance):
+    config = PerceptionConfig()
+    assert config.noise_at(distance) == float(config.noise(np.array([distance]))[0])

@@ -82,9 +82,9 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
                     -0.5, 0.5)
     c, s = _COS[around], _SIN[around]
     u, v = centre[0][rows[:, None], around], centre[1][rows[:, None], around]
-    body = np.stack([c * u - s * v, s * u + c * v], axis=-1)  # candidates x 3 yaws x 2
-    weights = np.stack([shift * (shift - 1) / 2, 1 - shift ** 2, shift * (shift + 1) / 2], axis=1)
-    centres = np.einsum("ck,ckd->cd", weights, body)
+    body = np.array([c * u - s * v, s * u + c * v])  # 2 x candidates x 3 yaws
+    weights = np.array([shift * (shift - 1) / 2, 1 - shift ** 2, shift * (shift + 1) / 2])  # 3 x candidates
+    centres = (weights[0] * body[:, :, 0] + weights[1] * body[:, :, 1] + weights[2] * body[:, :, 2]).T
 
     car = ((residual[rows, best] <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
            & (coverage[rows, best] >= MIN_COVERAGE) & _seen_past(segs, candidates, sigma)
@@ -100,7 +100,7 @@ def _fit(segs, candidates, xy, owner, first, sizes, sigma, size):
     """The outline fitted at each yaw (segments x yaws): cost, and (centre in its frame, residual, overhang)."""
     # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shape: 2 x returns x yaws.
     x, y = xy[:, :1], xy[:, 1:]
-    coords = np.stack([x * _COS + y * _SIN, y * _COS - x * _SIN])
+    coords = np.array([x * _COS + y * _SIN, y * _COS - x * _SIN])
     half = size[:, None, None] / 2
     centre = _centres(coords, owner, first, half, sigma)
 
@@ -157,11 +157,11 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     # Free end: the scan sees past it there, through where the outline would be; or a run of samples
     # without returns (nothing within range) follows, from the next sample's angle on. Row 0: before the
     # first return, row 1: after the last (its angle unwrapped past the scan's ends).
-    outside = np.stack([starts - 1, last + 1])
-    turns = np.stack([-(starts == 0).astype(float), last + 1 == n])
-    gap = np.isinf(np.stack([segs.before[candidates], segs.after[candidates]]))[:, :, None]
+    outside = np.array([starts - 1, last + 1])
+    turns = np.array([-(starts == 0).astype(float), last + 1 == n])
+    gap = np.isinf(np.array([segs.before[candidates], segs.after[candidates]]))[:, :, None]
     angle = (segs.angle[outside % n] + TWO_PI * turns)[:, :, None] - mid
-    angle = np.where(gap, np.stack([first - segs.step, final + segs.step]), angle)
+    angle = np.where(gap, np.array([first - segs.step, final + segs.step]), angle)
     free = gap | _free(segs, outside % n, centre, size, sigma)
     # The silhouette must hold its own returns' angles (they are precise), and may reach a little past a
     # free end's return (a beam is 0.6° wide and may see the edge's mixed depth), no more.

@@ -51,7 +51,7 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
             continue
         centre = ((room.offsets[north] - config.column_from_north) * _AXES[north]
                   + (room.offsets[east] - config.column_from_east) * _AXES[east])
-        sigma = float(config.noise(np.hypot(*centre)))
+        sigma = config.noise_at(math.hypot(centre[0], centre[1]))
         tolerance = min(2 * sigma, MAX_TOLERANCE) + 0.02
         off = np.abs(uv - centre) <= half + tolerance
         inside = (off[:, 0] & off[:, 1]).nonzero()[0]
@@ -85,7 +85,7 @@ def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarra
     # Across a face the distance noise decides; along it the angle, which is precise: no return lies
     # past the column's end by more than a sample's spacing.
     along = np.abs(points[rows, 1 - face] - centre[1 - face])
-    spacing = float(np.mean(segs.distance[inside])) * segs.step
+    spacing = float(segs.distance[inside].mean()) * segs.step
     if np.any(along > half + 0.03 + spacing + sigma):  # the walls place the column to about sigma
         return False
     # Nor is a face's run of returns longer than the column (a sample's spacing and the noise allowed),
@@ -101,9 +101,10 @@ def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarra
     # two more returns (one may be a mixed pixel, at any depth in between).
     n = len(segs.distance)
     same_depth = min(0.1 + 3 * np.sqrt(2) * sigma, 0.25)
-    for end, step in ((inside[0], -1), (inside[-1], 1)):
-        beyond = segs.distance[(end + step * np.arange(1, 3)) % n]
-        if np.all(np.abs(beyond - segs.distance[end]) < same_depth):
+    distance = segs.distance
+    for end, step in ((inside[0], -1), (inside[-1], 1)):  # two returns each: plain floats
+        here = distance[end]
+        if abs(distance[(end + step) % n] - here) < same_depth and abs(distance[(end + 2 * step) % n] - here) < same_depth:
             return False
     # The corners' bearings from the first one's (the column spans less than half a turn); plain floats.
     x, y = float(centre[0]), float(centre[1])

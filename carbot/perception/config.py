@@ -39,3 +39,7 @@ class PerceptionConfig:
         """Standard deviation (m) of a distance measured at `distance`, floored at 5 mm for the model's slack."""
         sigma = np.where(distance < self.near_range, self.near_noise, self.far_noise * distance)
         return np.maximum(sigma, 0.005)
+
+    def noise_at(self, distance: float) -> float:
+        """`noise` of one distance, as a plain float (numpy's per-call cost is most of it for one)."""
+        return max(self.near_noise if distance < self.near_range else self.far_noise * distance, 0.005)

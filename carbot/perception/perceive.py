@@ -103,5 +103,5 @@ def _inside(room, cars, config: PerceptionConfig) -> np.ndarray:
 
 
 def _rotation(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
+    c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, -s], [s, c]])

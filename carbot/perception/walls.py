@@ -14,6 +14,7 @@ all the walls' inliers jointly (a rotation that makes every wall straightest).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,7 +48,7 @@ class Room:
     inliers: np.ndarray
 
     def to_room(self, xy: np.ndarray) -> np.ndarray:
-        c, s = np.cos(self.orientation), np.sin(self.orientation)
+        c, s = math.cos(self.orientation), math.sin(self.orientation)  # a float: math is cheaper
         return xy @ np.array([[c, -s], [s, c]])
 
 
@@ -98,7 +99,7 @@ def _line_windows(segs: Segments, config: PerceptionConfig):
     x, y = ring.T
     # Running sums of x, y, x², y², xy; window i holds returns i .. i + size - 1.
     sums = np.zeros((5, len(ring) + 1))
-    np.cumsum(np.stack([x, y, x * x, y * y, x * y]), axis=1, out=sums[:, 1:])
+    np.cumsum(np.array([x, y, x * x, y * y, x * y]), axis=1, out=sums[:, 1:])  # np.array: np.stack is slower
     sx, sy, sxx, syy, sxy = sums[:, size:size + n] - sums[:, :n]
     mx, my = sx / size, sy / size
     cxx, cyy, cxy = sxx / size - mx * mx, syy / size - my * my, sxy / size - mx * my
@@ -139,7 +140,7 @@ def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
 
 def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config: PerceptionConfig) -> Room | None:
     """The outermost line of aligned returns in each of the room frame's four directions, all four at once."""
-    c, s = np.cos(orientation), np.sin(orientation)
+    c, s = math.cos(orientation), math.sin(orientation)
     uv = segs.xy @ np.array([[c, -s], [s, c]])
     # Row k: each return's coordinate towards direction k (+u, +v, -u, -v). A wall across +u runs along v
     # (member 1), and so on; its candidates, (k, index) sorted by k, are the aligned returns on its side.
