@@ -19,6 +19,10 @@ than a car, is clutter; so is one covering less than `MIN_COVERAGE` of the
 fitted car's silhouette (a small piece beside an object that hides the rest
 could be anything, and a car at least half visible covers more), and one the
 scan sees past at neither end (a piece between two things in front of it).
+So is a straight run of returns longer than a car's long side (a box's face:
+a car's returns that long turn its corner), and one with an end hidden behind
+something nearer that fits the outline less closely than `MAX_RESIDUAL_HIDDEN`
+(there the outline's extent is not seen, so only the fit tells).
 Within `CLOSE_RANGE`, fewer than `CLOSE_MIN_POINTS` returns are clutter: a car
 that near and at least half visible shows more, and three noisy returns fit
 a piece of anything.
@@ -42,6 +46,7 @@ _CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
 FIT_FLOOR = 0.01       # m added to the noise: the yaw grid and a car's rounded corners
 OUTLIER = 3.0          # returns farther than this many sigmas from the outline count no more (mixed pixels)
 MAX_RESIDUAL = 1.2     # mean squared distance to the outline, in sigmas^2, of a car
+MAX_RESIDUAL_HIDDEN = 0.7  # the same, of a car with an end hidden (measured: docs/perception.md)
 ANGLE_SIGMA = 0.5      # of a sample step: the precision of a silhouette edge (beam width, jitter)
 MAX_OVERHANG = 0.8     # of a sample step: the most a car's outline may reach past a free end's return
 MAX_SHORT = 0.5        # of a sample step: the most a car may fall short of its returns (a mixed pixel: half a beam)
@@ -86,9 +91,14 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     weights = np.array([shift * (shift - 1) / 2, 1 - shift ** 2, shift * (shift + 1) / 2])  # 3 x candidates
     centres = (weights[0] * body[:, :, 0] + weights[1] * body[:, :, 1] + weights[2] * body[:, :, 2]).T
 
-    car = ((residual[rows, best] <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
-           & (coverage[rows, best] >= MIN_COVERAGE) & _seen_past(segs, candidates, sigma)
-           & ~_one_long_face(xy, first, sizes, sigma, residual[rows, best], config.car_length))
+    fitted = residual[rows, best]
+    seen_past, hidden = _ends(segs, candidates, sigma)
+    car = ((fitted <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
+           & (coverage[rows, best] >= MIN_COVERAGE) & seen_past
+           & ~_one_long_face(xy, first, sizes, sigma, fitted, config.car_length))
+    # With an end hidden, a piece of anything of a car's size fits the outline there (a box's face behind
+    # something nearer): only how closely the returns lie on it tells, and it must tell more.
+    car &= ~hidden | (fitted <= MAX_RESIDUAL_HIDDEN)
     yaws = wrap(_YAW[best] + shift * YAW_STEP)
     # Nearby, three returns are too few to tell a car from clutter; a car at least half visible shows more.
     car &= (sizes >= CLOSE_MIN_POINTS) | (np.hypot(*centres.T) > CLOSE_RANGE)
@@ -219,13 +229,20 @@ def _one_long_face(xy, first, sizes, sigma, residual, length: float) -> np.ndarr
     return (extent > length + LONG_FACE_NOISE * sigma) & (line_residual <= residual)
 
 
-def _seen_past(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-    """Whether the scan sees past at least one end of each segment: a car at least half visible shows
-    one of its silhouette's edges; a piece of something between two objects in front of it shows none."""
+def _ends(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment, whether the scan sees past at least one of its ends, and whether one of its ends
+    is hidden (the return beside it is nearer: something in front).
+
+    A car at least half visible shows one of its silhouette's edges; a piece of
+    something between two objects in front of it shows none. Behind a hiding
+    object the outline's extent is not seen, so it is no evidence of a car.
+    """
     starts, last = segs.starts[candidates], segs.ends[candidates] - 1
     margin = 3 * np.sqrt(2) * sigma
-    past_first = segs.before[candidates] > segs.distance[starts] + margin
-    return past_first | (segs.after[candidates] > segs.distance[last] + margin)
+    before, after = segs.before[candidates], segs.after[candidates]
+    first, final = segs.distance[starts], segs.distance[last]
+    seen_past = (before > first + margin) | (after > final + margin)
+    return seen_past, (before < first - margin) | (after < final - margin)
 
 
 def _merge_duplicates(cars: list[CarFit], config: PerceptionConfig) -> list[CarFit]:
