@@ -87,6 +87,7 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
                     -0.5, 0.5)
     c, s = _COS[around], _SIN[around]
     u, v = centre[0][rows[:, None], around], centre[1][rows[:, None], around]
+    # The weighted sum written out: np.stack and einsum cost more than the arithmetic on a handful of numbers.
     body = np.array([c * u - s * v, s * u + c * v])  # 2 x candidates x 3 yaws
     weights = np.array([shift * (shift - 1) / 2, 1 - shift ** 2, shift * (shift + 1) / 2])  # 3 x candidates
     centres = (weights[0] * body[:, :, 0] + weights[1] * body[:, :, 1] + weights[2] * body[:, :, 2]).T
@@ -213,8 +214,8 @@ def _one_long_face(xy, first, sizes, sigma, residual, length: float) -> np.ndarr
     a straight line explains them as well as the fitted outline does, they are
     one face (a box's, seen whole or with an end hidden), and no car has a face
     that long; the distance noise, part of which falls along the line, is
-    allowed for. A fit of an L to a straight face is how most boxes seen whole
-    passed for a car (measured: docs/perception.md).
+    allowed for. A fit of an L to a straight face is how a box's face seen
+    whole passed for a car (measured: docs/perception.md).
     """
     # The line through each segment's returns (total least squares: the 2 x 2 scatter's eigenvectors).
     mean = np.add.reduceat(xy, first) / sizes[:, None]
