@@ -19,6 +19,10 @@ than a car, is clutter; so is one covering less than `MIN_COVERAGE` of the
 fitted car's silhouette (a small piece beside an object that hides the rest
 could be anything, and a car at least half visible covers more), and one the
 scan sees past at neither end (a piece between two things in front of it).
+So is a straight run of returns longer than a car's long side (a box's face:
+a car's returns that long turn its corner), and one with an end hidden behind
+something nearer that fits the outline less closely than `MAX_RESIDUAL_HIDDEN`
+(there the outline's extent is not seen, so only the fit tells).
 Within `CLOSE_RANGE`, fewer than `CLOSE_MIN_POINTS` returns are clutter: a car
 that near and at least half visible shows more, and three noisy returns fit
 a piece of anything.
@@ -42,12 +46,14 @@ _CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
 FIT_FLOOR = 0.01       # m added to the noise: the yaw grid and a car's rounded corners
 OUTLIER = 3.0          # returns farther than this many sigmas from the outline count no more (mixed pixels)
 MAX_RESIDUAL = 1.2     # mean squared distance to the outline, in sigmas^2, of a car
+MAX_RESIDUAL_HIDDEN = 0.7  # the same, of a car with an end hidden (measured: docs/perception.md)
 ANGLE_SIGMA = 0.5      # of a sample step: the precision of a silhouette edge (beam width, jitter)
 MAX_OVERHANG = 0.8     # of a sample step: the most a car's outline may reach past a free end's return
 MAX_SHORT = 0.5        # of a sample step: the most a car may fall short of its returns (a mixed pixel: half a beam)
 CLOSE_RANGE = 4.5      # m: within it a car needs CLOSE_MIN_POINTS returns (measured: no half-visible car lost)
 CLOSE_MIN_POINTS = 4
 MIN_COVERAGE = 0.45    # the least share of a car's silhouette (in angle) its returns must cover
+LONG_FACE_NOISE = 0.75  # sigmas of distance noise allowed along a straight face beyond a car's length
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,12 +87,19 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
                     -0.5, 0.5)
     c, s = _COS[around], _SIN[around]
     u, v = centre[0][rows[:, None], around], centre[1][rows[:, None], around]
-    body = np.stack([c * u - s * v, s * u + c * v], axis=-1)  # candidates x 3 yaws x 2
-    weights = np.stack([shift * (shift - 1) / 2, 1 - shift ** 2, shift * (shift + 1) / 2], axis=1)
-    centres = np.einsum("ck,ckd->cd", weights, body)
+    # The weighted sum written out: np.stack and einsum cost more than the arithmetic on a handful of numbers.
+    body = np.array([c * u - s * v, s * u + c * v])  # 2 x candidates x 3 yaws
+    weights = np.array([shift * (shift - 1) / 2, 1 - shift ** 2, shift * (shift + 1) / 2])  # 3 x candidates
+    centres = (weights[0] * body[:, :, 0] + weights[1] * body[:, :, 1] + weights[2] * body[:, :, 2]).T
 
-    car = ((residual[rows, best] <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
-           & (coverage[rows, best] >= MIN_COVERAGE) & _seen_past(segs, candidates, sigma))
+    fitted = residual[rows, best]
+    seen_past, hidden = _ends(segs, candidates, sigma)
+    car = ((fitted <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
+           & (coverage[rows, best] >= MIN_COVERAGE) & seen_past
+           & ~_one_long_face(xy, first, sizes, sigma, fitted, config.car_length))
+    # With an end hidden, a piece of anything of a car's size fits the outline there (a box's face behind
+    # something nearer): only how closely the returns lie on it tells, and it must tell more.
+    car &= ~hidden | (fitted <= MAX_RESIDUAL_HIDDEN)
     yaws = wrap(_YAW[best] + shift * YAW_STEP)
     # Nearby, three returns are too few to tell a car from clutter; a car at least half visible shows more.
     car &= (sizes >= CLOSE_MIN_POINTS) | (np.hypot(*centres.T) > CLOSE_RANGE)
@@ -98,7 +111,7 @@ def _fit(segs, candidates, xy, owner, first, sizes, sigma, size):
     """The outline fitted at each yaw (segments x yaws): cost, and (centre in its frame, residual, overhang)."""
     # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shape: 2 x returns x yaws.
     x, y = xy[:, :1], xy[:, 1:]
-    coords = np.stack([x * _COS + y * _SIN, y * _COS - x * _SIN])
+    coords = np.array([x * _COS + y * _SIN, y * _COS - x * _SIN])
     half = size[:, None, None] / 2
     centre = _centres(coords, owner, first, half, sigma)
 
@@ -155,11 +168,11 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     # Free end: the scan sees past it there, through where the outline would be; or a run of samples
     # without returns (nothing within range) follows, from the next sample's angle on. Row 0: before the
     # first return, row 1: after the last (its angle unwrapped past the scan's ends).
-    outside = np.stack([starts - 1, last + 1])
-    turns = np.stack([-(starts == 0).astype(float), last + 1 == n])
-    gap = np.isinf(np.stack([segs.before[candidates], segs.after[candidates]]))[:, :, None]
+    outside = np.array([starts - 1, last + 1])
+    turns = np.array([-(starts == 0).astype(float), last + 1 == n])
+    gap = np.isinf(np.array([segs.before[candidates], segs.after[candidates]]))[:, :, None]
     angle = (segs.angle[outside % n] + TWO_PI * turns)[:, :, None] - mid
-    angle = np.where(gap, np.stack([first - segs.step, final + segs.step]), angle)
+    angle = np.where(gap, np.array([first - segs.step, final + segs.step]), angle)
     free = gap | _free(segs, outside % n, centre, size, sigma)
     # The silhouette must hold its own returns' angles (they are precise), and may reach a little past a
     # free end's return (a beam is 0.6° wide and may see the edge's mixed depth), no more.
@@ -194,13 +207,43 @@ def _free(segs: Segments, outside: np.ndarray, centre, size: np.ndarray, sigma: 
     return crosses & (distance > near + OUTLIER * sigma[:, None])
 
 
-def _seen_past(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-    """Whether the scan sees past at least one end of each segment: a car at least half visible shows
-    one of its silhouette's edges; a piece of something between two objects in front of it shows none."""
+def _one_long_face(xy, first, sizes, sigma, residual, length: float) -> np.ndarray:
+    """Whether each segment is one straight face longer than a car's longest side.
+
+    A car's returns longer than its long side must turn its corner: an L. When
+    a straight line explains them as well as the fitted outline does, they are
+    one face (a box's, seen whole or with an end hidden), and no car has a face
+    that long; the distance noise, part of which falls along the line, is
+    allowed for. A fit of an L to a straight face is how a box's face seen
+    whole passed for a car (measured: docs/perception.md).
+    """
+    # The line through each segment's returns (total least squares: the 2 x 2 scatter's eigenvectors).
+    mean = np.add.reduceat(xy, first) / sizes[:, None]
+    d = xy - np.repeat(mean, sizes, axis=0)
+    sxx, syy = np.add.reduceat(d * d, first).T
+    sxy = np.add.reduceat(d[:, 0] * d[:, 1], first)
+    across = (sxx + syy) / 2 - np.sqrt(((sxx - syy) / 2) ** 2 + sxy ** 2)  # the smaller eigenvalue
+    line_residual = across / (sigma ** 2 * sizes)
+    direction = np.repeat(np.arctan2(2 * sxy, sxx - syy) / 2, sizes)
+    along = d[:, 0] * np.cos(direction) + d[:, 1] * np.sin(direction)
+    extent = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
+    return (extent > length + LONG_FACE_NOISE * sigma) & (line_residual <= residual)
+
+
+def _ends(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment, whether the scan sees past at least one of its ends, and whether one of its ends
+    is hidden (the return beside it is nearer: something in front).
+
+    A car at least half visible shows one of its silhouette's edges; a piece of
+    something between two objects in front of it shows none. Behind a hiding
+    object the outline's extent is not seen, so it is no evidence of a car.
+    """
     starts, last = segs.starts[candidates], segs.ends[candidates] - 1
     margin = 3 * np.sqrt(2) * sigma
-    past_first = segs.before[candidates] > segs.distance[starts] + margin
-    return past_first | (segs.after[candidates] > segs.distance[last] + margin)
+    before, after = segs.before[candidates], segs.after[candidates]
+    first, final = segs.distance[starts], segs.distance[last]
+    seen_past = (before > first + margin) | (after > final + margin)
+    return seen_past, (before < first - margin) | (after < final - margin)
 
 
 def _merge_duplicates(cars: list[CarFit], config: PerceptionConfig) -> list[CarFit]:
