@@ -7,9 +7,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from carbot.daemon.config import SafetyConfig
-from carbot.daemon.motion import Footprint, reach
+from carbot.daemon.motion import Footprint, cornered, reach
 from carbot.daemon.motion import obstructions
-from carbot.perception import Neighbour, Perception
+from carbot.perception import Neighbour, Perception, Wall
+from carbot.world.bicycle import Bicycle
 from carbot.world.geometry import convex_overlap, rectangle
 
 CAR = Footprint(0.45, 0.30)
@@ -116,3 +117,13 @@ def test_a_return_ahead_blocks_the_step_and_one_inside_the_car_does_not():
     assert obstruction_of(_straight(0.5, 0.0), seen, ahead, SAFETY, CAR) == "something the lidar sees"
     own = np.array([[0.16, 0.0]])  # the lidar's mount, within the car's own outline
     assert obstruction_of(_straight(0.5, 0.0), seen, own, SAFETY, CAR) is None
+
+
+def test_a_step_that_leaves_a_car_facing_a_wall_close_up_is_a_corner_and_one_along_it_is_not():
+    bicycle = Bicycle()
+    seen = Perception("ok", 0.0, None, (), (Wall("east", 1.2, 50),))
+    facing = np.array([[0.5, 0.0, 0.0]])      # 0.7 m from the wall, nose on
+    along = np.array([[0.5, 0.0, math.pi / 2]])  # as far, parallel to it
+    assert cornered(bicycle, facing, seen, SAFETY, CAR).tolist() == [True]
+    assert cornered(bicycle, along, seen, SAFETY, CAR).tolist() == [False]
+    assert cornered(bicycle, np.array([[-2.0, 0.0, 0.0]]), seen, SAFETY, CAR).tolist() == [False]

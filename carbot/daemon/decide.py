@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 
 from carbot.daemon.config import ControllerConfig, SafetyConfig
-from carbot.daemon.motion import CarStep, Footprint, arcs, obstructions, paths, reach
+from carbot.daemon.motion import CarStep, Footprint, arcs, cornered, obstructions, paths, reach
 from carbot.formation import Params, Targets, assign, plan_step, radial_speed
 from carbot.formation.view import CollisionError, costs_of_configurations, view
 from carbot.perception import Perception
@@ -64,7 +64,13 @@ def decide(seen: Perception, returns: np.ndarray, targets: Targets, params: Para
     heading = float(seen.heading)
 
     def clear(steps: list[CarStep]) -> list[str | None]:
-        return obstructions(paths(bicycle, heading, steps), seen, returns, safety, footprint)
+        if not steps:
+            return []
+        why = obstructions(paths(bicycle, heading, steps), seen, returns, safety, footprint)
+        if not reverse:
+            stuck = cornered(bicycle, np.array([step.end for step in steps]), seen, safety, footprint)
+            why = [w or ("a corner with no way on" if s else None) for w, s in zip(why, stuck)]
+        return why
 
     decision = _decide(chosen, cost, rel, seen, targets, params, speed, converged, controller, clear, bicycle,
                        reverse)

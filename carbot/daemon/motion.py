@@ -138,6 +138,31 @@ class Footprint:
         return np.where(apart.any(axis=-1), gap, -np.abs(gap))
 
 
+def cornered(bicycle: Bicycle, ends: np.ndarray, seen: Perception, safety: SafetyConfig,
+             footprint: Footprint) -> np.ndarray:
+    """Which end poses (x, y, yaw; relative, global frame) would leave a car that cannot reverse no way
+    on: a quarter turn at full lock either way runs into a wall or the column. A car facing a wall
+    close up can only wait; it must not drive there."""
+    limit = bicycle.config.max_steering
+    radius = math.hypot(bicycle.turning_radius(limit), bicycle.config.rear_axle)
+    distances = np.linspace(0.0, math.pi / 2 * radius, _PATH_SAMPLES + 1)[1:]
+    stuck = np.ones(len(ends), dtype=bool)
+    for steering in (-limit, limit):
+        turn = bicycle.along(Pose(0.0, 0.0, 0.0), steering, distances)  # in the car's own frame
+        c, s = np.cos(ends[:, 2:3]), np.sin(ends[:, 2:3])
+        poses = np.stack([ends[:, :1] + c * turn[:, 0] - s * turn[:, 1],
+                          ends[:, 1:2] + s * turn[:, 0] + c * turn[:, 1], ends[:, 2:3] + turn[:, 2]], axis=-1)
+        corners = footprint.corners(poses.reshape(-1, 3)).reshape(len(ends), -1, 2)
+        blocked = np.zeros(len(ends), dtype=bool)
+        for wall in seen.walls:
+            blocked |= (corners @ np.array(_WALL_NORMALS[wall.side])).max(axis=1) > wall.distance - safety.wall_gap
+        if seen.column is not None:
+            blocked |= np.hypot(poses[..., 0] - seen.column[0],
+                                poses[..., 1] - seen.column[1]).min(axis=1) < safety.column_clearance
+        stuck &= blocked
+    return stuck
+
+
 def obstructions(paths: np.ndarray, seen: Perception, returns: np.ndarray, safety: SafetyConfig,
                  footprint: Footprint) -> list[str | None]:
     """What each step along `paths` (`paths`: steps x poses x (x, y, yaw), relative to where the car

@@ -122,7 +122,7 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
     started = loop.time()
     tasks = [asyncio.ensure_future(s.run(signals=False)) for s in services] + [asyncio.ensure_future(sample())]
     try:
-        ended.append(await _watch(done, controllers, started, max_steps * STEP_BUDGET_S))
+        ended.append(await _watch(done, controllers, tasks, started, max_steps * STEP_BUDGET_S))
     finally:
         for task in tasks:
             task.cancel()
@@ -138,11 +138,15 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
                        sum(c.in_place for c in controllers))
 
 
-async def _watch(done: asyncio.Event, controllers, started: float, limit: float) -> str:
-    """Wait for `done`; end the run as "stalled" when no car has stepped for STALL_S, or at `limit` s."""
+async def _watch(done: asyncio.Event, controllers, tasks, started: float, limit: float) -> str:
+    """Wait for `done`; end the run as "stalled" when no car has stepped for STALL_S, or at `limit` s.
+    A car's service that fails raises its exception here: a crashed daemon is a bug, not a verdict."""
     loop = asyncio.get_running_loop()
     steps, since = -1, started
     while not done.is_set():
+        for task in tasks:
+            if task.done():
+                task.result()
         now = loop.time()
         if sum(c.steps for c in controllers) != steps:
             steps, since = sum(c.steps for c in controllers), now

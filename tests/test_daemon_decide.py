@@ -1,0 +1,85 @@
+"""The car's planner: it goes for the place the paper's agent would, as a car can, and gives way when stuck."""
+
+import math
+
+import numpy as np
+import pytest
+
+from carbot.daemon.config import load_config
+from carbot.daemon.decide import decide
+from carbot.daemon.motion import Footprint
+from carbot.perception import Neighbour, Perception, Wall
+from carbot.world.bicycle import Bicycle
+
+LOADED = load_config(None)  # the defaults: square4, 1.5 m side
+CONFIG = LOADED.config
+TARGETS = LOADED.formation.targets(CONFIG.params)
+CAR = Footprint(CONFIG.perception.car_length, CONFIG.perception.car_width)
+PLACE = np.array([3.0, 3.0])  # the free corner of the square the others stand in
+OTHERS = np.array([[1.5, 1.5], [3.0, 1.5], [1.5, 3.0]])
+ROOM = (6.0, 5.0)
+
+
+def _seen(me, heading: float, others=OTHERS) -> Perception:
+    """What a car at `me` facing `heading` perceives of the others (relative, global frame) and the walls."""
+    rel = np.asarray(others) - me
+    neighbours = tuple(Neighbour(float(x), float(y), float(math.hypot(x, y)), float(math.atan2(y, x)), 0.0, 20)
+                       for x, y in rel)
+    walls = (Wall("east", ROOM[0] - me[0], 50), Wall("west", me[0], 50), Wall("north", ROOM[1] - me[1], 50),
+             Wall("south", me[1], 50))
+    return Perception("ok", heading, None, neighbours, walls, 300)
+
+
+def _decide(me, heading, reverse=False, give_way=False, others=OTHERS):
+    return decide(_seen(me, heading, others), np.empty((0, 2)), TARGETS, CONFIG.params, 0.0, False,
+                  CONFIG.controller, CONFIG.safety, CAR, Bicycle(CONFIG.vehicle), reverse, give_way)
+
+
+def _true_distance_after(me, decision) -> float:
+    end = np.array([decision.step.end.x, decision.step.end.y])
+    return float(np.hypot(*(me + end - PLACE)))
+
+
+@pytest.mark.parametrize("heading", [0.0, math.pi / 2, math.pi, -math.pi / 2, 2.5])
+def test_from_any_heading_the_car_drives_and_its_way_to_the_place_gets_shorter(heading):
+    me = np.array([4.2, 3.6])
+    decision = _decide(me, heading)
+    assert decision.kind == "step"
+    assert decision.target is not None and decision.cost > CONFIG.params.delta
+    assert abs(decision.step.steering) <= CONFIG.vehicle.max_steering
+    assert decision.step.distance > 0  # no reverse on this ESC
+
+
+def test_with_its_place_straight_ahead_it_drives_straight_towards_it():
+    me = np.array([4.0, 3.0])
+    decision = _decide(me, math.pi)  # facing west, the place 1 m ahead
+    assert decision.kind == "step"
+    assert abs(decision.step.steering) < 0.05
+    assert _true_distance_after(me, decision) < 1.0 - 0.9 * decision.step.length
+
+
+def test_with_its_place_right_behind_it_reverses_if_it_may():
+    me = np.array([3.6, 3.0])
+    decision = _decide(me, 0.0, reverse=True)  # facing east, the place 0.6 m behind
+    assert decision.kind == "step" and decision.step.distance < 0
+    assert _true_distance_after(me, decision) < 0.6
+
+
+def test_in_its_place_it_holds():
+    assert _decide(PLACE, 0.3).kind == "converged"
+
+
+def test_blocked_it_holds_and_once_patience_is_out_it_gives_way_to_more_room():
+    # Facing west, a fourth car standing on its place close ahead and to one side: nothing it may do
+    # brings it nearer its goal.
+    other, reverse = (-0.45, -0.3), False
+    me = np.array([3.0, 3.0]) - other
+    others = np.vstack([OTHERS, [[3.0, 3.0]]])
+    blocked = _decide(me, math.pi, reverse=reverse, others=others)
+    assert blocked.kind == "blocked" and blocked.step is None
+    given = _decide(me, math.pi, reverse=reverse, give_way=True, others=others)
+    assert given.kind == "give_way" and given.step is not None
+    here = np.array([[0.0, 0.0, math.pi]])
+    there = np.array([[given.step.end.x, given.step.end.y, given.step.end.yaw]])
+    car = np.array([[*other, 0.0]])
+    assert CAR.gaps(there, car)[0, 0] > CAR.gaps(here, car)[0, 0]
