@@ -39,7 +39,7 @@ drive:
     forward_max_us: 1700  # the most forward pulse carbot may send
     reverse_max_us: 1300  # the most reverse pulse carbot may send (also the brake of a double tap)
     speed_table: [[1600, 0.5], [1700, 1.0], [1400, -0.5]]  # measured [pulse_us, speed m/s] points; (neutral_us, 0) is implied; linear between points
-    reverse: "disabled"  # reverse: never; straight away; or after brake-neutral (ESCs in forward/brake/reverse mode)
+    reverse: "double_tap"  # reverse: never; straight away; or after brake-neutral (ESCs in forward/brake/reverse mode, most hobby ESCs' default; on a forward/brake ESC the tap only brakes)
     slew_us_per_s: 2000.0  # fastest change of the throttle pulse away from neutral
     arm_s: 2.0  # neutral held on start so that the ESC arms
     brake_s: 0.2  # double tap: how long the first reverse pulse (brake) lasts

@@ -18,8 +18,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# The defaults, but a short ESC arming (2 s on a car) so that the suite stays fast.
-TEST_CONFIG = "car: a\ndrive: {throttle: {arm_s: 0.2}}\n"
+# The defaults, but a short ESC arming (2 s on a car) so that the suite stays fast, and forward only: the
+# fault tests cut a step short at its forward cruise pulse.
+TEST_CONFIG = "car: a\ndrive: {throttle: {arm_s: 0.2, reverse: disabled}}\n"
 
 
 class Carbot:

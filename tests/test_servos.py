@@ -25,7 +25,7 @@ def fake():
 
 @pytest.fixture
 def drive(fake):
-    config = drive_config(fake.port, steering=FAST_SLEW, throttle=FAST_SLEW)
+    config = drive_config(fake.port, steering=FAST_SLEW, throttle={"reverse": "disabled", **FAST_SLEW})
     with PigpioDrive(config) as d:
         yield d
 
@@ -120,7 +120,7 @@ def test_pulses_never_leave_the_limits_whatever_is_asked(fake, drive, angle, spe
     for width in widths(fake, STEER_GPIO, start):
         assert min(steer.left_us, steer.right_us) <= width <= max(steer.left_us, steer.right_us)
     for width in widths(fake, ESC_GPIO, start):
-        # reverse is disabled by default: nothing below neutral
+        # reverse disabled: nothing below neutral
         assert NEUTRAL <= width <= throttle.forward_max_us
 
 

@@ -14,7 +14,7 @@ from carbot.swarm.world import swarm_scene
 SEED = 1  # a start from which the square forms (see test_a_square_of_four_forms)
 
 
-def _run(tmp_path, formation="square4", seed=SEED, max_steps=200, reverse="disabled"):
+def _run(tmp_path, formation="square4", seed=SEED, max_steps=200, reverse="double_tap"):
     config = tmp_path / "car.yaml"
     loaded = write_config(config, formation, reverse)
     scene = swarm_scene("lab6x5", check_cars(loaded, None), seed)
@@ -31,7 +31,6 @@ def test_start_poses_are_seeded_inside_the_room_and_apart():
         assert 0.3 < x < 5.7 and 0.3 < y < 4.7
 
 
-@pytest.mark.xfail(reason="the daemon's planner deadlocks in the swarm (see the report)", strict=False)
 def test_a_square_of_four_forms(tmp_path):
     result, _ = _run(tmp_path)
     assert result.converged

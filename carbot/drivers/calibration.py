@@ -45,7 +45,8 @@ class ThrottleCalibration:
         ((1600, 0.5), (1700, 1.0), (1400, -0.5)),
         doc="measured [pulse_us, speed m/s] points; (neutral_us, 0) is implied; linear between points")
     reverse: Literal["disabled", "direct", "double_tap"] = setting(
-        "disabled", doc="reverse: never; straight away; or after brake-neutral (ESCs in forward/brake/reverse mode)")
+        "double_tap", doc="reverse: never; straight away; or after brake-neutral (ESCs in forward/brake/reverse "
+                          "mode, most hobby ESCs' default; on a forward/brake ESC the tap only brakes)")
     slew_us_per_s: float = setting(2000.0, above=0.0, doc="fastest change of the throttle pulse away from neutral")
     arm_s: float = setting(2.0, minimum=0.0, maximum=30.0, doc="neutral held on start so that the ESC arms")
     brake_s: float = setting(0.2, above=0.0, maximum=2.0, doc="double tap: how long the first reverse pulse (brake) lasts")

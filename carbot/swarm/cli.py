@@ -22,7 +22,8 @@ def register(sub) -> None:
     p.add_argument("--scene", help="the room (scene YAML or name; its cars and clutter are left out); "
                                    "default lab6x5 for square4, room10x8 otherwise")
     p.add_argument("--seed", type=int, default=0, help="seed of the start poses and the lidar noise")
-    p.add_argument("--reverse", choices=REVERSE, default="disabled", help="the ESC's reverse mode")
+    p.add_argument("--reverse", choices=REVERSE, default="double_tap", help="the ESC's reverse mode (default: the "
+                   "daemon's default)")
     p.add_argument("--max-steps", type=int, default=200, help="give up once a car has driven this many steps")
     p.add_argument("--hil", action="store_true", help="each daemon its own process against protocol fakes, "
                                                       "in real time")
@@ -33,7 +34,7 @@ def register(sub) -> None:
     p.add_argument("--plot", metavar="FILE.png", help="draw the cars' trajectories in the room")
     p.add_argument("--trials", type=int, metavar="N", help="Monte Carlo: N random starts per cell")
     p.add_argument("--formations", default="square4,wedge7,t5", help="trials: comma-separated formations")
-    p.add_argument("--reverse-list", default="disabled,double_tap", help="trials: reverse modes to compare")
+    p.add_argument("--reverse-list", default="double_tap,disabled", help="trials: reverse modes to compare")
     p.add_argument("--jobs", type=int, default=None, help="trials: worker processes (default: all cores)")
     p.set_defaults(run=run)
 

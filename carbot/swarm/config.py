@@ -10,7 +10,7 @@ from carbot.daemon.config import Loaded, load_config
 from carbot.errors import UserError
 
 
-def write_config(path: Path, formation: str, reverse: str = "disabled", arm_s: float | None = None) -> Loaded:
+def write_config(path: Path, formation: str, reverse: str = "double_tap", arm_s: float | None = None) -> Loaded:
     """Write a daemon config to `path` for this formation and ESC reverse mode (arm_s: the ESC's
     arming wait, shortened for real-time runs); load it, so that a bad formation fails here."""
     throttle: dict = {"reverse": reverse}

@@ -39,7 +39,7 @@ class SwarmResult:
     formation: str
     cars: int
     seed: int
-    converged: bool            # every controller in place at once, and Definition 2.3 on the truth then
+    converged: bool            # every controller in place at once, and the formation on the truth then
     ended: str                 # why the run ended: converged, max_steps, stalled (no car stepped), timeout
     steps: int                 # the most steps any car drove
     sim_time: float            # s of simulated (or, with --hil, real) time
@@ -64,15 +64,22 @@ def positions(scene: Scene) -> np.ndarray:
     return np.array([scene.pose(name)[:2] for name in scene.car_names])
 
 
+SHAPE_TOLERANCE = 0.10  # m: the shape error a formed formation may have, as `carbot sim` counts success
+
+
 def truly_converged(positions: np.ndarray, loaded: Loaded) -> bool:
-    """Definition 2.3 on the cars' true positions: each car's true view of all the others."""
+    """The formation on the cars' true positions: Definition 2.3 on each car's true view of all the
+    others, within the band a car in its place holds in (resume_factor x delta: perception's
+    centimetres move a view's D about delta), and the shape within SHAPE_TOLERANCE."""
     params = loaded.config.params
     try:
         views = np.stack([view(np.delete(positions, i, axis=0) - positions[i], params)
                           for i in range(len(positions))])
     except CollisionError:  # two cars within r_d: no views, certainly no formation
         return False
-    return converged(cost_matrix(views, loaded.formation.targets(params).views, params), params.delta)
+    band = params.delta * loaded.config.controller.resume_factor
+    return (converged(cost_matrix(views, loaded.formation.targets(params).views, params), band)
+            and shape_error(positions, loaded.formation.positions) <= SHAPE_TOLERANCE)
 
 
 Trajectories = dict[str, list[tuple[float, float, float, float]]]  # car -> (t, x, y, yaw)

@@ -66,7 +66,7 @@ def format_table(rows: list[dict], max_steps: int) -> str:
         lines.append(f"{r['formation']:<10} {r['cars']:>4} {r['reverse']:<10} {r['trials']:>6} "
                      f"{100 * r['success_rate']:7.1f}% {med:>7} {p95:>7} {r['trials_with_collision']:>8} "
                      f"{r['worst_min_body_distance']:9.3f}")
-    lines.append(f"(success: every controller in place at once and Definition 2.3 on the true positions, within "
-                 f"{max_steps} steps; collide: trials with car bodies touching; min body: least distance "
+    lines.append(f"(success: every controller in place at once and, on the true positions, Definition 2.3 within "
+                 f"2 delta and the shape within 0.10 m, within {max_steps} steps; collide: trials with car bodies touching; min body: least distance "
                  f"between two car bodies over all trials, m)")
     return "\n".join(lines)
