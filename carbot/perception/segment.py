@@ -56,12 +56,15 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     n = len(points)
     angle, distance, xy = points.angle, points.distance, points.xy
     # Gap from each point to the next, the last wrapping round to the first.
-    gap_angle = np.diff(angle, append=angle[0] + TWO_PI)
-    step = float(np.median(gap_angle))
-    following = np.arange(1, n + 1) % n
-    dx, dy = (xy[following] - xy).T
+    # (np.diff, np.median and an index array cost several times the arithmetic they do here.)
+    gap_angle = np.empty(n)
+    gap_angle[:-1] = angle[1:] - angle[:-1]
+    gap_angle[-1] = angle[0] + TWO_PI - angle[-1]
+    step = _median(gap_angle)
+    dxy = np.concatenate([xy[1:], xy[:1]]) - xy
+    dx, dy = dxy[:, 0], dxy[:, 1]
     gap = np.sqrt(dx * dx + dy * dy)  # np.hypot is several times slower
-    near = np.minimum(distance, distance[following])
+    near = np.minimum(distance, np.concatenate([distance[1:], distance[:1]]))
     spacing = near * gap_angle
     threshold = (3.0 * np.sqrt(2.0) * config.noise(near) + spacing
                  + np.minimum(SLANT_FACTOR * spacing, SLANT_ALLOWANCE))
@@ -84,6 +87,15 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     after = np.where(missing[ends - 1], np.inf, distance[ends % n])
     before = np.where(missing[starts - 1], np.inf, distance[starts - 1])
     return Segments(angle, distance, xy, starts, ends, label, before, after, config.noise(distance), step)
+
+
+def _median(values: np.ndarray) -> float:
+    """np.median's value, by a partial sort (np.median's own overhead is most of its cost here)."""
+    n = len(values)
+    if n % 2:
+        return float(np.partition(values, n // 2)[n // 2])
+    low, high = np.partition(values, (n // 2 - 1, n // 2))[n // 2 - 1:n // 2 + 1]
+    return float((low + high) / 2)
 
 
 def split(segs: Segments, cut: np.ndarray) -> Segments:
