@@ -162,7 +162,9 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     u = centre[0][:, :, None] + _CORNERS[:, 0] * size[0]
     v = centre[1][:, :, None] + _CORNERS[:, 1] * size[1]
     relative = np.arctan2(s * u + c * v, c * u - s * v)
-    low, high = relative.min(axis=2), relative.max(axis=2)
+    # The four corners' extremes pairwise: a reduction over a last axis of four costs several times more.
+    low = np.minimum(np.minimum(relative[..., 0], relative[..., 1]), np.minimum(relative[..., 2], relative[..., 3]))
+    high = np.maximum(np.maximum(relative[..., 0], relative[..., 1]), np.maximum(relative[..., 2], relative[..., 3]))
     first, final = segs.angle[starts, None] - mid, segs.angle[last, None] - mid
 
     # Free end: the scan sees past it there, through where the outline would be; or a run of samples

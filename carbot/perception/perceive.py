@@ -80,15 +80,14 @@ def _car_candidates(segs, room, column, config: PerceptionConfig):
     """
     uv = room.to_room(segs.xy)
     sigma = segs.sigma
-    on_wall = np.zeros(len(segs.distance), dtype=bool)
-    for k in np.flatnonzero(np.isfinite(room.offsets)):
-        # On the wall's line, or beyond it (a car is inside the room): a piece of wall between two objects.
-        axis, sign = k % 2, (1.0 if k < 2 else -1.0)
-        on_wall |= sign * uv[:, axis] > room.offsets[k] - 3 * sigma - 0.03
+    # On a wall's line, or beyond it (a car is inside the room): a piece of wall between two objects.
+    # All four directions (+u, +v, -u, -v) at once; a wall not found (NaN) compares False.
+    on_wall = (np.concatenate([uv, -uv], axis=1) > room.offsets - (3 * sigma)[:, None] - 0.03).any(axis=1)
     on_wall[column.members] = True  # the column's returns are no car either
     # Only at a step in depth: a box standing against the wall runs into it and stays whole.
-    step = np.abs(np.diff(segs.distance, append=segs.distance[0])) > 3 * np.sqrt(2) * sigma
-    segs = split(segs, (on_wall != np.append(on_wall[1:], on_wall[0])) & step)
+    distance = segs.distance
+    step = np.abs(np.concatenate([distance[1:], distance[:1]]) - distance) > 3 * np.sqrt(2) * sigma
+    segs = split(segs, (on_wall != np.concatenate([on_wall[1:], on_wall[:1]])) & step)
     wall_share = np.bincount(segs.label, weights=on_wall, minlength=len(segs.starts)) / segs.sizes
     span = np.hypot(*(segs.xy[segs.ends - 1] - segs.xy[segs.starts]).T)
     closest = np.minimum.reduceat(segs.distance, segs.starts)

@@ -26,6 +26,7 @@ from carbot.perception.segment import Segments
 WINDOW_ANGLE = np.radians(4.0)  # a local line window spans about this angle...
 MIN_WINDOW = 5                   # ...and at least this many returns
 VOTE_BIN = np.radians(1.0)
+_VOTE_BINS = int(round(np.pi / 2 / VOTE_BIN))
 _SMOOTH = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
 ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
 WALL_BIN = 0.10         # m: histogram bin of line offsets
@@ -65,14 +66,15 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
     # Which points lie in an aligned window, and which way that window runs (0: along u, 1: along v).
     along = np.round(wrap(2 * (direction - orientation)) / np.pi).astype(int) % 2
     n = len(segs.distance)
-    member = np.full(n, -1)
-    for kind in (0, 1):  # mark the returns of every aligned window of this kind (a running count of windows)
-        first = start[aligned & (along == kind)]
-        count = np.bincount(first, minlength=n + size + 1) - np.bincount(first + size, minlength=n + size + 1)
-        covered = np.cumsum(count)[:n + size] > 0
-        ring = covered[:n].copy()
-        ring[:size] |= covered[n:]  # windows running past the last return wrap round to the first
-        member[ring] = kind
+    # Mark the returns of every aligned window by a running count of windows, both kinds at once
+    # (row `kind` of a 2 x (n + size + 1) count): one bincount each for windows' starts and ends.
+    width = n + size + 1
+    first = start[aligned] + along[aligned] * width
+    count = np.bincount(first, minlength=2 * width) - np.bincount(first + size, minlength=2 * width)
+    covered = np.cumsum(count.reshape(2, width), axis=1)[:, :n + size] > 0
+    ring = covered[:, :n].copy()
+    ring[:, :size] |= covered[:, n:]  # windows running past the last return wrap round to the first
+    member = np.where(ring[1], 1, np.where(ring[0], 0, -1))  # a return in windows of both kinds: 1
 
     room = None
     for _ in range(2):  # least-squares steps from the vote's orientation, the inliers again in each frame
@@ -124,7 +126,7 @@ def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
     Only roughly right is needed (to pick the walls' inliers); the walls' least
     squares refine it, so no single precise window, a car's side close by, may sway it.
     """
-    bins = int(round(np.pi / 2 / VOTE_BIN))
+    bins = _VOTE_BINS
     folded = np.mod(direction, np.pi / 2)
     weight = np.log1p(precision)  # precise windows count more, but no single one decides
     votes = np.bincount((folded / VOTE_BIN).astype(int) % bins, weights=weight, minlength=bins)
@@ -162,7 +164,7 @@ def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config:
     length = np.zeros(4)
     length[seen] = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
     # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
-    beyond = np.count_nonzero(coordinate > (offset + 0.1)[:, None] + 3 * segs.sigma, axis=1)
+    beyond = (coordinate > (offset + 0.1)[:, None] + 3 * segs.sigma).sum(axis=1)  # count_nonzero(axis) is slower
     valid = (np.isfinite(found) & (count >= config.wall_min_points) & (length >= MIN_WALL_LENGTH)
              & (beyond < config.wall_min_points))
     if np.count_nonzero(valid) < 2:
