@@ -83,8 +83,10 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     around = (best[:, None] + np.arange(-1, 2)) % len(_YAW)
     below, here, above = cost[rows[:, None], around].T
     curvature = below - 2 * here + above
-    shift = np.clip(np.where(curvature > 0, 0.5 * (below - above) / np.where(curvature > 0, curvature, 1.0), 0.0),
-                    -0.5, 0.5)
+    convex = curvature > 0
+    # Clipped to +-0.5 by minimum and maximum: np.clip's own overhead is several times theirs.
+    shift = np.minimum(np.maximum(np.where(convex, 0.5 * (below - above) / np.where(convex, curvature, 1.0), 0.0),
+                                  -0.5), 0.5)
     c, s = _COS[around], _SIN[around]
     u, v = centre[0][rows[:, None], around], centre[1][rows[:, None], around]
     # The weighted sum written out: np.stack and einsum cost more than the arithmetic on a handful of numbers.
@@ -251,8 +253,10 @@ def _ends(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> tuple[np
 def _merge_duplicates(cars: list[CarFit], config: PerceptionConfig) -> list[CarFit]:
     """One car split in two segments (a gap in its returns) is one car: keep the fit with more returns."""
     kept: list[CarFit] = []
+    places: list[tuple[float, float]] = []  # the kept cars' centres as plain floats: a handful of cars
     for car in sorted(cars, key=lambda c: -c.points):
-        x, y = float(car.centre[0]), float(car.centre[1])  # plain floats: a handful of cars
-        if all(math.hypot(x - other.centre[0], y - other.centre[1]) > config.car_width for other in kept):
+        x, y = car.centre.tolist()
+        if all(math.hypot(x - u, y - v) > config.car_width for u, v in places):
             kept.append(car)
+            places.append((x, y))
     return kept

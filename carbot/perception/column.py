@@ -29,6 +29,7 @@ from carbot.perception.segment import Segments
 from carbot.perception.walls import Room
 
 _AXES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # room frame directions k = 0..3
+_AXES_FLOAT = _AXES.tolist()
 MAX_TOLERANCE = 0.12  # m: the square searched is never grown by more, so walls behind stay out
 MIN_COVERAGE = 0.4    # the least share of the column's silhouette (in angle) its returns must span
 HINT_TOLERANCE = 0.35  # rad: the most a known heading may be off the nearest of the walls' four
@@ -46,17 +47,23 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
     """The column, or the status saying why it cannot be told: 'no_column' or 'walls_ambiguous'."""
     uv = room.to_room(segs.xy)
     half = config.column_size / 2
-    found = []
+    # Every corner the walls place the column in, its square searched for all of them at once.
+    norths, centres, sigmas = [], [], []
     for north in range(4):
         centre = _predicted(room, north, config)
-        if centre is None:
-            continue
-        sigma = config.noise_at(math.hypot(centre[0], centre[1]))
-        tolerance = min(2 * sigma, MAX_TOLERANCE) + 0.02
-        off = np.abs(uv - centre) <= half + tolerance
-        inside = (off[:, 0] & off[:, 1]).nonzero()[0]
-        if len(inside) < config.column_min_points:
-            continue
+        if centre is not None:
+            norths.append(north)
+            centres.append(centre)
+            sigmas.append(config.noise_at(math.hypot(*centre)))
+    if not norths:
+        return "no_column"
+    reach = np.array([half + (min(2 * sigma, MAX_TOLERANCE) + 0.02) for sigma in sigmas])
+    off = np.abs(uv[:, None, :] - np.array(centres)) <= reach[:, None]  # returns x corners x axes
+    within = off[..., 0] & off[..., 1]
+    found = []
+    for j in np.flatnonzero(within.sum(axis=0) >= config.column_min_points):
+        north, centre, sigma = norths[j], np.array(centres[j]), sigmas[j]
+        inside = within[:, j].nonzero()[0]
         fitted = _fit(uv[inside], centre, half)
         if _looks_like_the_column(segs, uv[inside], inside, fitted, half, sigma, config):
             found.append(Column(north, fitted, inside))
@@ -80,19 +87,23 @@ def column_from_heading(segs: Segments, room: Room, heading: float, config: Perc
     centre = _predicted(room, north, config)
     if centre is None:
         return Column(north, None, np.empty(0, dtype=int), seen=False)
+    centre = np.array(centre)
     half = config.column_size / 2 + MAX_TOLERANCE
     inside = np.all(np.abs(room.to_room(segs.xy) - centre) <= half, axis=1)
     return Column(north, centre, np.flatnonzero(inside), seen=False)
 
 
-def _predicted(room: Room, north: int, config: PerceptionConfig) -> np.ndarray | None:
+def _predicted(room: Room, north: int, config: PerceptionConfig) -> tuple[float, float] | None:
     """Where the column stands (room frame) if room direction `north` is north; None without the north
     and east walls."""
     east = (north - 1) % 4
-    if not (np.isfinite(room.offsets[north]) and np.isfinite(room.offsets[east])):
+    to_north, to_east = float(room.offsets[north]), float(room.offsets[east])
+    if not (math.isfinite(to_north) and math.isfinite(to_east)):
         return None
-    return ((room.offsets[north] - config.column_from_north) * _AXES[north]
-            + (room.offsets[east] - config.column_from_east) * _AXES[east])
+    # Plain floats: numpy's per-call cost is most of it for two numbers.
+    n, e = to_north - config.column_from_north, to_east - config.column_from_east
+    (nx, ny), (ex, ey) = _AXES_FLOAT[north], _AXES_FLOAT[east]
+    return (n * nx + e * ex, n * ny + e * ey)
 
 
 def _looks_like_the_column(segs: Segments, points: np.ndarray, inside: np.ndarray, centre: np.ndarray,

@@ -66,8 +66,9 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
         distance = math.hypot(x, y)
         if inside and distance <= config.neighbour_range:
             neighbours.append(Neighbour(x, y, distance, math.atan2(y, x), float(yaw), car.points))
-    walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), int(count))
-                  for k, count in enumerate(np.bincount(room.wall, minlength=4)) if np.isfinite(room.offsets[k]))
+    counts = np.bincount(room.wall, minlength=4).tolist()  # four walls: plain numbers
+    walls = tuple(Wall(_SIDES[(k - column.north) % 4], offset, counts[k])
+                  for k, offset in enumerate(room.offsets.tolist()) if math.isfinite(offset))
     return Perception("ok", float(heading), centre, tuple(neighbours), walls, n, column_seen=column.seen)
 
 
