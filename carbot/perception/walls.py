@@ -77,8 +77,11 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
     member = np.where(ring[1], 1, np.where(ring[0], 0, -1))  # a return in windows of both kinds: 1
 
     room = None
+    # What does not depend on the orientation, once for both steps: each direction's kind of return
+    # (directions x returns) and three sigmas of each return's noise.
+    kind, sigma3 = member == _KIND[:, None], 3 * segs.sigma
     for _ in range(2):  # least-squares steps from the vote's orientation, the inliers again in each frame
-        room = _outer_walls(segs, member, orientation, config)
+        room = _outer_walls(segs, kind, sigma3, orientation, config)
         if room is None:
             return None
         orientation = room.orientation + _rotation_correction(segs, room)
@@ -140,22 +143,24 @@ def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
     return float(mean)
 
 
-def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config: PerceptionConfig) -> Room | None:
-    """The outermost line of aligned returns in each of the room frame's four directions, all four at once."""
+def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientation: float,
+                 config: PerceptionConfig) -> Room | None:
+    """The outermost line of aligned returns in each of the room frame's four directions, all four at once;
+    `kind[k]`: which returns are of the kind a wall in direction k is made of, `sigma3` 3 sigmas of noise."""
     c, s = math.cos(orientation), math.sin(orientation)
     uv = segs.xy @ np.array([[c, -s], [s, c]])
     # Row k: each return's coordinate towards direction k (+u, +v, -u, -v). A wall across +u runs along v
     # (member 1), and so on; its candidates, (k, index) sorted by k, are the aligned returns on its side.
     coordinate = np.concatenate([uv, -uv], axis=1).T
-    wall, index = np.nonzero((member == _KIND[:, None]) & (coordinate > 0))
+    wall, index = np.nonzero(kind & (coordinate > 0))
     if len(index) == 0:
         return None
-    value, sigma3 = coordinate[wall, index], 3 * segs.sigma[index]
+    value, noise3 = coordinate[wall, index], sigma3[index]
     found = _outermost_lines(wall, value, config.wall_min_points)
-    close = np.abs(value - found[wall]) < WALL_BIN + sigma3
+    close = np.abs(value - found[wall]) < WALL_BIN + noise3
     offset = np.bincount(wall, weights=np.where(close, value, 0.0), minlength=4) / np.maximum(
         np.bincount(wall, weights=close, minlength=4), 1)
-    close = np.abs(value - offset[wall]) < 0.02 + sigma3
+    close = np.abs(value - offset[wall]) < 0.02 + noise3
     wall, index, value = wall[close], index[close], value[close]
     count = np.bincount(wall, minlength=4)
     # The extent along each wall seen: its inliers are one run (sorted by wall), from count[:k].sum() on.
@@ -164,7 +169,7 @@ def _outer_walls(segs: Segments, member: np.ndarray, orientation: float, config:
     length = np.zeros(4)
     length[seen] = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
     # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
-    beyond = (coordinate > (offset + 0.1)[:, None] + 3 * segs.sigma).sum(axis=1)  # count_nonzero(axis) is slower
+    beyond = (coordinate > (offset + 0.1)[:, None] + sigma3).sum(axis=1)  # count_nonzero(axis) is slower
     valid = (np.isfinite(found) & (count >= config.wall_min_points) & (length >= MIN_WALL_LENGTH)
              & (beyond < config.wall_min_points))
     if np.count_nonzero(valid) < 2:
