@@ -57,13 +57,15 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
             sigmas.append(config.noise_at(math.hypot(*centre)))
     if not norths:
         return "no_column"
-    reach = np.array([half + (min(2 * sigma, MAX_TOLERANCE) + 0.02) for sigma in sigmas])
-    off = np.abs(uv[:, None, :] - np.array(centres)) <= reach[:, None]  # returns x corners x axes
-    within = off[..., 0] & off[..., 1]
+    reach = np.array([half + (min(2 * sigma, MAX_TOLERANCE) + 0.02) for sigma in sigmas])[:, None]
+    # Corners x returns, each axis on its own (numpy is several times slower on an n x 2 array's rows).
+    place = np.array(centres)
+    u, v = uv.T
+    within = (np.abs(u - place[:, :1]) <= reach) & (np.abs(v - place[:, 1:]) <= reach)
     found = []
-    for j in np.flatnonzero(within.sum(axis=0) >= config.column_min_points):
-        north, centre, sigma = norths[j], np.array(centres[j]), sigmas[j]
-        inside = within[:, j].nonzero()[0]
+    for j in np.flatnonzero(within.sum(axis=1) >= config.column_min_points):
+        north, centre, sigma = norths[j], place[j], sigmas[j]
+        inside = within[j].nonzero()[0]
         fitted = _fit(uv[inside], centre, half)
         if _looks_like_the_column(segs, uv[inside], inside, fitted, half, sigma, config):
             found.append(Column(north, fitted, inside))

@@ -82,8 +82,11 @@ def _car_candidates(segs, room, column, config: PerceptionConfig):
     uv = room.to_room(segs.xy)
     sigma = segs.sigma
     # On a wall's line, or beyond it (a car is inside the room): a piece of wall between two objects.
-    # All four directions (+u, +v, -u, -v) at once; a wall not found (NaN) compares False.
-    on_wall = (np.concatenate([uv, -uv], axis=1) > room.offsets - (3 * sigma)[:, None] - 0.03).any(axis=1)
+    # In directions +u, +v, -u, -v; a wall not found (NaN) compares False. One row per direction, each
+    # compared on its own: numpy is several times slower on an n x 4 array's short rows.
+    u, v = uv.T
+    limit = room.offsets[:, None] - 3 * sigma - 0.03
+    on_wall = (u > limit[0]) | (v > limit[1]) | (-u > limit[2]) | (-v > limit[3])
     on_wall[column.members] = True  # the column's returns are no car either
     # Only at a step in depth: a box standing against the wall runs into it and stays whole.
     distance = segs.distance

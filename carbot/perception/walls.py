@@ -151,7 +151,7 @@ def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientati
     uv = segs.xy @ np.array([[c, -s], [s, c]])
     # Row k: each return's coordinate towards direction k (+u, +v, -u, -v). A wall across +u runs along v
     # (member 1), and so on; its candidates, (k, index) sorted by k, are the aligned returns on its side.
-    coordinate = np.concatenate([uv, -uv], axis=1).T
+    coordinate = np.concatenate([uv.T, -uv.T])  # contiguous rows: numpy is slower on strided ones
     wall, index = np.nonzero(kind & (coordinate > 0))
     if len(index) == 0:
         return None
