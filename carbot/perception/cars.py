@@ -160,13 +160,14 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     mid = ((segs.angle[starts] + segs.angle[last]) / 2)[:, None]
     # Corner bearings relative to the segment's middle: the outline's frame turned by yaw - mid, so that
     # no wrapping is needed.
-    c, s = np.cos(_YAW - mid)[:, :, None], np.sin(_YAW - mid)[:, :, None]
-    u = centre[0][:, :, None] + _CORNERS[:, 0] * size[0]
-    v = centre[1][:, :, None] + _CORNERS[:, 1] * size[1]
+    # Corners first (4 x segments x yaws): numpy is several times slower on a last axis of four.
+    c, s = np.cos(_YAW - mid), np.sin(_YAW - mid)
+    u = centre[0] + (_CORNERS[:, 0] * size[0])[:, None, None]
+    v = centre[1] + (_CORNERS[:, 1] * size[1])[:, None, None]
     relative = np.arctan2(s * u + c * v, c * u - s * v)
-    # The four corners' extremes pairwise: a reduction over a last axis of four costs several times more.
-    low = np.minimum(np.minimum(relative[..., 0], relative[..., 1]), np.minimum(relative[..., 2], relative[..., 3]))
-    high = np.maximum(np.maximum(relative[..., 0], relative[..., 1]), np.maximum(relative[..., 2], relative[..., 3]))
+    # The four corners' extremes pairwise: a reduction over an axis of four costs several times more.
+    low = np.minimum(np.minimum(relative[0], relative[1]), np.minimum(relative[2], relative[3]))
+    high = np.maximum(np.maximum(relative[0], relative[1]), np.maximum(relative[2], relative[3]))
     first, final = segs.angle[starts, None] - mid, segs.angle[last, None] - mid
 
     # Free end: the scan sees past it there, through where the outline would be; or a run of samples
