@@ -83,8 +83,10 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     around = (best[:, None] + np.arange(-1, 2)) % len(_YAW)
     below, here, above = cost[rows[:, None], around].T
     curvature = below - 2 * here + above
-    shift = np.clip(np.where(curvature > 0, 0.5 * (below - above) / np.where(curvature > 0, curvature, 1.0), 0.0),
-                    -0.5, 0.5)
+    convex = curvature > 0
+    # Clipped to +-0.5 by minimum and maximum: np.clip's own overhead is several times theirs.
+    shift = np.minimum(np.maximum(np.where(convex, 0.5 * (below - above) / np.where(convex, curvature, 1.0), 0.0),
+                                  -0.5), 0.5)
     c, s = _COS[around], _SIN[around]
     u, v = centre[0][rows[:, None], around], centre[1][rows[:, None], around]
     # The weighted sum written out: np.stack and einsum cost more than the arithmetic on a handful of numbers.
@@ -158,11 +160,14 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     mid = ((segs.angle[starts] + segs.angle[last]) / 2)[:, None]
     # Corner bearings relative to the segment's middle: the outline's frame turned by yaw - mid, so that
     # no wrapping is needed.
-    c, s = np.cos(_YAW - mid)[:, :, None], np.sin(_YAW - mid)[:, :, None]
-    u = centre[0][:, :, None] + _CORNERS[:, 0] * size[0]
-    v = centre[1][:, :, None] + _CORNERS[:, 1] * size[1]
+    # Corners first (4 x segments x yaws): numpy is several times slower on a last axis of four.
+    c, s = np.cos(_YAW - mid), np.sin(_YAW - mid)
+    u = centre[0] + (_CORNERS[:, 0] * size[0])[:, None, None]
+    v = centre[1] + (_CORNERS[:, 1] * size[1])[:, None, None]
     relative = np.arctan2(s * u + c * v, c * u - s * v)
-    low, high = relative.min(axis=2), relative.max(axis=2)
+    # The four corners' extremes pairwise: a reduction over an axis of four costs several times more.
+    low = np.minimum(np.minimum(relative[0], relative[1]), np.minimum(relative[2], relative[3]))
+    high = np.maximum(np.maximum(relative[0], relative[1]), np.maximum(relative[2], relative[3]))
     first, final = segs.angle[starts, None] - mid, segs.angle[last, None] - mid
 
     # Free end: the scan sees past it there, through where the outline would be; or a run of samples
@@ -249,8 +254,10 @@ def _ends(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> tuple[np
 def _merge_duplicates(cars: list[CarFit], config: PerceptionConfig) -> list[CarFit]:
     """One car split in two segments (a gap in its returns) is one car: keep the fit with more returns."""
     kept: list[CarFit] = []
+    places: list[tuple[float, float]] = []  # the kept cars' centres as plain floats: a handful of cars
     for car in sorted(cars, key=lambda c: -c.points):
-        x, y = float(car.centre[0]), float(car.centre[1])  # plain floats: a handful of cars
-        if all(math.hypot(x - other.centre[0], y - other.centre[1]) > config.car_width for other in kept):
+        x, y = car.centre.tolist()
+        if all(math.hypot(x - u, y - v) > config.car_width for u, v in places):
             kept.append(car)
+            places.append((x, y))
     return kept

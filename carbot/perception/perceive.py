@@ -66,8 +66,9 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
         distance = math.hypot(x, y)
         if inside and distance <= config.neighbour_range:
             neighbours.append(Neighbour(x, y, distance, math.atan2(y, x), float(yaw), car.points))
-    walls = tuple(Wall(_SIDES[(k - column.north) % 4], float(room.offsets[k]), int(count))
-                  for k, count in enumerate(np.bincount(room.wall, minlength=4)) if np.isfinite(room.offsets[k]))
+    counts = np.bincount(room.wall, minlength=4).tolist()  # four walls: plain numbers
+    walls = tuple(Wall(_SIDES[(k - column.north) % 4], offset, counts[k])
+                  for k, offset in enumerate(room.offsets.tolist()) if math.isfinite(offset))
     return Perception("ok", float(heading), centre, tuple(neighbours), walls, n, column_seen=column.seen)
 
 
@@ -80,15 +81,17 @@ def _car_candidates(segs, room, column, config: PerceptionConfig):
     """
     uv = room.to_room(segs.xy)
     sigma = segs.sigma
-    on_wall = np.zeros(len(segs.distance), dtype=bool)
-    for k in np.flatnonzero(np.isfinite(room.offsets)):
-        # On the wall's line, or beyond it (a car is inside the room): a piece of wall between two objects.
-        axis, sign = k % 2, (1.0 if k < 2 else -1.0)
-        on_wall |= sign * uv[:, axis] > room.offsets[k] - 3 * sigma - 0.03
+    # On a wall's line, or beyond it (a car is inside the room): a piece of wall between two objects.
+    # In directions +u, +v, -u, -v; a wall not found (NaN) compares False. One row per direction, each
+    # compared on its own: numpy is several times slower on an n x 4 array's short rows.
+    u, v = uv.T
+    limit = room.offsets[:, None] - 3 * sigma - 0.03
+    on_wall = (u > limit[0]) | (v > limit[1]) | (-u > limit[2]) | (-v > limit[3])
     on_wall[column.members] = True  # the column's returns are no car either
     # Only at a step in depth: a box standing against the wall runs into it and stays whole.
-    step = np.abs(np.diff(segs.distance, append=segs.distance[0])) > 3 * np.sqrt(2) * sigma
-    segs = split(segs, (on_wall != np.append(on_wall[1:], on_wall[0])) & step)
+    distance = segs.distance
+    step = np.abs(np.concatenate([distance[1:], distance[:1]]) - distance) > 3 * np.sqrt(2) * sigma
+    segs = split(segs, (on_wall != np.concatenate([on_wall[1:], on_wall[:1]])) & step)
     wall_share = np.bincount(segs.label, weights=on_wall, minlength=len(segs.starts)) / segs.sizes
     span = np.hypot(*(segs.xy[segs.ends - 1] - segs.xy[segs.starts]).T)
     closest = np.minimum.reduceat(segs.distance, segs.starts)
