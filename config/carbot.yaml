@@ -124,6 +124,7 @@ telemetry:
   connect: []  # endpoints to connect to, e.g. tcp/192.168.1.20:7447
   listen: ["tcp/[::]:7447"]  # endpoints to listen on (peer mode)
   multicast: true  # multicast scouting: find peers on the LAN without endpoints
+  queue: 256  # messages waiting to be sent; when full the oldest is dropped and counted
   # certificates for tls/ endpoints
   tls:
     root_ca: ""  # CA certificate that signed the peers' certificates

@@ -5,6 +5,7 @@ mode: peer                 # peer: no router; client: through a zenohd router
 connect: []                # e.g. [tcp/192.168.1.20:7447] when the Wi-Fi drops multicast
 listen: ["tcp/[::]:7447"]  # where monitors connect; give each dry-run car on one machine its own port
 multicast: true            # multicast scouting: monitors on the LAN find the car by themselves
+queue: 256                 # messages waiting to be sent; the oldest is dropped (and counted) when full
 # tls:                     # for tls/host:port endpoints
 #   root_ca: /etc/carbot/ca.pem
 #   cert: /etc/carbot/car1.pem

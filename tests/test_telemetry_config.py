@@ -54,6 +54,7 @@ def test_tls_paths_map_to_zenoh_link_tls():
     ({"tls": {"cert": "car.pem"}}, "tls", "cert and key go together"),
     ({"mode": "client"}, "(top level)", "does not listen"),
     ({"mode": "router"}, "mode", "expected one of"),
+    ({"queue": 0}, "queue", ">= 1"),
     ({"connect": "tcp/1.2.3.4:7447"}, "connect", "expected a list"),
     ({"commands": {"enabled": True, "bogus": 1}}, "commands.bogus", "unknown key"),
 ])

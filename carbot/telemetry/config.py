@@ -74,6 +74,8 @@ class TelemetryConfig:
     connect: tuple[str, ...] = setting((), doc="endpoints to connect to, e.g. tcp/192.168.1.20:7447")
     listen: tuple[str, ...] = setting(("tcp/[::]:7447",), doc="endpoints to listen on (peer mode)")
     multicast: bool = setting(True, doc="multicast scouting: find peers on the LAN without endpoints")
+    queue: int = setting(256, minimum=1, maximum=100000,
+                         doc="messages waiting to be sent; when full the oldest is dropped and counted")
     tls: TlsConfig = setting(default_factory=TlsConfig, doc="certificates for tls/ endpoints")
     auth: AuthConfig = setting(default_factory=AuthConfig, doc="zenoh user/password authentication")
     commands: CommandsConfig = setting(default_factory=CommandsConfig, doc="e-stop, resume, parameters")

@@ -10,22 +10,22 @@ import zenoh
 from carbot.telemetry import codec
 from carbot.telemetry.commands import Command, receive
 from carbot.telemetry.config import TelemetryConfig
-from carbot.telemetry.sender import Sender
+from carbot.telemetry.outbox import Outbox
 from carbot.telemetry.session import PREFIX, open_session
 
 log = logging.getLogger(__name__)
 
 
 class ZenohTelemetry:
-    """TelemetrySink on zenoh: publish() encodes and puts at once, with congestion control DROP."""
+    """TelemetrySink on zenoh: publish() queues, a worker puts with congestion control DROP."""
 
     def __init__(self, config: TelemetryConfig, car: str, on_command: Callable[[Command], None] | None,
                  source: str = "<config>"):
-        self._session = open_session(config, source, droppable=True)
+        self._session = open_session(config, source)
         self._car = car
         self._on_command = on_command
         self._max_bytes = config.commands.max_bytes
-        # DROP: a congested link loses samples instead of blocking put(), which runs on the control loop.
+        # DROP: a congested link loses samples instead of blocking the worker (and with it, the queue).
         self._publishers = {
             topic: self._session.declare_publisher(
                 f"{PREFIX}/{car}/{topic}", encoding=zenoh.Encoding(codec.encoding(topic)),
@@ -37,27 +37,26 @@ class ZenohTelemetry:
         if config.commands.enabled and on_command is not None:
             # Matches carbot/<car>/cmd/x and, by key-expression intersection, carbot/*/cmd/x.
             self._commands = self._session.declare_subscriber(f"{PREFIX}/{car}/cmd/*", self._command)
-        self._sequence = dict.fromkeys(codec.TOPICS, 0)  # per key: the last number handed to zenoh
-        self._sender = Sender(self._send)
+        self._sequence = dict.fromkeys(codec.TOPICS, 0)  # per key; only the worker thread touches it
+        self._outbox = Outbox(self._send, config.queue, name=f"telemetry-{car}")
 
     @property
     def dropped(self) -> int:
-        return self._sender.dropped
+        return self._outbox.dropped
 
     def publish(self, topic: str, message: dict) -> None:
-        self._sender.publish(topic, message)
+        self._outbox.put(topic, message)
 
     def close(self) -> None:
-        self._sender.close()
-        # what each key's last sequence number was: a receiver's count of what it missed starts here
-        log.info("telemetry: %d messages sent (last sequence numbers: %s), %d dropped", self._sender.sent,
-                 ", ".join(f"{topic} {n}" for topic, n in self._sequence.items()), self._sender.dropped)
+        self._outbox.close()
+        # each key's last sequence number: a receiver's count of what it missed ends here
+        log.info("telemetry: %d messages sent (last sequence numbers: %s), %d dropped", self._outbox.sent,
+                 ", ".join(f"{topic} {n}" for topic, n in self._sequence.items()), self._outbox.dropped)
         self._session.close()  # undeclares the token: monitors see the car leave
 
     def _send(self, topic: str, payload: bytes) -> None:
-        n = self._sequence[topic] + 1
-        self._publishers[topic].put(payload, attachment=codec.sequence(n))
-        self._sequence[topic] = n  # a put that raised used no number: receivers see no false gap
+        self._sequence[topic] += 1
+        self._publishers[topic].put(payload, attachment=codec.sequence(self._sequence[topic]))
 
     def _command(self, sample) -> None:
         # zenoh's thread: anything raised here would only be printed by zenoh, so nothing is.

@@ -19,25 +19,15 @@ def check_car_name(car: str) -> str:
     return car
 
 
-def open_session(config: TelemetryConfig, source: str = "<config>", *, droppable: bool = False):
-    """A zenoh.Session; a missing zenoh or a config zenoh refuses is a UserError.
-
-    droppable (the car's telemetry, put from the control loop): a sample with congestion control DROP
-    that finds the link's queue full is dropped at once, instead of after zenoh's default 1 ms wait;
-    and the queue holds 16 batches instead of 2 (allocated only when used), so that a link or a
-    sending thread held up for a moment loses nothing (zenoh dropped bursts on a loaded machine).
-    """
+def open_session(config: TelemetryConfig, source: str = "<config>"):
+    """A zenoh.Session; a missing zenoh or a config zenoh refuses is a UserError."""
     try:
         import zenoh
     except ImportError:
         raise UserError("telemetry needs eclipse-zenoh: pip install 'carbot[telemetry]'") from None
     settings = json.dumps(zenoh_config(config, read_password(config.auth, source)))
     try:
-        settings = zenoh.Config.from_json5(settings)
-        if droppable:
-            settings.insert_json5("transport/link/tx/queue/congestion_control/drop/wait_before_drop", "0")
-            settings.insert_json5("transport/link/tx/queue/size/data", "16")
-        return zenoh.open(settings)
+        return zenoh.open(zenoh.Config.from_json5(settings))
     except zenoh.ZError as exc:  # an endpoint it cannot parse or bind, an unreadable certificate, ...
         raise UserError(f"{source}: telemetry: zenoh refused the configuration: {exc}") from None
 

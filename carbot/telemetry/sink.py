@@ -4,11 +4,11 @@
     sink.publish("state", {"state": "scanning", "reason": "", "step": 3, "t": time.time()})
     sink.close()
 
-`publish` is called from the asyncio loop thread, encodes and sends before it
-returns (no thread of ours competes with the loop for the GIL), and never
-blocks or raises. Topics and message shapes: docs/telemetry.md. The "health"
-message's `telemetry_dropped` is filled in by the sink itself. zenoh is
-imported only when telemetry is enabled.
+`publish` is called from the asyncio loop thread and never blocks or raises;
+it takes ownership of the message (do not change it or its arrays afterwards:
+it is encoded later, on the sender's thread). Topics and message shapes:
+docs/telemetry.md. The "health" message's `telemetry_dropped` is filled in by
+the sink itself. zenoh is imported only when telemetry is enabled.
 """
 
 from __future__ import annotations
