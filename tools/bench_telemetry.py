@@ -44,7 +44,7 @@ def endpoint() -> str:
 
 def config(listen=(), connect=()) -> TelemetryConfig:
     return load(TelemetryConfig, {"enabled": True, "multicast": False, "listen": list(listen),
-                                  "connect": list(connect)})
+                                  "connect": list(connect), "queue": 256})
 
 
 def subscriber(connect: list[str], delay: float) -> subprocess.Popen:
