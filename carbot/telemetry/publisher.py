@@ -49,6 +49,9 @@ class ZenohTelemetry:
 
     def close(self) -> None:
         self._outbox.close()
+        # each key's last sequence number: a receiver's count of what it missed ends here
+        log.info("telemetry: %d messages sent (last sequence numbers: %s), %d dropped", self._outbox.sent,
+                 ", ".join(f"{topic} {n}" for topic, n in self._sequence.items()), self._outbox.dropped)
         self._session.close()  # undeclares the token: monitors see the car leave
 
     def _send(self, topic: str, payload: bytes) -> None:
