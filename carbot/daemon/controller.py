@@ -171,7 +171,7 @@ class Controller:
 
         async def keepalive() -> None:
             while True:
-                if cruise > 0.0:
+                if cruise != 0.0:
                     await self.drive.set_speed(cruise)
                 await asyncio.sleep(self.config.drive.refresh_s)
 
@@ -198,7 +198,7 @@ class Controller:
                     self.in_place = False
                     steering = decision.step.steering
                     await self.drive.steer(steering)
-                    cruise = self.config.controller.step_speed
+                    cruise = math.copysign(self.config.controller.step_speed, decision.step.distance)  # reverse too
                     self._set_state("moving", decision.reason)
                 except (_Fault, DriveUnavailable) as fault:
                     cruise = 0.0
