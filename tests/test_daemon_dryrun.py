@@ -110,10 +110,15 @@ def test_lost_heading_holds_without_moving(monkeypatch):
 
 
 def _hide_the_column_after_a_step(service, world):
-    """A crate set over the column once the car has driven a step (its heading tracked by then)."""
+    """A screen set up between the column and the car's side of the room once the car has driven a
+    step (its heading tracked by then): 1.6 m long, so no car's outline fits it."""
+    column = np.asarray(world.scene.column_centre)
+    towards_the_car = np.array([-0.86, -0.51])  # from the column (the NE corner) to the free place and the car
+
     def hide() -> None:
         if service.controller.steps >= 1 and not hide.done:
-            world.scene.add_box(tuple(world.scene.column_centre), (0.7, 0.7))
+            yaw = math.atan2(towards_the_car[1], towards_the_car[0]) + math.pi / 2
+            world.scene.add_box(tuple(column + 0.45 * towards_the_car), (1.6, 0.05), yaw)
             hide.done = True
     hide.done = False
     return hide
