@@ -50,7 +50,7 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    body_gap: float = setting(0.12, above=0.0,
+    body_gap: float = setting(0.25, above=0.0,
                               doc="closest this car's body may come to another car's (m, outline to outline, "
                                   "the outline perception fits); each may close half the free gap meanwhile")
     wall_gap: float = setting(0.10, above=0.0, doc="closest the car's body may come to a wall (m)")

@@ -25,6 +25,7 @@ from carbot.world.bicycle import Bicycle
 from carbot.world.geometry import Pose
 
 _PATH_SAMPLES = 8  # poses along an arc at which clearance is checked, its end included
+WALL_BAND = 0.05  # m: a return this close to a wall's line is the wall's (it stands still)
 REVERSE_PENALTY = 1.2  # reversing (a double tap, and back) counts this much longer than driving forward
 _CORNERS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
 
@@ -192,10 +193,16 @@ def obstructions(paths: np.ndarray, seen: Perception, returns: np.ndarray, safet
         blame(short.min(axis=1) < 0, lambda k: f"a car {np.hypot(*cars[worst[k], :2]):.1f} m away")
     returns = returns[np.hypot(returns[:, 0], returns[:, 1]) < reach_of_body + safety.point_gap]
     if len(returns):
-        # Returns within this car's own outline are its own (cables, the mount): left out.
+        # Returns within this car's own outline are its own (cables, the mount): left out. Any other
+        # that is not on a wall may be a car the detector missed, stepping too: the same half gap.
         now = footprint.distance(returns, here)[0]
         outside = now > 0
-        needed = np.minimum(now[outside], safety.point_gap)
+        on_wall = np.zeros(len(returns), dtype=bool)
+        for wall in seen.walls:
+            on_wall |= returns @ np.array(_WALL_NORMALS[wall.side]) > wall.distance - WALL_BAND
+        now = now[outside]
+        needed = np.minimum(now, np.where(on_wall[outside], safety.point_gap,
+                                          safety.point_gap + (now - safety.point_gap) / 2))
         near = footprint.distance(returns[outside], poses).reshape(count, samples, -1).min(axis=1)
         blame((near < needed).any(axis=1), "something the lidar sees")
     corners = footprint.corners(poses)

@@ -32,7 +32,7 @@ _AXES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # room fra
 _AXES_FLOAT = _AXES.tolist()
 MAX_TOLERANCE = 0.12  # m: the square searched is never grown by more, so walls behind stay out
 MIN_COVERAGE = 0.4    # the least share of the column's silhouette (in angle) its returns must span
-HINT_TOLERANCE = 0.35  # rad: the most a known heading may be off the nearest of the walls' four
+HINT_TOLERANCE = 0.1   # rad: the most a known heading may be off the nearest of the walls' four (odometry)
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,9 +78,10 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
 
 def column_from_heading(segs: Segments, room: Room, heading: float, config: PerceptionConfig) -> Column | str:
     """North without the column, for a car whose heading is known from the last scans: the walls fix
-    the heading up to a quarter turn and `heading` picks the quarter ('no_column' if it lies too far
-    from all four). The column is placed where the walls put it, its returns (if any) kept out of
-    the cars."""
+    the heading up to a quarter turn and `heading` picks the quarter ('no_column' if it lies off
+    all four by more than HINT_TOLERANCE, or if the scan sees past where the walls then put the
+    column: it is not hidden there, so the walls or the heading are wrong). The column's returns
+    (if any) are kept out of the cars."""
     quarters = (np.pi / 2 - heading - room.orientation) / (np.pi / 2)
     north = round(quarters)
     if abs(quarters - north) * np.pi / 2 > HINT_TOLERANCE:
@@ -89,7 +90,13 @@ def column_from_heading(segs: Segments, room: Room, heading: float, config: Perc
     centre = _predicted(room, north, config)
     if centre is None:
         return Column(north, None, np.empty(0, dtype=int), seen=False)
-    centre = np.array(centre)
+    c, s = math.cos(room.orientation), math.sin(room.orientation)
+    x, y = c * centre[0] - s * centre[1], s * centre[0] + c * centre[1]  # body frame
+    distance = math.hypot(x, y)
+    half_width = math.atan2(config.column_size / 2, distance)
+    beside = np.abs((segs.angle - math.atan2(y, x) + math.pi) % TWO_PI - math.pi) <= half_width
+    if not beside.any() or np.any(segs.distance[beside] > distance - config.column_size / 2):
+        return "no_column"  # seen past the column's place, or nothing nearer: it would show
     half = config.column_size / 2 + MAX_TOLERANCE
     inside = np.all(np.abs(room.to_room(segs.xy) - centre) <= half, axis=1)
     return Column(north, centre, np.flatnonzero(inside), seen=False)
