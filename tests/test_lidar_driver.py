@@ -133,7 +133,8 @@ async def test_recovers_from_garbage_bytes(fake):
         await recovers(lidar, fake, config, lambda: fake.garbage(7), lambda: None)
         assert lidar.faults, "the garbage went unnoticed"
         assert recovering.done(), "the fault was not reported"
-        assert lidar.state == "ok"
+        # The one-shot garbage may be noticed only after a good scan began: ok again, soon.
+        await asyncio.wait_for(lidar.wait_state("ok"), RECOVERY_S)
 
 
 # Well-formed nodes that pass rplidar's checks but no device sends: only check_revolution can catch them.
