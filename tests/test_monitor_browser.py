@@ -49,7 +49,10 @@ def test_the_page_shows_a_dry_run_car_with_its_scan_and_view(tmp_path):
                           "--no-multicast"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
     ]
     try:
-        assert wait_until(lambda: "car3" in json.dumps(_fleet(port)), timeout=30)
+        # The car is up and the monitor has its scan (stepwise, a scan goes out with each plan: the first
+        # may go before the link is up, the next comes a step later); then the page shows it within 5 s.
+        assert wait_until(lambda: "scan" in _fleet(port).get("cars", {}).get("car3", {}).get("latest", {}),
+                          timeout=30)
         started = time.monotonic()
         profile = tmp_path / "chromium"
         dom = subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", "--virtual-time-budget=5000",
