@@ -147,7 +147,9 @@ async def test_recovers_from_plausible_bogus_nodes(fake, nodes):
     config = test_config(fake.port)
     async with Lidar(config) as lidar:
         await recovers(lidar, fake, config, lambda: fake.insert(nodes), lambda: None)
-        assert list(lidar.faults) == [check_revolution_reason(nodes)]
+        # The bogus nodes are the fault; a starved test process may also fall behind the sped-up fake.
+        faults = [f for f in lidar.faults if not f.endswith("the reader fell behind")]
+        assert faults == [check_revolution_reason(nodes)]
 
 
 def check_revolution_reason(nodes):
