@@ -7,8 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from carbot.daemon.config import SafetyConfig
-from carbot.daemon.motion import Footprint, cornered, reach
-from carbot.daemon.motion import obstructions
+from carbot.daemon.motion import Footprint, cornered, obstructions, reach
 from carbot.perception import Neighbour, Perception, Wall
 from carbot.world.bicycle import Bicycle
 from carbot.world.geometry import convex_overlap, rectangle

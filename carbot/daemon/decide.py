@@ -16,7 +16,6 @@ part.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -89,8 +88,7 @@ def _decide(chosen, cost, rel, seen, targets, params, speed, converged, controll
         return Decision("converged", chosen.target, cost, cost, 0.0, None, f"D < {threshold:g}", rel)
     goal = _goal(rel, targets, params)
     heading = float(seen.heading)
-    # The body centre's circle at full lock (the rear axle's is smaller).
-    radius = math.hypot(bicycle.turning_radius(bicycle.config.max_steering), bicycle.config.rear_axle)
+    radius = bicycle.tightest_circle()
     now = float(reach(np.array([[0.0, 0.0, heading]]), goal, radius, reverse)[0])
     if np.hypot(*goal) < controller.min_step:
         return Decision("blocked", chosen.target, cost, cost, 0.0, None, "no move lowers D: waiting for the others",

@@ -145,8 +145,7 @@ def cornered(bicycle: Bicycle, ends: np.ndarray, seen: Perception, safety: Safet
     on: a quarter turn at full lock either way runs into a wall or the column. A car facing a wall
     close up can only wait; it must not drive there."""
     limit = bicycle.config.max_steering
-    radius = math.hypot(bicycle.turning_radius(limit), bicycle.config.rear_axle)
-    distances = np.linspace(0.0, math.pi / 2 * radius, _PATH_SAMPLES + 1)[1:]
+    distances = np.linspace(0.0, math.pi / 2 * bicycle.tightest_circle(), _PATH_SAMPLES + 1)[1:]
     stuck = np.ones(len(ends), dtype=bool)
     for steering in (-limit, limit):
         turn = bicycle.along(Pose(0.0, 0.0, 0.0), steering, distances)  # in the car's own frame

@@ -18,11 +18,11 @@ import numpy as np
 from carbot.daemon import virtual_time
 from carbot.daemon.config import Loaded, load_config
 from carbot.daemon.notify import Notifier
-from carbot.telemetry import NullTelemetry
 from carbot.daemon.service import Service
 from carbot.daemon.sim import SimDrive, SimLidar, SimWorld
 from carbot.fakes.hil import Clearances
 from carbot.formation import CollisionError, converged, cost_matrix, shape_error, view
+from carbot.telemetry import NullTelemetry
 from carbot.world import Scene
 
 SAMPLE_S = 0.05  # s between body-distance samples: 2.5 cm of travel at the default step speed

@@ -57,6 +57,10 @@ class Bicycle:
         steering = self.clamp(steering)
         return math.inf if steering == 0 else self.config.wheelbase / math.tan(steering)
 
+    def tightest_circle(self) -> float:
+        """Radius (m) of the circle the body's centre drives at full lock (the rear axle's is smaller)."""
+        return math.hypot(self.turning_radius(self.config.max_steering), self.config.rear_axle)
+
     def step(self, state: CarState, steering: float, speed: float, dt: float) -> CarState:
         """Drive `dt` seconds at a constant `speed` (m/s, negative reverses) and steering (rad, clamped)."""
         pose = self.advance(state.pose, steering, speed * dt)
