@@ -193,11 +193,14 @@ class PigpioDrive(Drive):
 
     def drive_step(self, angle: float, speed: float, duration: float) -> None:
         _check_duration(duration)
+        self._interrupt.clear()  # from here on a stop() cuts this step short, its double tap included
         with self._lock:
             self._ensure_ready()
             target = self._throttle_target(speed)
             if self._needs_double_tap(target):
                 self._double_tap()
+        if self._interrupt.is_set():
+            return  # stopped during the tap: no reverse after it
         self._step(steering_pulse(self.config.steering, angle), target, duration)
 
     # -- raw pulses, for `carbot calibrate` (which is finding the calibrated range) ----
@@ -214,6 +217,7 @@ class PigpioDrive(Drive):
         """A step at a raw throttle pulse width (only 500-2500 µs enforced), bounded in
         pigpiod like any step; returns the width sent."""
         _check_duration(duration)
+        self._interrupt.clear()
         with self._lock:
             self._ensure_ready()
         pulse = clamp_pulse(throttle_us, MIN_PULSE_US, MAX_PULSE_US)
@@ -221,8 +225,8 @@ class PigpioDrive(Drive):
         return pulse
 
     def _step(self, steer_target: int, target: int, duration: float) -> None:
-        """Run a step to these pulse widths, slewing and feeding the deadman until it ends."""
-        self._interrupt.clear()
+        """Run a step to these pulse widths, slewing and feeding the deadman until it ends (the caller
+        clears `_interrupt` when the step is asked for)."""
         refresh = self.config.refresh_s
         with self._lock:
             self._ensure_ready()
