@@ -205,3 +205,32 @@ def test_ready_after_arming_and_status_follows_the_state():
     assert notifier.said.index("READY") > notifier.said.index("STATUS=arming")
     assert "STATUS=converged: " in [s[:len("STATUS=converged: ")] for s in notifier.said]
     assert notifier.said[-1] == "STOPPING"
+
+
+@pytest.mark.parametrize("mode", ["stepwise", "continuous"])
+def test_a_stop_in_the_instant_a_scan_completes_still_stops_the_service(mode):
+    """SIGTERM cancels the control task. A cancel that comes in the same loop turn as the scan the
+    controller awaits must not be lost (Python 3.11's asyncio.wait_for drops it: CPython gh-86296)."""
+    for scan_number in range(2, 14):
+        service, world, lidar, _ = sim_service(loaded_with(controller={"mode": mode}))
+
+        async def main():
+            task = asyncio.ensure_future(service.run(signals=False))
+            notify = lidar._notify
+
+            def notify_then_stop() -> None:
+                notify()
+                if lidar._seq == scan_number:
+                    task.cancel()
+
+            lidar._notify = notify_then_stop
+            loop = asyncio.get_running_loop()
+            while not task.done() and loop.time() < 30.0:
+                await asyncio.sleep(0.01)
+            ended = task.done()
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+            return ended
+
+        assert virtual_time.run(main()), f"{mode}: a stop at scan {scan_number} was lost"
+        assert world._cars["a"].speed == 0.0

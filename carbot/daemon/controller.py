@@ -322,19 +322,22 @@ class Controller:
 
     async def _scan(self, started_after: float | None) -> Scan:
         """The next complete scan (started after `started_after`); holds while the lidar is lost."""
+        # asyncio.timeout, not wait_for: on Python 3.11 wait_for drops a cancel (SIGTERM) that comes
+        # as the scan arrives (CPython gh-86296), and the car would drive on.
         while True:
             self._beat()
             if self.lidar.state != "ok":
                 await self._hold(f"lidar lost (state {self.lidar.state})")
                 try:
-                    await asyncio.wait_for(self.lidar.wait_state("ok"), self.config.safety.retry_s)
-                except asyncio.TimeoutError:
+                    async with asyncio.timeout(self.config.safety.retry_s):
+                        await self.lidar.wait_state("ok")
+                except TimeoutError:
                     continue
                 self._set_state("scanning")
             try:
-                return await asyncio.wait_for(self.lidar.next_scan(started_after=started_after),
-                                              self.config.safety.retry_s)
-            except asyncio.TimeoutError:
+                async with asyncio.timeout(self.config.safety.retry_s):
+                    return await self.lidar.next_scan(started_after=started_after)
+            except TimeoutError:
                 continue
 
     async def _hold(self, reason: str) -> None:
@@ -411,6 +414,7 @@ def _now() -> float:
 
 async def _wait(event: asyncio.Event, timeout: float) -> None:
     try:
-        await asyncio.wait_for(event.wait(), timeout)
-    except asyncio.TimeoutError:
+        async with asyncio.timeout(timeout):
+            await event.wait()
+    except TimeoutError:
         pass

@@ -78,8 +78,8 @@ async def dry_run(service: Service, world: SimWorld, car: str, max_steps: int, k
             return True
         return False
 
-    run = service.run(until=done)
-    controller = await (asyncio.wait_for(run, timeout) if timeout else run)
+    async with asyncio.timeout(timeout):  # None: no limit
+        controller = await service.run(until=done)
     state = ended_in[0] if ended_in else f"stopped by {service.stopped_by}" if service.stopped_by else controller.state
     result = measure(loaded, world, car, state, controller.steps, asyncio.get_running_loop().time() - started)
     times = np.array([t for t, _ in controller.cycles])

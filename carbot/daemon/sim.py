@@ -195,8 +195,9 @@ class SimDrive:
         self.world.command(self.car, steering=self._angle(angle), speed=self._speed(speed), duration=duration)
         self.state = DriveState.MOVING
         try:
-            await asyncio.wait_for(self._interrupt.wait(), duration)
-        except asyncio.TimeoutError:
+            async with asyncio.timeout(duration):
+                await self._interrupt.wait()
+        except TimeoutError:
             pass
         finally:
             self._neutral()

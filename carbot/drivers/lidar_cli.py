@@ -85,8 +85,9 @@ async def _record(config, count: int, out_path: str, timeout: float) -> int:
         async with Lidar(config, clock=time.time) as lidar:
             for i in range(count):
                 try:
-                    scan = await asyncio.wait_for(lidar.next_scan(), timeout)
-                except asyncio.TimeoutError:
+                    async with asyncio.timeout(timeout):
+                        scan = await lidar.next_scan()
+                except TimeoutError:
                     why = lidar.faults[-1] if lidar.faults else "no data"
                     raise UserError(f"{config.port}: no scan for {timeout:g} s ({why})") from None
                 write_scan(out, scan.start, scan.raw)

@@ -162,7 +162,8 @@ async def _watch(done: asyncio.Event, controllers, tasks, started: float, limit:
         if now - started > limit:
             return "timeout"
         try:
-            await asyncio.wait_for(done.wait(), 1.0)
-        except asyncio.TimeoutError:
+            async with asyncio.timeout(1.0):
+                await done.wait()
+        except TimeoutError:
             pass
     return "done"  # check() said why
