@@ -83,3 +83,20 @@ def test_blocked_it_holds_and_once_patience_is_out_it_gives_way_to_more_room():
     there = np.array([[given.step.end.x, given.step.end.y, given.step.end.yaw]])
     car = np.array([[*other, 0.0]])
     assert CAR.gaps(there, car)[0, 0] > CAR.gaps(here, car)[0, 0]
+
+
+@pytest.mark.parametrize("side", [0.08, -0.08])
+def test_a_car_just_beside_its_place_shuffles_into_it_instead_of_driving_round(side):
+    # Facing east with its place 8 cm to one side: at full lock it turns on a 0.7 m circle, so a
+    # loop round would take ~4.5 m. Forward and back a little (a shuffle) takes well under 1 m.
+    me, heading, driven = PLACE - (0.0, side), 0.0, 0.0
+    for _ in range(4):
+        decision = _decide(me, heading, reverse=True)
+        if decision.kind == "converged":
+            break
+        assert decision.kind == "step" and decision.step.length <= 0.3
+        me = me + (decision.step.end.x, decision.step.end.y)
+        heading, driven = decision.step.end.yaw, driven + decision.step.length
+    assert decision.kind == "converged"
+    assert np.hypot(*(me - PLACE)) < 0.05
+    assert driven < 1.0

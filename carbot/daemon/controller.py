@@ -68,7 +68,7 @@ class Controller:
         self.bicycle = Bicycle(self.config.vehicle)
         self.footprint = Footprint(self.config.perception.car_length, self.config.perception.car_width)
         self.tracker = HeadingTracker()
-        self.memory = NeighbourMemory(car_length=self.config.perception.car_length,
+        self.memory = NeighbourMemory(len(loaded.formation) - 1, car_length=self.config.perception.car_length,
                                       car_width=self.config.perception.car_width)
         self.state: State = "starting"
         self.reason = ""

@@ -10,7 +10,9 @@ where the ESC allows, backwards, the clear one that leaves the shortest way
 left to the goal (a full-lock turn, then straight: `motion.reach`). A car
 facing away from its goal so turns round; the speed law (its change per step
 limited as in the double integrator (12)) sets the length of the straight
-part.
+part. Near its goal, where that way would loop round the turning circle, the
+car lands instead: one or two short arcs, forward and back (a shuffle
+sideways), that end on the goal.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from typing import Literal
 import numpy as np
 
 from carbot.daemon.config import ControllerConfig, SafetyConfig
-from carbot.daemon.motion import CarStep, Footprint, arcs, cornered, obstructions, paths, reach
+from carbot.daemon.motion import REVERSE_PENALTY, CarStep, Footprint, arcs, cornered, obstructions, paths, reach
 from carbot.formation import Params, Targets, assign, plan_step, radial_speed
 from carbot.formation.view import CollisionError, costs_of_configurations, view
 from carbot.perception import Perception
@@ -32,6 +34,12 @@ Kind = Literal["step", "give_way", "converged", "blocked"]
 
 GOAL_ITERATIONS = 30   # the paper's agent converges in 4-13 steps from a random start (README)
 GOAL_PRECISION = 0.005  # m: a step of the paper's agent shorter than this ends the search for the goal
+GOAL_TOLERANCE = 0.03   # m: a car this near its goal has landed (D grows as the square: ~0.02 here)
+LANDING_LONGEST = 0.3   # m: the longest arc of a landing; a car farther off drives towards its goal first
+LANDING_FRACTIONS = (1.0, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 1 / 12)  # of it: 0.3 m down to 2.5 cm
+# m: what a step costs beyond its length (settling, a scan: about a second); a landing in one step
+# beats a shorter pair, and the first of a pair does most of the way.
+STEP_OVERHEAD = 0.3
 
 
 @dataclass(frozen=True)
@@ -100,10 +108,17 @@ def _decide(chosen, cost, rel, seen, targets, params, speed, converged, controll
     length = min(max(wanted * params.step_time, now - float(np.hypot(*goal))), controller.max_step, now)
     if length < controller.min_step:
         return Decision("blocked", chosen.target, cost, cost, wanted, None, "the speed law asks for no step", rel)
-    candidates = arcs(bicycle, heading, length, reverse)
-    if len(rel):  # the view is not defined within r_d of a car: such arcs are out anyway
-        candidates = [c for c in candidates
-                      if np.hypot(rel[:, 0] - c.end.x, rel[:, 1] - c.end.y).min() > params.r_d * 1.01]
+
+    def decided(step: CarStep, reason: str) -> Decision:
+        end = np.array([step.end.x, step.end.y])
+        predicted = costs_of_configurations(rel[None] - end, targets.views[chosen.target], params)
+        return Decision("step", chosen.target, cost, float(predicted[0]), wanted * min(1.0, step.length / length),
+                        step, reason, rel)
+
+    landing = _landing(goal, heading, bicycle, reverse, now, lambda c: _away_from_cars(c, rel, params), clear)
+    if landing is not None:
+        return decided(landing, f"landing on its goal {np.hypot(*goal):.2f} m away")
+    candidates = _away_from_cars(arcs(bicycle, heading, length, reverse), rel, params)
     if not candidates:
         return Decision("blocked", chosen.target, cost, cost, 0.0, None, "boxed in by cars", rel)
     ends = np.array([c.end for c in candidates])
@@ -112,12 +127,45 @@ def _decide(chosen, cost, rel, seen, targets, params, speed, converged, controll
     nearer = [k for k in np.argsort(left) if left[k] < now - controller.min_step / 2]
     for k, why in zip(nearer, clear([candidates[k] for k in nearer])):
         if why is None:
-            step = candidates[k]
-            predicted = costs_of_configurations(rel[None] - ends[k, :2], targets.views[chosen.target], params)
-            return Decision("step", chosen.target, cost, float(predicted[0]), wanted * min(1.0, step.length / length),
-                            step, f"towards its goal {now:.2f} m away", rel)
+            return decided(candidates[k], f"towards its goal {now:.2f} m away")
         blocked = f"the steps towards its goal are blocked by {why}"
     return Decision("blocked", chosen.target, cost, cost, 0.0, None, blocked, rel)
+
+
+def _away_from_cars(steps: list[CarStep], rel: np.ndarray, params: Params) -> list[CarStep]:
+    """The steps that end farther than r_d from every car (the view is not defined nearer)."""
+    if not len(rel):
+        return steps
+    return [c for c in steps if np.hypot(rel[:, 0] - c.end.x, rel[:, 1] - c.end.y).min() > params.r_d * 1.01]
+
+
+def _landing(goal: np.ndarray, heading: float, bicycle: Bicycle, reverse: bool, way: float, usable, clear
+             ) -> CarStep | None:
+    """Near its goal a car does not drive round its turning circle: the first of one or two short
+    arcs (forward, back, or one of each: a shuffle sideways) that end within GOAL_TOLERANCE of
+    the goal, the shortest pair (reversing counted REVERSE_PENALTY longer) that is clear and shorter
+    than the way round; None if there is none. `usable(steps)` keeps those that may be planned at
+    all, `clear(steps)` says what each would come too close to."""
+    first = usable(arcs(bicycle, heading, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS))
+    if not first:
+        return None
+    ends = np.array([step.end for step in first])                                     # K x 3
+    cost = STEP_OVERHEAD + np.array([step.length * (REVERSE_PENALTY if step.distance < 0 else 1.0) for step in first])
+    second = arcs(bicycle, 0.0, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS)  # in the car's own frame
+    offsets = np.array([step.end for step in second])                                 # J x 3
+    c, s = np.cos(ends[:, 2:3]), np.sin(ends[:, 2:3])
+    x = ends[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]                           # K x J
+    y = ends[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
+    pair = cost[:, None] + STEP_OVERHEAD + np.array([step.length * (REVERSE_PENALTY if step.distance < 0 else 1.0)
+                                     for step in second])
+    lands_now = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1]) <= GOAL_TOLERANCE
+    lands_next = np.hypot(x - goal[0], y - goal[1]) <= GOAL_TOLERANCE
+    best = np.where(lands_now, cost, np.where(lands_next, pair, np.inf).min(axis=1))
+    order = [k for k in np.argsort(best, kind="stable") if best[k] < way + STEP_OVERHEAD]
+    for k, why in zip(order, clear([first[k] for k in order])):
+        if why is None:
+            return first[k]
+    return None
 
 
 def _give_way(blocked: Decision, seen: Perception, controller: ControllerConfig, clear, footprint: Footprint,

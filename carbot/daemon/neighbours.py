@@ -5,9 +5,12 @@ planner that forgets it wants the wrong place; and the car detector misses
 a car now and then, which would send a car that is in its place off again.
 A car last seen where the scan now shows something nearer along the same
 bearing (hidden), or returns where it stood (missed), is kept; one whose
-place the scan sees through has moved, and is dropped. Positions are
-relative to this car, global frame; the car's own steps (odometry) shift the
-remembered ones.
+place the scan sees through has moved, and is dropped. The formation says
+how many other cars there are: beyond that many, the ones remembered longest
+go first (a car that drove off while hidden leaves its old place behind it
+in memory, a phantom that would skew the view). Positions are relative to
+this car, global frame; the car's own steps (odometry) shift the remembered
+ones.
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ class _Remembered:
 
 
 class NeighbourMemory:
-    def __init__(self, keep_s: float = 60.0, car_length: float = 0.45, car_width: float = 0.30):
+    def __init__(self, others: int, keep_s: float = 60.0, car_length: float = 0.45, car_width: float = 0.30):
+        self.others = others  # how many other cars there are
         self.keep_s = keep_s
         self.car_length = car_length
         self.car_width = car_width
@@ -54,7 +58,9 @@ class NeighbourMemory:
         else:
             here = np.empty((0, 2))
         body_bearing = wrap(np.asarray(scan_angle) + seen.heading)  # scan angles in the global frame
-        for old in self._cars:
+        for old in sorted(self._cars, key=lambda c: -c.seen_at):
+            if len(kept) >= self.others:
+                break
             n = old.neighbour
             if len(here) and np.hypot(*(here - (n.x, n.y)).T).min() < MATCH_RADIUS:
                 continue  # seen again: the fresh measurement is in `kept`

@@ -1,0 +1,74 @@
+"""The memory of other cars: hidden ones are kept, ones that left are dropped, and never more than there are."""
+
+import math
+
+import numpy as np
+
+from carbot.daemon.neighbours import NeighbourMemory
+from carbot.perception import Neighbour, Perception
+
+ANGLES = np.radians(np.arange(360.0))  # body frame; heading 0, so also the global frame
+FAR = 5.0  # m: the wall behind everything
+
+
+def _car(x: float, y: float) -> Neighbour:
+    return Neighbour(x, y, math.hypot(x, y), math.atan2(y, x), 0.0, 20)
+
+
+def _scan(*blocks: tuple[float, float]) -> np.ndarray:
+    """Distances: the wall at FAR, and a return at `range` on each (bearing, range) block (a 10° wide thing)."""
+    distance = np.full(len(ANGLES), FAR)
+    for bearing, at in blocks:
+        near = np.abs((ANGLES - bearing + math.pi) % (2 * math.pi) - math.pi) <= math.radians(5)
+        distance[near] = at
+    return distance
+
+
+def _seen(*cars: Neighbour) -> Perception:
+    return Perception("ok", 0.0, None, cars)
+
+
+def _positions(seen: Perception) -> set[tuple[float, float]]:
+    return {(round(n.x, 3), round(n.y, 3)) for n in seen.neighbours}
+
+
+def test_a_car_hidden_behind_a_nearer_one_is_kept():
+    memory = NeighbourMemory(others=2)
+    memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0)), ANGLES, _scan((0.0, 1.0)), now=0.0)
+    # The far car is now behind the near one: only the near one is detected.
+    later = memory.update(_seen(_car(1.0, 0.0)), ANGLES, _scan((0.0, 1.0)), now=1.0)
+    assert _positions(later) == {(1.0, 0.0), (3.0, 0.0)}
+
+
+def test_a_car_whose_place_the_scan_sees_through_is_dropped():
+    memory = NeighbourMemory(others=1)
+    memory.update(_seen(_car(0.0, 2.0)), ANGLES, _scan((math.pi / 2, 2.0)), now=0.0)
+    gone = memory.update(_seen(), ANGLES, _scan(), now=1.0)  # the wall at 5 m where it stood
+    assert gone.neighbours == ()
+
+
+def test_never_more_cars_than_there_are_the_ones_seen_now_first():
+    # Two others. A car is remembered 3 m east, then hidden behind a near one. It drives off
+    # unseen and turns up north: the old place is still hidden, but both others are seen now.
+    memory = NeighbourMemory(others=2)
+    memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0)), ANGLES, _scan((0.0, 1.0)), now=0.0)
+    later = memory.update(_seen(_car(1.0, 0.0), _car(0.0, 2.0)), ANGLES, _scan((0.0, 1.0), (math.pi / 2, 2.0)),
+                          now=1.0)
+    assert _positions(later) == {(1.0, 0.0), (0.0, 2.0)}
+
+
+def test_with_more_remembered_than_missing_the_latest_seen_are_kept():
+    memory = NeighbourMemory(others=2)
+    hidden = _scan((0.0, 1.0), (math.pi, 1.0))  # two near things, east and west, hide whatever is behind
+    memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0)), ANGLES, hidden, now=0.0)
+    memory.update(_seen(_car(1.0, 0.0), _car(-3.0, 0.0)), ANGLES, hidden, now=1.0)  # 3 m east hidden: kept
+    later = memory.update(_seen(_car(1.0, 0.0)), ANGLES, hidden, now=2.0)  # both far ones hidden
+    assert _positions(later) == {(1.0, 0.0), (-3.0, 0.0)}  # the one seen at 1 s, not the one from 0 s
+
+
+def test_the_cars_own_step_shifts_the_remembered_ones():
+    memory = NeighbourMemory(others=2)
+    memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0)), ANGLES, _scan((0.0, 1.0)), now=0.0)
+    memory.moved((0.5, 0.0))  # it drove half a metre east
+    later = memory.update(_seen(_car(0.5, 0.0)), ANGLES, _scan((0.0, 0.5)), now=1.0)
+    assert _positions(later) == {(0.5, 0.0), (2.5, 0.0)}
