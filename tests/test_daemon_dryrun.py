@@ -81,12 +81,12 @@ def test_lidar_lost_mid_step_stops_the_car_within_0_3_s():
     car = "a"
     log = {}
     held = []
-    service.controller.listeners.append(lambda c: c.state == "holding" and held.append(c.reason))
+    service.controller.listeners.append(lambda c: c.state == "holding" and "unplugged" in log and held.append(c.reason))
 
     def fault_then_watch() -> bool:
         now = asyncio.get_running_loop().time()
         commanded = world._cars[car].speed
-        if "unplugged" not in log and service.controller.state == "moving" and commanded > 0:
+        if "unplugged" not in log and service.controller.state == "moving" and commanded != 0:
             lidar.unplug(5.0)
             log["unplugged"] = now
         if "unplugged" in log and commanded == 0.0 and "neutral" not in log:
@@ -234,3 +234,28 @@ def test_a_stop_in_the_instant_a_scan_completes_still_stops_the_service(mode):
 
         assert virtual_time.run(main()), f"{mode}: a stop at scan {scan_number} was lost"
         assert world._cars["a"].speed == 0.0
+
+
+def test_a_car_does_not_step_while_a_car_near_it_is_moving():
+    service, world, _, drive = sim_service(loaded_with())
+    marks: dict[str, float] = {}
+    starts: list[float] = []
+    drive_step = drive.drive_step
+
+    async def recorded(*args):
+        starts.append(asyncio.get_running_loop().time())
+        await drive_step(*args)
+
+    drive.drive_step = recorded
+
+    def push_d_once_a_is_near() -> bool:
+        now = asyncio.get_running_loop().time()
+        a, d = np.array(world.scene.pose("a")[:2]), np.array(world.scene.pose("d")[:2])
+        if "d" not in marks and service.controller.state == "settling" and np.hypot(*(a - d)) < 1.6:
+            world.command("d", steering=0.0, speed=0.25, duration=1.5)  # d creeps 0.37 m towards a
+            marks["d"], marks["steps"] = now, len(starts)
+        return "d" in marks and (len(starts) > marks["steps"] or service.controller.state == "converged")
+
+    _run_until(service, push_d_once_a_is_near)
+    assert "d" in marks and len(starts) > marks["steps"], "a did not step again"
+    assert starts[int(marks["steps"])] >= marks["d"] + 1.5  # its next step only once d stood still again

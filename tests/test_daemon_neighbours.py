@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from carbot.daemon.neighbours import NeighbourMemory
+from carbot.daemon.neighbours import NeighbourMemory, moving
 from carbot.perception import Neighbour, Perception
 
 ANGLES = np.radians(np.arange(360.0))  # body frame; heading 0, so also the global frame
@@ -72,3 +72,10 @@ def test_the_cars_own_step_shifts_the_remembered_ones():
     memory.moved((0.5, 0.0))  # it drove half a metre east
     later = memory.update(_seen(_car(0.5, 0.0)), ANGLES, _scan((0.0, 0.5)), now=1.0)
     assert _positions(later) == {(0.5, 0.0), (2.5, 0.0)}
+
+
+def test_a_car_that_shifted_between_two_scans_is_moving_one_that_stood_still_is_not():
+    before = _seen(_car(1.0, 0.0), _car(0.0, 1.5))
+    assert not moving(before, _seen(_car(1.005, 0.0), _car(0.0, 1.5)), within=2.0)  # perception's scatter
+    assert moving(before, _seen(_car(1.0, 0.0), _car(0.0, 1.6)), within=2.0)        # 10 cm: a step under way
+    assert not moving(before, _seen(_car(1.0, 0.0), _car(0.0, 1.6)), within=1.2)   # too far off to matter

@@ -13,6 +13,11 @@ scan, ~5.5 Hz: the most it publishes), in its own process, listening on its own 
                received when the cars stop is counted as missing "at the end"
   unreachable  each daemon connects to an endpoint where nothing listens (and listens nowhere)
 
+Each car starts in its place (--start in-place, the default), so that every control cycle does the
+same work (perceive, find itself in place, publish): what is left to differ between cases is what
+telemetry does. With --start away, each drives into its place first, and how much of the window
+it spends planning steps changes from round to round more than telemetry changes anything.
+
 The subscriber runs in its own process at nice 19. On a fleet it runs on the laptop, not on a car;
 here it shares the machine's cores with the seven daemons, and at the lowest priority it gets only
 the CPU they leave. That models a separate machine, and it is a choice of this benchmark: the
@@ -43,6 +48,10 @@ import threading
 import time
 from pathlib import Path
 
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+
 SUMMARY = re.compile(r"latency median ([\d.]+) ms, period median ([\d.]+) ms")
 SENT = re.compile(r"telemetry: \d+ messages sent \(last sequence numbers: ([^)]*)\)")
 SUBSCRIBERS = {"subscriber": "fast", "slow": "ring", "stalled": "stall"}
@@ -55,15 +64,27 @@ def free_endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-def start(cars: int, case: str, folder: Path) -> tuple[list[subprocess.Popen], list[str]]:
+IN_PLACE = (3.0, 3.0, 0.3)  # the free corner of the dry run's square (config/scenes/lab6x5_square.yaml)
+
+
+def scene_with_car_in_place(folder: Path) -> Path:
+    scene = yaml.safe_load((ROOT / "config" / "scenes" / "lab6x5_square.yaml").read_text())
+    next(car for car in scene["cars"] if car["name"] == "a")["pose"] = list(IN_PLACE)
+    path = folder / "in_place.yaml"
+    path.write_text(yaml.safe_dump(scene))
+    return path
+
+
+def start(cars: int, case: str, folder: Path, in_place: bool) -> tuple[list[subprocess.Popen], list[str]]:
     processes, endpoints = [], []
+    scene = f", scene: '{scene_with_car_in_place(folder)}'" if in_place else ""
     for k in range(cars):
         endpoint = free_endpoint()
         endpoints.append(endpoint)
         where = f"connect: ['{free_endpoint()}'], listen: []" if case == "unreachable" else f"listen: ['{endpoint}']"
         config = folder / f"car{k}.yaml"
         config.write_text(f"car: car{k}\ncontroller: {{mode: continuous}}\ndrive: {{throttle: {{arm_s: 0.2}}}}\n"
-                          f"dry_run: {{seed: {k}}}\ntelemetry: {{enabled: true, multicast: false, {where}}}\n")
+                          f"dry_run: {{seed: {k}{scene}}}\ntelemetry: {{enabled: true, multicast: false, {where}}}\n")
         with open(folder / f"car{k}.log", "w") as log:  # a file, not a pipe: a full pipe would stall the daemon
             processes.append(subprocess.Popen(
                 [sys.executable, "-m", "carbot.cli", "run", "--dry-run", "--keep-running", "--config", str(config)],
@@ -153,9 +174,9 @@ def stopped(daemon: subprocess.Popen) -> str:
         return ""
 
 
-def run_case(cars: int, seconds: float, case: str) -> dict:
+def run_case(cars: int, seconds: float, case: str, in_place: bool) -> dict:
     with tempfile.TemporaryDirectory() as folder:
-        processes, endpoints = start(cars, case, Path(folder))
+        processes, endpoints = start(cars, case, Path(folder), in_place)
         subscriber = None
         if case in SUBSCRIBERS:
             subscriber = subprocess.Popen(
@@ -210,6 +231,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--cases", default=",".join(CASES))
+    parser.add_argument("--start", choices=["in-place", "away"], default="in-place",
+                        help="where each car starts: in its place (every cycle alike) or away from it")
     parser.add_argument("--subscribe", nargs="+", metavar=("MODE", "ENDPOINT"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.subscribe:
@@ -218,7 +241,7 @@ def main() -> None:
     results = []
     for _ in range(args.rounds):
         for case in args.cases.split(","):
-            results.append(run_case(args.cars, args.seconds, case))
+            results.append(run_case(args.cars, args.seconds, case, args.start == "in-place"))
             print(results[-1], flush=True)
     print(table(results))
 

@@ -22,7 +22,7 @@ from carbot.angles import wrap
 from carbot.daemon.config import Loaded
 from carbot.daemon.decide import Decision, decide, own_view
 from carbot.daemon.motion import Footprint
-from carbot.daemon.neighbours import NeighbourMemory
+from carbot.daemon.neighbours import NeighbourMemory, moving
 from carbot.daemon.ports import DrivePort, ScanPort
 from carbot.telemetry import NullTelemetry, TelemetrySink
 from carbot.drivers.drive import DriveError, DriveState, DriveUnavailable
@@ -36,6 +36,9 @@ log = logging.getLogger("carbot.daemon")
 
 State = Literal["starting", "arming", "scanning", "planning", "moving", "settling", "converged", "holding",
                 "stopping"]
+
+
+WAIT_SCANS = 10  # scans (~1.8 s) a car waits at most for the cars near it to stand still: one step of theirs
 
 
 class _Fault(Exception):
@@ -137,6 +140,11 @@ class Controller:
 
     async def _stepwise(self) -> None:
         rest_since = _now()
+        at_rest: Perception | None = None  # the last plan's perception since the car came to rest
+        waited = 0
+        # Before a step the car looks twice, to see whether the cars near it stand still; a car
+        # near enough to meet it within a step each is waited for, a few scans at most.
+        near = 2 * self.config.controller.max_step + self.config.safety.body_gap + self.config.perception.car_length
         while True:
             self._beat()
             try:
@@ -147,6 +155,7 @@ class Controller:
                 if cycle.decision is None:
                     raise _Fault(f"heading lost: {cycle.seen.status}")
                 decision = cycle.decision
+                before, at_rest = at_rest, cycle.seen
                 if decision.kind == "converged":
                     self.in_place, self.speed = True, 0.0
                     self._set_state("converged", decision.reason)
@@ -156,13 +165,17 @@ class Controller:
                     self.speed = 0.0
                     self._set_state("holding", decision.reason)
                     continue
+                if waited < WAIT_SCANS and (before is None or moving(before, cycle.seen, near)):
+                    waited += 1
+                    self._set_state("holding", "a car near it may be moving: looking again")
+                    continue
                 await self._step(decision, cycle.seen.heading)
                 self._set_state("settling")
                 await asyncio.sleep(self.config.controller.settle_s)
-                rest_since = _now()
+                rest_since, at_rest, waited = _now(), None, 0
             except _Fault as fault:
                 await self._hold(str(fault))
-                rest_since = _now()
+                rest_since, at_rest = _now(), None
 
     async def _continuous(self) -> None:
         """Plan on every scan while moving; the keepalive feeds the drive's deadman in between."""

@@ -24,6 +24,7 @@ from carbot.perception import Neighbour, Perception
 
 MATCH_RADIUS = 0.35   # m: a car seen this close to a remembered one is the same car
 SHADE_MARGIN = 0.3    # m: what hides a car must be at least this much nearer than it
+MOVING = 0.03         # m between two scans: more than perception's scatter on a car standing still (1 cm)
 
 
 @dataclass(frozen=True)
@@ -83,3 +84,18 @@ class NeighbourMemory:
 
 def _at(n: Neighbour, x: float, y: float) -> Neighbour:
     return replace(n, x=float(x), y=float(y), range=float(np.hypot(x, y)), bearing=float(np.arctan2(y, x)))
+
+
+def moving(before: Perception, now: Perception, within: float) -> bool:
+    """Whether a car within `within` (m) of this one is moving: seen in both perceptions (taken with
+    this car at rest) more than MOVING apart. A car planning on one scan of a car mid-step sees it
+    smeared and where it no longer is; two cars stepping at once so plan into each other."""
+    if not before.neighbours:
+        return False
+    earlier = np.array([(n.x, n.y) for n in before.neighbours])
+    for n in now.neighbours:
+        if n.range <= within:
+            shift = np.hypot(*(earlier - (n.x, n.y)).T).min()
+            if MOVING < shift < MATCH_RADIUS:
+                return True
+    return False
