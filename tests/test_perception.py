@@ -64,6 +64,32 @@ def test_the_column_hidden_is_no_heading():
     assert result.status == "no_column" and result.heading is None and result.neighbours == ()
 
 
+@pytest.mark.parametrize("shift", [0.0, 0.03, 0.06])
+def test_with_the_column_partly_hidden_the_heading_so_far_and_the_walls_bridge_it(shift):
+    # A crate 3.2 m off covers half the column or more (truth: 36-46 % of it shows): alone, the scan
+    # gives no heading; with the heading tracked so far (2° off) the walls give it, the column
+    # marked not seen. The part that shows is the column's, not a sight past it.
+    crate = (4.6 - 0.581 * shift, 3.86 + 0.814 * shift)
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [2.0, 2.0, 0.3]}],
+                             "boxes": [{"centre": list(crate), "size": [0.2, 0.2], "yaw": 0.62}]})
+    assert 0.3 < ground_truth(scene, "a").column_visible < 0.5
+    hidden = [seed for seed in range(5) if perceive(*scan_of(scene, seed=seed)).status == "no_column"]
+    assert hidden
+    for seed in hidden:
+        result = perceive(*scan_of(scene, seed=seed), heading_hint=0.3 + math.radians(2.0))
+        assert result.ok and not result.column_seen
+        assert abs(math.degrees(wrap(result.heading - 0.3))) < 1.0
+
+
+def test_a_heading_hint_that_puts_the_column_where_the_scan_sees_the_corner_empty_is_refused():
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [2.0, 2.0, 0.3]}],
+                             "boxes": [{"centre": [4.6, 3.8], "size": [0.8, 0.2], "yaw": -0.8}]})  # hides it
+    assert perceive(*scan_of(scene), heading_hint=0.3).ok
+    # A quarter turn off either way: the walls would put the column in a corner that shows empty.
+    for wrong in (0.3 + math.pi / 2, 0.3 - math.pi / 2):
+        assert perceive(*scan_of(scene), heading_hint=wrong).status == "no_column"
+
+
 def test_a_car_side_on_where_the_column_would_be_in_another_corner_is_not_the_column():
     # Car b stands 0.5 m from the east and the south wall, its 0.45 m side turned to the lidar: where
     # the column would be if east were north. Its returns fit the square's tolerances, its length does not.

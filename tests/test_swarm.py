@@ -1,7 +1,6 @@
 """carbot swarm: several daemons in one simulated room, connected only by the room."""
 
 import json
-import os
 import time
 
 import pytest
@@ -93,9 +92,6 @@ def test_trials_print_a_table(capsys):
     assert 0.0 <= row["success_rate"] <= 1.0
 
 
-@pytest.mark.skipif(not os.environ.get("CARBOT_SWARM_HIL"),
-                    reason="real time, 4 daemon processes, ~150 s: set CARBOT_SWARM_HIL=1")
-@pytest.mark.xfail(reason="the daemon's planner deadlocks in the swarm (see the report)", strict=False)
 def test_four_daemons_in_their_own_processes_form_the_square(capsys):
     """--hil: each daemon its own process, telemetry off, its own fake lidar and pigpiod: they share
     nothing but the room, and still converge."""
@@ -106,3 +102,14 @@ def test_four_daemons_in_their_own_processes_form_the_square(capsys):
     assert code == 0
     assert out["collisions"] == 0
     assert time.monotonic() - started < 200
+
+
+def test_a_hil_car_in_its_place_counts_as_in_place_between_its_plans():
+    from carbot.swarm.hil import _last_state
+
+    log = ("12:00:00.000 I carbot.daemon: state moving (towards its goal 0.40 m away)\n"
+           "12:00:01.000 I carbot.daemon: state converged (D < 0.05)\n"
+           "12:00:01.100 I carbot.daemon: state scanning\n"
+           "12:00:01.300 I carbot.daemon: state planning\n")
+    assert _last_state(log) == "converged"
+    assert _last_state(log + "12:00:01.310 I carbot.daemon: state holding (heading lost: no_column)\n") == "holding"

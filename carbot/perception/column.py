@@ -31,6 +31,7 @@ from carbot.perception.walls import Room
 _AXES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # room frame directions k = 0..3
 _AXES_FLOAT = _AXES.tolist()
 MAX_TOLERANCE = 0.12  # m: the square searched is never grown by more, so walls behind stay out
+PAST_MARGIN = 0.05  # m beyond the column's far side: a return there saw past where the walls put it
 MIN_COVERAGE = 0.4    # the least share of the column's silhouette (in angle) its returns must span
 HINT_TOLERANCE = 0.1   # rad: the most a known heading may be off the nearest of the walls' four (odometry)
 
@@ -80,7 +81,7 @@ def column_from_heading(segs: Segments, room: Room, heading: float, config: Perc
     """North without the column, for a car whose heading is known from the last scans: the walls fix
     the heading up to a quarter turn and `heading` picks the quarter ('no_column' if it lies off
     all four by more than HINT_TOLERANCE, or if the scan sees past where the walls then put the
-    column: it is not hidden there, so the walls or the heading are wrong). The column's returns
+    column: it is not there, so the walls or the heading are wrong; part of it may show). The column's returns
     (if any) are kept out of the cars."""
     quarters = (np.pi / 2 - heading - room.orientation) / (np.pi / 2)
     north = round(quarters)
@@ -95,8 +96,9 @@ def column_from_heading(segs: Segments, room: Room, heading: float, config: Perc
     distance = math.hypot(x, y)
     half_width = math.atan2(config.column_size / 2, distance)
     beside = np.abs((segs.angle - math.atan2(y, x) + math.pi) % TWO_PI - math.pi) <= half_width
-    if not beside.any() or np.any(segs.distance[beside] > distance - config.column_size / 2):
-        return "no_column"  # seen past the column's place, or nothing nearer: it would show
+    # Returns on the column's part that shows are at its faces; one beyond its far side sees past it.
+    if not beside.any() or np.any(segs.distance[beside] > distance + config.column_size / 2 + PAST_MARGIN):
+        return "no_column"  # seen past the column's place: it is not there
     half = config.column_size / 2 + MAX_TOLERANCE
     inside = np.all(np.abs(room.to_room(segs.xy) - centre) <= half, axis=1)
     return Column(north, centre, np.flatnonzero(inside), seen=False)

@@ -80,7 +80,13 @@ def run_hil_swarm(scene: Scene, config: Path, loaded: Loaded, seed: int, timeout
         return result, {car.name: car.trajectory for car in cars}
 
 
+# States a controller passes through on every plan, whatever it then does; "stopping" is the stop
+# we gave it, not its own.
+_PASSING = {"scanning", "planning", "stopping"}
+
+
 def _last_state(text: str) -> str | None:
-    """The controller's latest state in a daemon's log; "stopping" is the stop we gave it, not its own."""
-    states = [s for s in _STATE.findall(text) if s != "stopping"]
+    """The controller's latest state in a daemon's log, of those that say what it does: a car in its
+    place goes scanning -> planning -> converged on every scan."""
+    states = [s for s in _STATE.findall(text) if s not in _PASSING]
     return states[-1] if states else None
