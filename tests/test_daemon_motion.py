@@ -126,3 +126,31 @@ def test_a_step_that_leaves_a_car_facing_a_wall_close_up_is_a_corner_and_one_alo
     assert cornered(bicycle, facing, seen, SAFETY, CAR).tolist() == [True]
     assert cornered(bicycle, along, seen, SAFETY, CAR).tolist() == [False]
     assert cornered(bicycle, np.array([[-2.0, 0.0, 0.0]]), seen, SAFETY, CAR).tolist() == [False]
+
+
+step = st.floats(-0.5, 0.5, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(st.floats(-2.5, 2.5), st.floats(-2.5, 2.5), yaw), step, step)
+def test_a_step_allowed_keeps_body_gap_and_half_the_free_gap_to_a_car_however_far(other, dx, dy):
+    # The other car may close its half of the free gap meanwhile: this one must leave it that much.
+    car = np.array([other])
+    now = float(CAR.gaps(np.zeros((1, 3)), car)[0, 0])
+    seen = Perception("ok", 0.0, None, (Neighbour(other[0], other[1], math.hypot(*other[:2]),
+                                                  math.atan2(other[1], other[0]), other[2], 20),), ())
+    path = _straight(dx, dy)
+    if obstruction_of(path, seen, np.empty((0, 2)), SAFETY, CAR) is None:
+        needed = min(now, SAFETY.body_gap + (now - SAFETY.body_gap) / 2)
+        assert CAR.gaps(path, car).min() >= needed - 1e-9
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(st.floats(-2.5, 2.5), st.floats(-2.5, 2.5)), step, step)
+def test_a_step_allowed_keeps_point_gap_and_half_the_free_gap_to_a_return_off_the_walls(point, dx, dy):
+    returns = np.array([point])
+    now = float(CAR.distance(returns, np.zeros((1, 3)))[0, 0])
+    path = _straight(dx, dy)
+    if now > 0 and obstruction_of(path, Perception("ok", 0.0, None, (), ()), returns, SAFETY, CAR) is None:
+        needed = min(now, SAFETY.point_gap + (now - SAFETY.point_gap) / 2)
+        assert CAR.distance(returns, path).min() >= needed - 1e-9

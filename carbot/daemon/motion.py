@@ -179,18 +179,20 @@ def obstructions(paths: np.ndarray, seen: Perception, returns: np.ndarray, safet
             if why[k] is None:
                 why[k] = reason(k) if callable(reason) else reason
 
-    # Only what the body could come near on these paths matters.
+    # Only what these paths could come too near matters. No point of the body moves farther than
+    # `shift`; a path may close at most half of a free gap, so what is over twice that away is safe.
     half_diagonal = math.hypot(footprint.length, footprint.width) / 2
-    reach_of_body = np.hypot(poses[:, 0], poses[:, 1]).max() + half_diagonal
+    turn = np.abs(np.mod(poses[:, 2] - here[0, 2] + math.pi, TWO_PI) - math.pi).max()
+    shift = np.hypot(poses[:, 0], poses[:, 1]).max() + half_diagonal * turn
     cars = np.array([(n.x, n.y, n.yaw) for n in seen.neighbours]).reshape(-1, 3)
-    cars = cars[np.hypot(cars[:, 0], cars[:, 1]) < reach_of_body + half_diagonal + safety.body_gap]
+    cars = cars[np.hypot(cars[:, 0], cars[:, 1]) < 2 * shift + safety.body_gap + 2 * half_diagonal]
     if len(cars):
         now = footprint.gaps(here, cars)[0]
         needed = np.minimum(now, safety.body_gap + (now - safety.body_gap) / 2)
         short = footprint.gaps(poses, cars).reshape(count, samples, -1).min(axis=1) - needed  # steps x cars
         worst = np.argmin(short, axis=1)
         blame(short.min(axis=1) < 0, lambda k: f"a car {np.hypot(*cars[worst[k], :2]):.1f} m away")
-    returns = returns[np.hypot(returns[:, 0], returns[:, 1]) < reach_of_body + safety.point_gap]
+    returns = returns[np.hypot(returns[:, 0], returns[:, 1]) < 2 * shift + safety.point_gap + half_diagonal]
     if len(returns):
         # Returns within this car's own outline are its own (cables, the mount): left out. Any other
         # that is not on a wall may be a car the detector missed, stepping too: the same half gap.
