@@ -18,6 +18,7 @@ sideways), that end on the goal.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -146,6 +147,11 @@ def _landing(goal: np.ndarray, heading: float, bicycle: Bicycle, reverse: bool, 
     the goal, the shortest pair (reversing counted REVERSE_PENALTY longer) that is clear and shorter
     than the way round; None if there is none. `usable(steps)` keeps those that may be planned at
     all, `clear(steps)` says what each would come too close to."""
+    cfg = bicycle.config
+    # The body's centre moves at most an arc's length plus its swing round the rear axle.
+    farthest = LANDING_LONGEST * (1.0 + cfg.rear_axle * math.tan(cfg.max_steering) / cfg.wheelbase)
+    if np.hypot(*goal) > 2 * farthest + GOAL_TOLERANCE:
+        return None  # beyond two arcs' reach
     first = usable(arcs(bicycle, heading, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS))
     if not first:
         return None

@@ -94,8 +94,14 @@ def paths(bicycle: Bicycle, heading: float, steps: list[CarStep]) -> np.ndarray:
     that first, the end last."""
     start = Pose(0.0, 0.0, heading)
     fractions = np.linspace(0.0, 1.0, _PATH_SAMPLES + 1)
-    return np.array([bicycle.along(start, step.steering, fractions * step.distance) for step in steps]).reshape(
-        len(steps), _PATH_SAMPLES + 1, 3)
+    out = np.empty((len(steps), _PATH_SAMPLES + 1, 3))
+    by_steering: dict[float, list[int]] = {}
+    for k, step in enumerate(steps):
+        by_steering.setdefault(step.steering, []).append(k)
+    for steering, ks in by_steering.items():  # one call per steering angle: the candidates share a few
+        distances = np.array([steps[k].distance for k in ks])[:, None] * fractions
+        out[ks] = bicycle.along(start, steering, distances.ravel()).reshape(len(ks), _PATH_SAMPLES + 1, 3)
+    return out
 
 
 @dataclass(frozen=True)
