@@ -156,14 +156,13 @@ def _landing(goal: np.ndarray, heading: float, bicycle: Bicycle, reverse: bool, 
     if not first:
         return None
     ends = np.array([step.end for step in first])                                     # K x 3
-    cost = STEP_OVERHEAD + np.array([step.length * (REVERSE_PENALTY if step.distance < 0 else 1.0) for step in first])
+    cost = STEP_OVERHEAD + _driven(first)
     second = arcs(bicycle, 0.0, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS)  # in the car's own frame
     offsets = np.array([step.end for step in second])                                 # J x 3
     c, s = np.cos(ends[:, 2:3]), np.sin(ends[:, 2:3])
     x = ends[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]                           # K x J
     y = ends[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
-    pair = cost[:, None] + STEP_OVERHEAD + np.array([step.length * (REVERSE_PENALTY if step.distance < 0 else 1.0)
-                                     for step in second])
+    pair = cost[:, None] + STEP_OVERHEAD + _driven(second)
     lands_now = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1]) <= GOAL_TOLERANCE
     lands_next = np.hypot(x - goal[0], y - goal[1]) <= GOAL_TOLERANCE
     best = np.where(lands_now, cost, np.where(lands_next, pair, np.inf).min(axis=1))
@@ -172,6 +171,11 @@ def _landing(goal: np.ndarray, heading: float, bicycle: Bicycle, reverse: bool, 
         if why is None:
             return first[k]
     return None
+
+
+def _driven(steps: list[CarStep]) -> np.ndarray:
+    """Each step's length, reversing counted REVERSE_PENALTY longer (as `reach` counts it)."""
+    return np.array([step.length * (REVERSE_PENALTY if step.distance < 0 else 1.0) for step in steps])
 
 
 def _give_way(blocked: Decision, seen: Perception, controller: ControllerConfig, clear, footprint: Footprint,
