@@ -25,6 +25,7 @@ from typing import Literal
 import numpy as np
 
 from carbot.daemon.config import ControllerConfig, SafetyConfig
+from carbot.daemon.hidden import with_hidden
 from carbot.daemon.motion import REVERSE_PENALTY, CarStep, Footprint, arcs, cornered, obstructions, paths, reach
 from carbot.formation import Params, Targets, assign, plan_step, radial_speed
 from carbot.formation.view import CollisionError, costs_of_configurations, view
@@ -64,6 +65,7 @@ def decide(seen: Perception, returns: np.ndarray, targets: Targets, params: Para
     whether the car was holding in its place; `footprint`: the cars' outline; `reverse`: whether
     the car may reverse."""
     rel = np.array([(n.x, n.y) for n in seen.neighbours], dtype=float).reshape(-1, 2)
+    rel = with_hidden(rel, seen.neighbours, targets, params, footprint)
     try:
         chosen = assign(rel, targets, params)
     except CollisionError:

@@ -24,6 +24,7 @@ class Targets:
     views: np.ndarray               # psi*_j for every place j (N x B)
     reach: float                    # the largest distance between two places (m)
     sensing_radius: float | None    # neighbours beyond this are neither seen nor in the views
+    places: tuple[np.ndarray, ...]  # the other places as seen from each place (relative, m), as in its view
 
     def __len__(self) -> int:
         return len(self.views)
@@ -116,5 +117,6 @@ class Formation:
     def targets(self, params: Params) -> Targets:
         """psi*_j for every place j, built exactly like an agent's view, and the formation's reach."""
         self.check(params)
-        views = np.stack([view(self.relative_to(j), params) for j in range(len(self))])
-        return Targets(views, float(self.distances().max()), self.sensing_radius)
+        places = tuple(self.relative_to(j) for j in range(len(self)))
+        views = np.stack([view(rel, params) for rel in places])
+        return Targets(views, float(self.distances().max()), self.sensing_radius, places)

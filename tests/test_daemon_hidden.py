@@ -1,0 +1,89 @@
+"""Cars hidden behind cars: a car in its place of a formation with places in a line plans as if it saw them."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from carbot.daemon.config import load_config
+from carbot.daemon.decide import decide
+from carbot.daemon.hidden import with_hidden
+from carbot.daemon.motion import Footprint
+from carbot.formation import Formation
+from carbot.perception import Neighbour, Perception, Wall
+from carbot.world.bicycle import Bicycle
+
+CONFIG = load_config(None).config
+PARAMS = CONFIG.params
+T5 = Formation([[0.0, -1.0], [0.0, 0.0], [0.0, 1.0], [-1.0, 1.0], [1.0, 1.0]], name="t5")
+TARGETS = T5.targets(PARAMS)
+CAR = Footprint(CONFIG.perception.car_length, CONFIG.perception.car_width)
+FOOT, JUNCTION, MIDDLE, LEFT, RIGHT = T5.positions
+
+
+def _neighbours(me, others, yaw=0.0):
+    rel = np.asarray(others) - me
+    return tuple(Neighbour(float(x), float(y), float(math.hypot(x, y)), float(math.atan2(y, x)), yaw, 20)
+                 for x, y in rel)
+
+
+def _rel(neighbours):
+    return np.array([(n.x, n.y) for n in neighbours]).reshape(-1, 2)
+
+
+def _decide(me, others):
+    room = (6.0, 5.0)
+    walls = (Wall("east", room[0] - me[0], 50), Wall("west", me[0], 50), Wall("north", room[1] - me[1], 50),
+             Wall("south", me[1], 50))
+    seen = Perception("ok", math.pi / 2, None, _neighbours(me, others), walls, 300)
+    return decide(seen, np.empty((0, 2)), TARGETS, PARAMS, 0.0, False, CONFIG.controller, CONFIG.safety, CAR,
+                  Bicycle(CONFIG.vehicle), reverse=True)
+
+
+def test_the_car_at_the_foot_of_the_stem_holds_its_place_with_the_bar_middle_hidden_behind_the_junction():
+    seen = _neighbours(FOOT, [JUNCTION, LEFT, RIGHT])
+    planned = with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR)
+    assert len(planned) == 4
+    np.testing.assert_allclose(planned[-1], MIDDLE - FOOT)
+    decision = _decide(FOOT, [JUNCTION, LEFT, RIGHT])
+    assert decision.kind == "converged", decision.reason
+
+
+def test_a_missing_car_whose_place_the_scan_sees_into_is_not_made_up():
+    # The bar's right end is missing, and nothing stands between the foot and where it would be.
+    seen = _neighbours(FOOT, [JUNCTION, MIDDLE, LEFT])
+    planned = with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR)
+    np.testing.assert_array_equal(planned, _rel(seen))
+    assert _decide(FOOT, [JUNCTION, MIDDLE, LEFT]).kind != "converged"
+
+
+def test_a_car_too_near_the_one_in_front_to_hide_behind_it_is_not_made_up():
+    # The junction car has driven to 0.2 m short of the bar's middle: the middle's place is no
+    # longer in its shadow (less than SHADE_MARGIN behind it).
+    junction = MIDDLE - (0.0, 0.2)
+    seen = _neighbours(FOOT, [junction, LEFT, RIGHT])
+    planned = with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR)
+    assert len(planned) == 3
+
+
+def test_with_every_other_car_seen_nothing_is_added():
+    seen = _neighbours(FOOT, [JUNCTION, MIDDLE, LEFT, RIGHT])
+    np.testing.assert_array_equal(with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR), _rel(seen))
+
+
+offsets = st.lists(st.tuples(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2)), min_size=4, max_size=4)
+
+
+@settings(max_examples=60, deadline=None)
+@given(offsets, st.permutations(range(3)), st.floats(0.0, math.pi))
+def test_the_cars_added_do_not_depend_on_the_order_the_cars_were_seen_in(jitter, order, yaw):
+    # Index-free: the same cars, listed in any order, give the same set of cars to plan with.
+    others = np.array([JUNCTION, LEFT, RIGHT]) + np.array(jitter[:3])
+    me = FOOT + np.array(jitter[3])
+    seen = _neighbours(me, others, yaw)
+    shuffled = tuple(seen[k] for k in order)
+    planned = with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR)
+    replanned = with_hidden(_rel(shuffled), shuffled, TARGETS, PARAMS, CAR)
+    assert len(planned) == len(replanned)
+    np.testing.assert_allclose(np.sort(planned, axis=0), np.sort(replanned, axis=0))
