@@ -9,6 +9,8 @@ from hypothesis import strategies as st
 
 from carbot.angles import wrap
 from carbot.perception import STATUSES, PerceptionConfig, body_frame, perceive
+from carbot.perception.scan import prepare
+from carbot.perception.segment import segment
 from carbot.world import A1M8, A1M8Config, Scene, ground_truth, load_scene
 
 
@@ -218,3 +220,42 @@ def test_a_straight_face_a_little_longer_than_a_car_seen_whole_is_no_car():
 def test_the_noise_of_one_distance_is_the_noise_model_s(distance):
     config = PerceptionConfig()
     assert config.noise_at(distance) == float(config.noise(np.array([distance]))[0])
+
+
+def test_a_mixed_pixel_at_the_edge_of_a_half_hidden_car_does_not_move_its_centre_by_a_width():
+    # From a swarm run (wedge7): a car 3.4 m off, its near end hidden behind a car at 2.5 m. The beam
+    # across that edge returned a distance between the two; kept at the end of the far car's returns,
+    # it made the fit place the side it sees a car's width nearer, and the car 0.31 m off. Here the
+    # same scene, shifted by a few cm each time (where the samples fall), every edge beam mixed.
+    room = load_scene("room10x8").config
+    sensor = A1M8(A1M8Config(mixed_return=1.0))
+    misfits, found = [], 0
+    for seed in range(200):
+        rng = np.random.default_rng(seed)
+        me, yaw = np.array([2.0, 5.0]) + rng.uniform(-0.05, 0.05, 2), -1.44 + rng.uniform(-0.05, 0.05)
+        near, far = me + (2.45, -0.56), me + (3.17, -1.19)
+        scene = Scene.from_dict({"room": {"size": list(room.room.size)}, "column": room.column.__dict__,
+                                 "cars": [{"name": "a", "pose": [*me, yaw]}, {"name": "near", "pose": [*near, 1.19]},
+                                          {"name": "far", "pose": [*far, 1.13]}]}, source="test")
+        for n in perceive(*scan_of(scene, seed=seed, sensor=sensor)).neighbours:
+            error = math.hypot(n.x - (far[0] - me[0]), n.y - (far[1] - me[1]))
+            found += error < 0.12
+            if 0.12 <= error < 0.45:
+                misfits.append((seed, round(error, 3)))
+    assert not misfits
+    assert found >= 100  # half visible, it is found in most scans
+
+
+def test_a_return_between_two_surfaces_at_an_edge_is_cut_off_from_both():
+    # The far car's returns, with the beam across the edge of a nearer one in front of them: within what
+    # a slanted surface may give, but off both surfaces more than one seen head-on does.
+    near, mixed, far = [2.33, 2.30, 2.33], [2.93], [3.20, 3.27, 3.20, 3.24, 3.25, 3.24]
+    distance = np.full(360, 6.5)
+    distance[60:73] = near + mixed + far + [6.78, 6.64, 6.34]
+    angle = np.radians(np.arange(360.0)) - math.pi
+    config = PerceptionConfig()
+    segs = segment(prepare(angle, distance, np.full(360, 40), config), config)
+    label = dict(zip(np.round(np.degrees(segs.angle)).astype(int) % 360, segs.label))
+    edge = 60 + len(near)  # the mixed return's sample (degrees from -180)
+    assert label[(edge - 180) % 360] not in (label[(edge - 181) % 360], label[(edge - 179) % 360])
+    assert len({label[(k - 180) % 360] for k in range(edge + 1, edge + 1 + len(far))}) == 1

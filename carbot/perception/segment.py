@@ -66,10 +66,11 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     gap = np.sqrt(dx * dx + dy * dy)  # np.hypot is several times slower
     near = np.minimum(distance, np.concatenate([distance[1:], distance[:1]]))
     spacing = near * gap_angle
-    threshold = (3.0 * np.sqrt(2.0) * config.noise(near) + spacing
-                 + np.minimum(SLANT_FACTOR * spacing, SLANT_ALLOWANCE))
+    plain = 3.0 * np.sqrt(2.0) * config.noise(near) + spacing  # the most one surface seen head-on gives
+    threshold = plain + np.minimum(SLANT_FACTOR * spacing, SLANT_ALLOWANCE)
     missing = gap_angle > MISSING_STEPS * max(step, 1e-6)
     cut = (gap > threshold) | missing
+    cut |= _mixed_edges(distance, gap > plain, cut, missing)
 
     if cut.any():
         # Roll so that the first point starts a segment; angles past the wrap go on above 2 pi.
@@ -87,6 +88,19 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     after = np.where(missing[ends - 1], np.inf, distance[ends % n])
     before = np.where(missing[starts - 1], np.inf, distance[starts - 1])
     return Segments(angle, distance, xy, starts, ends, label, before, after, config.noise(distance), step)
+
+
+def _mixed_edges(distance: np.ndarray, off: np.ndarray, cut: np.ndarray, missing: np.ndarray) -> np.ndarray:
+    """Cuts that leave a mixed pixel on its own: a return at a depth edge (cut from one neighbour),
+    between its two neighbours' distances and off the other more than one surface allows (`off`:
+    from each point to the next). Its beam fell on both surfaces; kept at the end of a car's
+    returns, it moves the side the fit places (by a car's width, at the edge of a car half hidden)."""
+    before, after = np.roll(distance, 1), np.roll(distance, -1)
+    between = (before - distance) * (distance - after) > 0
+    edge_before, edge_after = np.roll(cut & ~missing, 1), cut & ~missing
+    starts_mixed = between & edge_before & off & ~cut    # cut from the one before: cut after it too
+    ends_mixed = between & edge_after & np.roll(off, 1) & ~np.roll(cut, 1)  # cut from the next: and before it
+    return starts_mixed | np.roll(ends_mixed, -1)
 
 
 def _median(values: np.ndarray) -> float:
