@@ -2,6 +2,7 @@
 and it stops the car whenever it loses what it needs."""
 
 import asyncio
+import dataclasses
 import math
 
 import numpy as np
@@ -60,6 +61,35 @@ def test_a_converged_car_resumes_when_pushed_out_of_place():
     result = virtual_time.run(main())
     assert "moving" in states
     assert result.true_cost < loaded.config.params.delta
+
+
+def test_a_car_in_its_place_does_not_leave_it_on_one_scan_that_misplaces_a_car(monkeypatch):
+    # One scan puts a neighbour 0.5 m off (two cars seen as one, say): the car looks again, sees it
+    # back where it was, and stays; the same misfit in every scan would send it off.
+    from carbot.daemon import controller as controller_module
+    real, misfits = controller_module.perceive, []
+
+    def perceive(*args, **kwargs):
+        seen = real(*args, **kwargs)
+        if seen.ok and seen.neighbours and service.controller.in_place and len(misfits) < 1:
+            first = seen.neighbours[0]
+            misfits.append(first)
+            seen = dataclasses.replace(seen, neighbours=(dataclasses.replace(first, x=first.x + 0.5),)
+                                       + seen.neighbours[1:])
+        return seen
+
+    monkeypatch.setattr(controller_module, "perceive", perceive)
+    service, world, _, _ = sim_service(loaded_with())
+    steps = []
+
+    def watch() -> bool:
+        if misfits and not steps:
+            steps.append(service.controller.steps)
+        return bool(steps) and asyncio.get_running_loop().time() > 40.0
+
+    _run_until(service, watch)
+    assert misfits, "the car never reached its place"
+    assert service.controller.steps == steps[0] and service.controller.in_place
 
 
 def _run_until(service, condition, limit=120.0):
@@ -157,6 +187,29 @@ def test_with_the_column_hidden_longer_than_column_hidden_s_the_car_holds():
     _run_until(service, lambda: hide() or (bool(held) and asyncio.get_running_loop().time() > held[0][0] + 5.0))
     assert held, "the car never held for the hidden column"
     assert service.controller.steps == held[0][1]  # and it did not move on
+
+
+def test_a_car_in_its_place_keeps_its_heading_however_long_the_column_stays_hidden():
+    # Standing still, its heading cannot drift: the clock of column_hidden_s runs only while it drives.
+    service, world, _, _ = sim_service(loaded_with(safety={"column_hidden_s": 1.0}))
+    hide = _hide_the_column_after_a_step(service, world)
+    hidden = {}
+
+    def watch() -> bool:
+        now = asyncio.get_running_loop().time()
+        if service.controller.in_place and "at" not in hidden:
+            hide()  # the car in its place: now the screen goes up
+            hidden["at"] = now
+        return "at" in hidden and now > hidden["at"] + 10.0
+
+    states = []
+    service.controller.listeners.append(lambda c: "at" in hidden and states.append((c.state, c.reason)))
+    _run_until(service, watch)
+    assert "at" in hidden, "the car never reached its place"
+    cycle = service.controller.last_cycle
+    assert not cycle.perceived.ok and cycle.seen.ok, "the column was not hidden, or the heading was lost"
+    assert all(state != "holding" for state, _ in states), states
+    assert service.controller.in_place
 
 
 def test_pigpio_lost_holds_then_recovers():

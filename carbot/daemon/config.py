@@ -63,9 +63,10 @@ class SafetyConfig:
                                     doc="while moving, no new scan for this long stops the car (lidar lost)")
     max_step_s: float = setting(2.0, above=0.0, maximum=10.0, doc="longest a single step may last")
     retry_s: float = setting(0.5, above=0.0, doc="while holding on a fault, how often to try again")
-    column_hidden_s: float = setting(60.0, minimum=0.0,
+    column_hidden_s: float = setting(30.0, minimum=0.0,
                                      doc="with the column hidden (by another car, say), drive on the walls and "
-                                         "the tracked heading for at most this long (s), then hold")
+                                         "the tracked heading for at most this long (s of driving: standing "
+                                         "still, the heading cannot drift), then hold")
 
 
 @dataclass(frozen=True)

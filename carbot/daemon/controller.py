@@ -84,7 +84,7 @@ class Controller:
         self.listeners: list[Callable[[Controller], None]] = []  # called on every state change
         self.ready = asyncio.Event()  # armed, and the lidar has given a complete scan
         self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
-        self._column_seen_at = -math.inf  # when a scan last showed the column
+        self._driven_blind = math.inf  # s driven since a scan last showed the column (inf: lost)
         self._random = random.Random(seed)
         self._blocked = 0  # plans in a row that found no step
         self._patience = self._random.randint(*self.config.controller.give_way_after)
@@ -142,6 +142,7 @@ class Controller:
         rest_since = _now()
         at_rest: Perception | None = None  # the last plan's perception since the car came to rest
         waited = 0
+        doubted = False  # a car in its place leaves it only when two scans in a row say so
         # Before a step the car looks twice, to see whether the cars near it stand still; a car
         # near enough to meet it within a step each is waited for, a few scans at most.
         near = 2 * self.config.controller.max_step + self.config.safety.body_gap + self.config.perception.car_length
@@ -157,10 +158,15 @@ class Controller:
                 decision = cycle.decision
                 before, at_rest = at_rest, cycle.seen
                 if decision.kind == "converged":
-                    self.in_place, self.speed = True, 0.0
+                    self.in_place, self.speed, doubted = True, 0.0, False
                     self._set_state("converged", decision.reason)
                     continue
-                self.in_place = False
+                if self.in_place and not doubted:
+                    # One scan's misfit (two cars seen as one, say) would break up the formation.
+                    doubted = True
+                    self._set_state("holding", "out of its place? looking again")
+                    continue
+                self.in_place, doubted = False, False
                 if decision.step is None:
                     self.speed = 0.0
                     self._set_state("holding", decision.reason)
@@ -198,6 +204,8 @@ class Controller:
                     await self._check_faults()
                     scan = await self._scan(started_after=None)
                     self._turned += math.tan(steering) * cruise * (scan.end - scan.start) / self.bicycle.config.wheelbase
+                    if cruise != 0.0:
+                        self._driven_blind += scan.end - scan.start
                     cycle = self._plan(scan)
                     decision = cycle.decision
                     if decision is None:
@@ -228,9 +236,9 @@ class Controller:
         raw = perceive(scan.angle, scan.distance, scan.quality, self.config.perception)
         seen = raw
         if raw.ok:
-            self._column_seen_at = _now()
+            self._driven_blind = 0.0
         elif raw.status == "no_column" and self.tracker.heading is not None and \
-                _now() - self._column_seen_at <= self.config.safety.column_hidden_s:
+                self._driven_blind <= self.config.safety.column_hidden_s:
             # The column hidden (another car in front of it): the walls and the heading tracked so far.
             seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception,
                             heading_hint=wrap(self.tracker.heading + self._turned))
@@ -294,11 +302,12 @@ class Controller:
             raise _Fault(f"pigpio lost: {exc}") from None
         except BaseException:
             self.memory.forget()  # a step cut short: where the car stands is not known
-            self._column_seen_at = -math.inf  # nor which way it faces, without the column
+            self._driven_blind = math.inf  # nor which way it faces, without the column
             if not motion.done():
                 await asyncio.shield(self._neutral())
             raise
         self.steps += 1
+        self._driven_blind += duration
         end = self.bicycle.advance(Pose(0.0, 0.0, heading), step.steering, step.distance)
         self.memory.moved((end.x, end.y))
         self._turned += wrap(end.yaw - heading)
