@@ -30,12 +30,12 @@ def test_no_heading_when_the_column_is_hidden(figures):
     assert figures.ok_while_hidden == 0
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet: recall 0.949 over 1000 scans (tools/eval_perception.py)")
+@pytest.mark.xfail(strict=True, reason="not met yet: recall 0.953 over 1000 scans (tools/eval_perception.py)")
 def test_recall_of_cars_within_6_m_and_half_visible(figures):
     assert figures.summary()["recall"] >= 0.98
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet: ghosts in 0.142 of ok scans over 1000 (boxes partly "
+@pytest.mark.xfail(strict=True, reason="not met yet: ghosts in 0.146 of ok scans over 1000 (boxes partly "
                                        "hidden, people's legs; docs/perception.md)")
 def test_ghosts_in_at_most_one_scan_in_a_hundred(figures):
     assert figures.summary()["ghost_scan_rate"] <= 0.01
