@@ -95,12 +95,17 @@ def _mixed_edges(distance: np.ndarray, off: np.ndarray, cut: np.ndarray, missing
     between its two neighbours' distances and off the other more than one surface allows (`off`:
     from each point to the next). Its beam fell on both surfaces; kept at the end of a car's
     returns, it moves the side the fit places (by a car's width, at the edge of a car half hidden)."""
-    before, after = np.roll(distance, 1), np.roll(distance, -1)
-    between = (before - distance) * (distance - after) > 0
-    edge_before, edge_after = np.roll(cut & ~missing, 1), cut & ~missing
-    starts_mixed = between & edge_before & off & ~cut    # cut from the one before: cut after it too
-    ends_mixed = between & edge_after & np.roll(off, 1) & ~np.roll(cut, 1)  # cut from the next: and before it
-    return starts_mixed | np.roll(ends_mixed, -1)
+    n = len(distance)
+    edge = np.flatnonzero(cut & ~missing)  # a depth edge between edge and edge + 1
+    more = np.zeros(n, dtype=bool)
+    if not len(edge):
+        return more
+    # Indices, not np.roll: a scan has a few dozen edges, and rolling every array costs more.
+    for point, inner, gap in ((edge + 1) % n, (edge + 2) % n, (edge + 1) % n), (edge, edge - 1, edge - 1):
+        outer = (2 * point - inner) % n  # the return across the edge
+        between = (distance[outer] - distance[point]) * (distance[point] - distance[inner]) > 0
+        more[gap[between & off[gap] & ~cut[gap]]] = True
+    return more
 
 
 def _median(values: np.ndarray) -> float:
