@@ -101,10 +101,11 @@ def _mixed_edges(distance: np.ndarray, off: np.ndarray, cut: np.ndarray, missing
     if not len(edge):
         return more
     # Indices, not np.roll: a scan has a few dozen edges, and rolling every array costs more.
-    for point, inner, gap in ((edge + 1) % n, (edge + 2) % n, (edge + 1) % n), (edge, edge - 1, edge - 1):
+    # The return after each edge and the one before it; `link`: the gap between it and its surface's.
+    for point, inner, link in ((edge + 1) % n, (edge + 2) % n, (edge + 1) % n), (edge, edge - 1, edge - 1):
         outer = (2 * point - inner) % n  # the return across the edge
         between = (distance[outer] - distance[point]) * (distance[point] - distance[inner]) > 0
-        more[gap[between & off[gap] & ~cut[gap]]] = True
+        more[link[between & off[link] & ~cut[link]]] = True
     return more
 
 
