@@ -259,3 +259,31 @@ def test_a_return_between_two_surfaces_at_an_edge_is_cut_off_from_both():
     edge = 60 + len(near)  # the mixed return's sample (degrees from -180)
     assert label[(edge - 180) % 360] not in (label[(edge - 181) % 360], label[(edge - 179) % 360])
     assert len({label[(k - 180) % 360] for k in range(edge + 1, edge + 1 + len(far))}) == 1
+
+
+@pytest.mark.parametrize("orientation", [0.0, 0.7, -2.0])
+def test_a_car_fitted_into_the_column_is_none(orientation):
+    # With the column hidden, perception places it by the walls (`column_from_heading`); its returns
+    # that the square leaves out (noise at 5 m is 5 cm) were once fitted as a 3-return car 0.1 m
+    # from its centre, which a car in a swarm then planned with.
+    from carbot.perception.cars import CarFit
+    from carbot.perception.column import Column
+    from carbot.perception.perceive import _on_the_column
+    from carbot.perception.walls import Room
+
+    config = PerceptionConfig()
+    room = Room(orientation, np.full(4, 5.0), np.empty(0, dtype=int), np.empty(0, dtype=int))
+    column = Column(0, np.array([3.0, 2.0]), np.empty(0, dtype=int), seen=False)
+    c, s = math.cos(orientation), math.sin(orientation)
+    body = np.array([c * 3.0 - s * 2.0, s * 3.0 + c * 2.0])  # the column's centre in the body frame
+
+    def car(offset, yaw):  # offset from the column's centre in the room frame, yaw in the body frame
+        du, dv = offset
+        return CarFit(body + (c * du - s * dv, s * du + c * dv), yaw + orientation, 3)
+
+    assert _on_the_column(car((0.1, 0.0), 0.0), room, column, config)
+    assert _on_the_column(car((0.0, 0.22), 0.0), room, column, config)  # its side 8 cm into it
+    # Standing against a face, 2 cm off it, end-on or side-on: a car.
+    assert not _on_the_column(car((0.15 + 0.02 + 0.225, 0.0), 0.0), room, column, config)
+    assert not _on_the_column(car((0.0, 0.15 + 0.02 + 0.15), 0.0), room, column, config)
+    assert not _on_the_column(car((0.0, 0.15 + 0.02 + 0.225), math.pi / 2), room, column, config)

@@ -26,6 +26,7 @@ from carbot.perception.walls import find_walls
 
 _DEFAULT = PerceptionConfig()
 _SIDES = ("north", "west", "south", "east")  # counter-clockwise from north
+COLUMN_OVERLAP = 0.05  # m: a car's outline reaching this far into the column (its inscribed circle) is none
 
 
 def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
@@ -64,7 +65,7 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
         u, v = float(car.centre[0]), float(car.centre[1])
         x, y = c * u - s * v, s * u + c * v
         distance = math.hypot(x, y)
-        if inside and distance <= config.neighbour_range:
+        if inside and distance <= config.neighbour_range and not _on_the_column(car, room, column, config):
             neighbours.append(Neighbour(x, y, distance, math.atan2(y, x), float(yaw), car.points))
     counts = np.bincount(room.wall, minlength=4).tolist()  # four walls: plain numbers
     walls = tuple(Wall(_SIDES[(k - column.north) % 4], offset, counts[k])
@@ -113,6 +114,20 @@ def _inside(room, cars, config: PerceptionConfig) -> np.ndarray:
     reach = np.concatenate([uv, -uv], axis=2)  # corners x directions 0..3 (+u, +v, -u, -v)
     limit = room.offsets + 3 * config.noise(np.hypot(uv[..., 0], uv[..., 1]))[..., None]
     return np.all(~np.isfinite(room.offsets) | (reach <= limit), axis=(1, 2))
+
+
+def _on_the_column(car, room, column, config: PerceptionConfig) -> bool:
+    """Whether the car's fitted outline reaches into the column (seen, or placed by the walls) by
+    more than COLUMN_OVERLAP: the column's returns that its square leaves out, fitted as a car."""
+    if column.centre is None:
+        return False
+    c, s = math.cos(room.orientation), math.sin(room.orientation)
+    u, v = float(column.centre[0]), float(column.centre[1])
+    dx, dy = c * u - s * v - float(car.centre[0]), s * u + c * v - float(car.centre[1])  # body frame
+    cy, sy = math.cos(car.yaw), math.sin(car.yaw)
+    along, across = abs(cy * dx + sy * dy) - config.car_length / 2, abs(cy * dy - sy * dx) - config.car_width / 2
+    outline = math.hypot(max(along, 0.0), max(across, 0.0)) + min(max(along, across), 0.0)  # < 0 inside
+    return outline < config.column_size / 2 - COLUMN_OVERLAP
 
 
 def _rotation(angle: float) -> np.ndarray:
