@@ -32,7 +32,8 @@ def _seen(me, heading: float, others=OTHERS) -> Perception:
 
 def _decide(me, heading, reverse=False, give_way=False, others=OTHERS):
     return decide(_seen(me, heading, others), np.empty((0, 2)), TARGETS, CONFIG.params, 0.0, False,
-                  CONFIG.controller, CONFIG.safety, CAR, Bicycle(CONFIG.vehicle), reverse, give_way)
+                  CONFIG.controller, CONFIG.safety, CAR, Bicycle(CONFIG.vehicle), reverse,
+                  CONFIG.perception.column_size, give_way)
 
 
 def _true_distance_after(me, decision) -> float:
@@ -100,3 +101,4 @@ def test_a_car_just_beside_its_place_shuffles_into_it_instead_of_driving_round(s
     assert decision.kind == "converged"
     assert np.hypot(*(me - PLACE)) < 0.05
     assert driven < 1.0
+

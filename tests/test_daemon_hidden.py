@@ -1,5 +1,6 @@
 """Cars hidden behind cars: a car in its place of a formation with places in a line plans as if it saw them."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -28,22 +29,28 @@ def _neighbours(me, others, yaw=0.0):
                  for x, y in rel)
 
 
-def _rel(neighbours):
-    return np.array([(n.x, n.y) for n in neighbours]).reshape(-1, 2)
+def _perceived(me, others, yaw=0.0, walls=()):
+    return Perception("ok", math.pi / 2, None, _neighbours(me, others, yaw), walls, 300)
+
+
+def _rel(seen):
+    return np.array([(n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
+
+
+def _planned(seen):
+    return with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR, CONFIG.perception.column_size)
 
 
 def _decide(me, others):
-    room = (6.0, 5.0)
-    walls = (Wall("east", room[0] - me[0], 50), Wall("west", me[0], 50), Wall("north", room[1] - me[1], 50),
-             Wall("south", me[1], 50))
+    x, y = me + (3.0, 2.5)  # the T in the middle of a 6 m x 5 m room
+    walls = (Wall("east", 6.0 - x, 50), Wall("west", x, 50), Wall("north", 5.0 - y, 50), Wall("south", y, 50))
     seen = Perception("ok", math.pi / 2, None, _neighbours(me, others), walls, 300)
     return decide(seen, np.empty((0, 2)), TARGETS, PARAMS, 0.0, False, CONFIG.controller, CONFIG.safety, CAR,
-                  Bicycle(CONFIG.vehicle), reverse=True)
+                  Bicycle(CONFIG.vehicle), reverse=True, column_size=CONFIG.perception.column_size)
 
 
 def test_the_car_at_the_foot_of_the_stem_holds_its_place_with_the_bar_middle_hidden_behind_the_junction():
-    seen = _neighbours(FOOT, [JUNCTION, LEFT, RIGHT])
-    planned = with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR)
+    planned = _planned(_perceived(FOOT, [JUNCTION, LEFT, RIGHT]))
     assert len(planned) == 4
     np.testing.assert_allclose(planned[-1], MIDDLE - FOOT)
     decision = _decide(FOOT, [JUNCTION, LEFT, RIGHT])
@@ -52,9 +59,8 @@ def test_the_car_at_the_foot_of_the_stem_holds_its_place_with_the_bar_middle_hid
 
 def test_a_missing_car_whose_place_the_scan_sees_into_is_not_made_up():
     # The bar's right end is missing, and nothing stands between the foot and where it would be.
-    seen = _neighbours(FOOT, [JUNCTION, MIDDLE, LEFT])
-    planned = with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR)
-    np.testing.assert_array_equal(planned, _rel(seen))
+    seen = _perceived(FOOT, [JUNCTION, MIDDLE, LEFT])
+    np.testing.assert_array_equal(_planned(seen), _rel(seen))
     assert _decide(FOOT, [JUNCTION, MIDDLE, LEFT]).kind != "converged"
 
 
@@ -62,14 +68,20 @@ def test_a_car_too_near_the_one_in_front_to_hide_behind_it_is_not_made_up():
     # The junction car has driven to 0.2 m short of the bar's middle: the middle's place is no
     # longer in its shadow (less than SHADE_MARGIN behind it).
     junction = MIDDLE - (0.0, 0.2)
-    seen = _neighbours(FOOT, [junction, LEFT, RIGHT])
-    planned = with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR)
-    assert len(planned) == 3
+    assert len(_planned(_perceived(FOOT, [junction, LEFT, RIGHT]))) == 3
+
+
+def test_no_car_is_made_up_where_a_wall_found_stands():
+    # The bar's middle would be 2 m north of the foot, and the north wall is found 2 m north: the
+    # formation does not fit there, and no car is imagined in the wall to make it fit.
+    for wall, made_up in ((2.5, 1), (2.0, 0)):
+        planned = _planned(_perceived(FOOT, [JUNCTION, LEFT, RIGHT], walls=(Wall("north", wall, 50),)))
+        assert len(planned) == 3 + made_up
 
 
 def test_with_every_other_car_seen_nothing_is_added():
-    seen = _neighbours(FOOT, [JUNCTION, MIDDLE, LEFT, RIGHT])
-    np.testing.assert_array_equal(with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR), _rel(seen))
+    seen = _perceived(FOOT, [JUNCTION, MIDDLE, LEFT, RIGHT])
+    np.testing.assert_array_equal(_planned(seen), _rel(seen))
 
 
 offsets = st.lists(st.tuples(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2)), min_size=4, max_size=4)
@@ -81,9 +93,9 @@ def test_the_cars_added_do_not_depend_on_the_order_the_cars_were_seen_in(jitter,
     # Index-free: the same cars, listed in any order, give the same set of cars to plan with.
     others = np.array([JUNCTION, LEFT, RIGHT]) + np.array(jitter[:3])
     me = FOOT + np.array(jitter[3])
-    seen = _neighbours(me, others, yaw)
-    shuffled = tuple(seen[k] for k in order)
-    planned = with_hidden(_rel(seen), seen, TARGETS, PARAMS, CAR)
-    replanned = with_hidden(_rel(shuffled), shuffled, TARGETS, PARAMS, CAR)
+    seen = _perceived(me, others, yaw)
+    shuffled = dataclasses.replace(seen, neighbours=tuple(seen.neighbours[k] for k in order))
+    planned, replanned = _planned(seen), _planned(shuffled)
     assert len(planned) == len(replanned)
     np.testing.assert_allclose(np.sort(planned, axis=0), np.sort(replanned, axis=0))
+

@@ -5,14 +5,14 @@ import math
 import numpy as np
 
 from carbot.daemon.neighbours import NeighbourMemory, moving
-from carbot.perception import Neighbour, Perception
+from carbot.perception import Neighbour, Perception, Wall
 
 ANGLES = np.radians(np.arange(360.0))  # body frame; heading 0, so also the global frame
 FAR = 5.0  # m: the wall behind everything
 
 
-def _car(x: float, y: float) -> Neighbour:
-    return Neighbour(x, y, math.hypot(x, y), math.atan2(y, x), 0.0, 20)
+def _car(x: float, y: float, yaw: float = 0.0) -> Neighbour:
+    return Neighbour(x, y, math.hypot(x, y), math.atan2(y, x), yaw, 20)
 
 
 def _scan(*blocks: tuple[float, float]) -> np.ndarray:
@@ -24,8 +24,8 @@ def _scan(*blocks: tuple[float, float]) -> np.ndarray:
     return distance
 
 
-def _seen(*cars: Neighbour) -> Perception:
-    return Perception("ok", 0.0, None, cars)
+def _seen(*cars: Neighbour, column=None, walls=()) -> Perception:
+    return Perception("ok", 0.0, column, cars, walls)
 
 
 def _positions(seen: Perception) -> set[tuple[float, float]]:
@@ -45,6 +45,24 @@ def test_a_car_whose_place_the_scan_sees_through_is_dropped():
     memory.update(_seen(_car(0.0, 2.0)), ANGLES, _scan((math.pi / 2, 2.0)), now=0.0)
     gone = memory.update(_seen(), ANGLES, _scan(), now=1.0)  # the wall at 5 m where it stood
     assert gone.neighbours == ()
+
+
+def test_a_remembered_car_that_would_stand_in_a_wall_or_the_column_is_dropped():
+    # A car 3 m east, hidden behind one 1 m east. The east wall is found 3.1 m east: the hidden car
+    # fits there along the wall (0.15 m half-width), not across it (0.225 m half-length). Its
+    # position is odometry's, which drifts; the returns hiding it are no proof it is there.
+    hidden = _scan((0.0, 1.0))
+    near_wall = (Wall("east", 3.1, 40),)
+    for yaw, kept in ((math.pi / 2, True), (0.0, False)):
+        memory = NeighbourMemory(others=2)
+        memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0, yaw)), ANGLES, hidden, now=0.0)
+        later = memory.update(_seen(_car(1.0, 0.0), walls=near_wall), ANGLES, hidden, now=1.0)
+        assert ((3.0, 0.0) in _positions(later)) is kept
+    memory = NeighbourMemory(others=2)
+    memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0)), ANGLES, hidden, now=0.0)
+    # The column found 0.22 m beside its centre: not under it, but 8 cm into its outline.
+    later = memory.update(_seen(_car(1.0, 0.0), column=(3.0, 0.22)), ANGLES, hidden, now=1.0)
+    assert _positions(later) == {(1.0, 0.0)}
 
 
 def test_never_more_cars_than_there_are_the_ones_seen_now_first():
@@ -72,6 +90,23 @@ def test_the_cars_own_step_shifts_the_remembered_ones():
     memory.moved((0.5, 0.0))  # it drove half a metre east
     later = memory.update(_seen(_car(0.5, 0.0)), ANGLES, _scan((0.0, 0.5)), now=1.0)
     assert _positions(later) == {(0.5, 0.0), (2.5, 0.0)}
+
+
+def test_the_column_corrects_where_the_cars_own_step_shifted_the_remembered_ones():
+    # Planned half a metre east, the step ended 0.4 m east: the column, 4 m north-east, says so.
+    memory = NeighbourMemory(others=2)
+    memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0), column=(4.0, 4.0)), ANGLES, _scan((0.0, 1.0)), now=0.0)
+    memory.moved((0.5, 0.0))
+    later = memory.update(_seen(_car(0.6, 0.0), column=(3.6, 4.0)), ANGLES, _scan((0.0, 0.6)), now=1.0)
+    assert _positions(later) == {(0.6, 0.0), (2.6, 0.0)}
+
+
+def test_a_step_that_went_far_off_its_plan_leaves_nothing_remembered():
+    memory = NeighbourMemory(others=2)
+    memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0), column=(4.0, 4.0)), ANGLES, _scan((0.0, 1.0)), now=0.0)
+    memory.moved((0.5, 0.0))  # the column says it did not move at all
+    later = memory.update(_seen(_car(1.0, 0.0), column=(4.0, 4.0)), ANGLES, _scan((0.0, 1.0)), now=1.0)
+    assert _positions(later) == {(1.0, 0.0)}
 
 
 def test_a_car_that_shifted_between_two_scans_is_moving_one_that_stood_still_is_not():

@@ -71,8 +71,8 @@ class Controller:
         self.bicycle = Bicycle(self.config.vehicle)
         self.footprint = Footprint(self.config.perception.car_length, self.config.perception.car_width)
         self.tracker = HeadingTracker()
-        self.memory = NeighbourMemory(len(loaded.formation) - 1, car_length=self.config.perception.car_length,
-                                      car_width=self.config.perception.car_width)
+        self.memory = NeighbourMemory(len(loaded.formation) - 1, footprint=self.footprint,
+                                      column_size=self.config.perception.column_size)
         self.state: State = "starting"
         self.reason = ""
         self.steps = 0
@@ -252,7 +252,7 @@ class Controller:
             decision = decide(seen, returns, self.targets, self.params, self.speed, self.in_place,
                               self.config.controller, self.config.safety, self.footprint, self.bicycle,
                               reverse=self.config.drive.throttle.reverse != "disabled",
-                              give_way=self._blocked >= self._patience)
+                              column_size=self.config.perception.column_size, give_way=self._blocked >= self._patience)
             self._note_blocked(decision.kind == "blocked")
         cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end)
         self.cycles.append((cycle.t, cycle.latency))

@@ -59,13 +59,13 @@ class Decision:
 
 def decide(seen: Perception, returns: np.ndarray, targets: Targets, params: Params, speed: float,
            converged: bool, controller: ControllerConfig, safety: SafetyConfig, footprint: Footprint,
-           bicycle: Bicycle, reverse: bool, give_way: bool = False) -> Decision:
+           bicycle: Bicycle, reverse: bool, column_size: float, give_way: bool = False) -> Decision:
     """The step for this perception (which must be ok). `returns`: the scan's points (relative,
     global frame); `speed`: the last step's speed (the double integrator's state); `converged`:
     whether the car was holding in its place; `footprint`: the cars' outline; `reverse`: whether
-    the car may reverse."""
+    the car may reverse; `column_size`: the reference column's side (m)."""
     rel = np.array([(n.x, n.y) for n in seen.neighbours], dtype=float).reshape(-1, 2)
-    rel = with_hidden(rel, seen.neighbours, targets, params, footprint)
+    rel = with_hidden(rel, seen, targets, params, footprint, column_size)
     try:
         chosen = assign(rel, targets, params)
     except CollisionError:

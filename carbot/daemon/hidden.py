@@ -6,8 +6,9 @@ behind the middle one, and so never finds its own view matching its place's,
 however well placed it is. A car that sees fewer cars than there are others
 gives each place the benefit of the doubt: a place whose view needs a car
 where the scan can show none, straight behind a car seen, gets that car
-there; the place this leaves nearest is the one planned with. A hidden car
-that is not there after all shows up elsewhere, and the count is full again.
+there, unless a car could not stand there (in a wall or the column); the
+place this leaves nearest is the one planned with. A hidden car that is not
+there after all shows up elsewhere, and the count is full again.
 """
 
 from __future__ import annotations
@@ -17,14 +18,14 @@ from scipy.optimize import linear_sum_assignment
 
 from carbot.angles import wrap
 from carbot.daemon.motion import Footprint
-from carbot.daemon.neighbours import SHADE_MARGIN
+from carbot.daemon.neighbours import SHADE_MARGIN, off_the_floor
 from carbot.formation import Params, Targets
 from carbot.formation.view import CollisionError, cost_matrix, view
-from carbot.perception import Neighbour
+from carbot.perception import Neighbour, Perception
 
 
-def with_hidden(rel: np.ndarray, seen: tuple[Neighbour, ...], targets: Targets, params: Params,
-                footprint: Footprint) -> np.ndarray:
+def with_hidden(rel: np.ndarray, seen: Perception, targets: Targets, params: Params, footprint: Footprint,
+                column_size: float) -> np.ndarray:
     """The neighbours to plan with: `rel` (M x 2, relative, global frame: the cars of `seen`) with,
     if it has fewer than the formation's others, the cars in shadows that bring a place nearest."""
     missing = len(targets) - 1 - len(rel)
@@ -32,7 +33,10 @@ def with_hidden(rel: np.ndarray, seen: tuple[Neighbour, ...], targets: Targets, 
         return rel
     best, best_cost = rel, np.inf
     for j, places in enumerate(targets.places):
-        hidden = _shaded(_unmatched(rel, places), seen, footprint)
+        hidden = _shaded(_unmatched(rel, places), seen.neighbours, footprint)
+        # Its yaw unknown, a car is given the least room it could take: a square as wide as it.
+        poses = np.column_stack([hidden, np.zeros(len(hidden))])
+        hidden = hidden[~off_the_floor(poses, Footprint(footprint.width, footprint.width), seen, column_size)]
         if not len(hidden):
             continue
         filled = np.vstack([rel, hidden])

@@ -5,12 +5,16 @@ planner that forgets it wants the wrong place; and the car detector misses
 a car now and then, which would send a car that is in its place off again.
 A car last seen where the scan now shows something nearer along the same
 bearing (hidden), or returns where it stood (missed), is kept; one whose
-place the scan sees through has moved, and is dropped. The formation says
+place the scan sees through has moved, and is dropped, and so is one that
+would stand in a wall or the column (their returns at its range are not the
+car: a remembered place drifts with odometry). The formation says
 how many other cars there are: beyond that many, the ones remembered longest
 go first (a car that drove off while hidden leaves its old place behind it
 in memory, a phantom that would skew the view). Positions are relative to
 this car, global frame; the car's own steps (odometry) shift the remembered
-ones.
+ones, and the column, which does not move, corrects that shift: where the
+scan finds it against where odometry put it is how far odometry was off
+(a step ends centimetres to decimetres from where it was planned to).
 """
 
 from __future__ import annotations
@@ -20,11 +24,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from carbot.angles import wrap
+from carbot.daemon.motion import Footprint
 from carbot.perception import Neighbour, Perception
 
 MATCH_RADIUS = 0.35   # m: a car seen this close to a remembered one is the same car
 SHADE_MARGIN = 0.3    # m: what hides a car must be at least this much nearer than it
 MOVING = 0.03         # m between two scans: more than perception's scatter on a car standing still (1 cm)
+ROOM_SLACK = 0.05     # m: how far a car's outline may seem to reach into a wall or the column (fits' scatter)
+_NORMALS = {"north": (0.0, 1.0), "east": (1.0, 0.0), "south": (0.0, -1.0), "west": (-1.0, 0.0)}
 
 
 @dataclass(frozen=True)
@@ -34,38 +41,58 @@ class _Remembered:
 
 
 class NeighbourMemory:
-    def __init__(self, others: int, keep_s: float = 60.0, car_length: float = 0.45, car_width: float = 0.30):
+    def __init__(self, others: int, keep_s: float = 60.0, footprint: Footprint = Footprint(0.45, 0.30),
+                 column_size: float = 0.30):
         self.others = others  # how many other cars there are
         self.keep_s = keep_s
-        self.car_length = car_length
-        self.car_width = car_width
+        self.footprint = footprint
+        self.column_size = column_size
         self._cars: list[_Remembered] = []
+        self._column: tuple[float, float] | None = None  # where the last update saw it, moved since
+        self._moved = False
 
     def moved(self, displacement: tuple[float, float]) -> None:
         """This car moved by `displacement` (global frame, m): everything else shifts the other way."""
         dx, dy = displacement
-        self._cars = [replace(c, neighbour=_at(c.neighbour, c.neighbour.x - dx, c.neighbour.y - dy))
-                      for c in self._cars]
+        self._shift(-dx, -dy)
+        if self._column is not None:
+            self._column = (self._column[0] - dx, self._column[1] - dy)
+        self._moved = True
 
     def forget(self) -> None:
-        self._cars = []
+        self._cars, self._column = [], None
+
+    def _shift(self, dx: float, dy: float) -> None:
+        self._cars = [replace(c, neighbour=_at(c.neighbour, c.neighbour.x + dx, c.neighbour.y + dy))
+                      for c in self._cars]
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
         """`seen` with the remembered cars that the scan shows hidden added (`seen` must be ok);
         scan_angle/distance: the scan in the body frame."""
+        if self._moved and self._column is not None and seen.column is not None:
+            error = (seen.column[0] - self._column[0], seen.column[1] - self._column[1])
+            if np.hypot(*error) < MATCH_RADIUS:
+                self._shift(*error)
+            else:  # the step went far off its plan (or the column is not the one seen before)
+                self._cars = []
+        self._column, self._moved = seen.column, False
         kept = [_Remembered(n, now) for n in seen.neighbours]
         if len(seen.neighbours):
             here = np.array([(n.x, n.y) for n in seen.neighbours])
         else:
             here = np.empty((0, 2))
         body_bearing = wrap(np.asarray(scan_angle) + seen.heading)  # scan angles in the global frame
-        for old in sorted(self._cars, key=lambda c: -c.seen_at):
+        remembered = sorted(self._cars, key=lambda c: -c.seen_at)
+        poses = np.array([(c.neighbour.x, c.neighbour.y, c.neighbour.yaw) for c in remembered]).reshape(-1, 3)
+        possible = ~off_the_floor(poses, self.footprint, seen, self.column_size)
+        for old, can_stand in zip(remembered, possible):
             if len(kept) >= self.others:
                 break
             n = old.neighbour
             if len(here) and np.hypot(*(here - (n.x, n.y)).T).min() < MATCH_RADIUS:
                 continue  # seen again: the fresh measurement is in `kept`
-            if now - old.seen_at <= self.keep_s and self._still_there(n, body_bearing, np.asarray(scan_distance)):
+            if can_stand and now - old.seen_at <= self.keep_s and \
+                    self._still_there(n, body_bearing, np.asarray(scan_distance)):
                 kept.append(old)
         self._cars = kept
         return replace(seen, neighbours=tuple(c.neighbour for c in kept))
@@ -73,13 +100,26 @@ class NeighbourMemory:
     def _still_there(self, n: Neighbour, bearing: np.ndarray, distance: np.ndarray) -> bool:
         """Within the car's width as the scan sees it: is every return nearer than the car (it is
         hidden), or do returns fall on its outline (the detector missed it)?"""
-        half = np.arctan2(self.car_width / 2, max(n.range, 1e-6))
+        half = np.arctan2(self.footprint.width / 2, max(n.range, 1e-6))
         within = np.abs(wrap(bearing - n.bearing)) <= half
         if not within.any():
             return False
         hidden = (distance[within] < n.range - SHADE_MARGIN).all()
-        on_it = (np.abs(distance[within] - n.range) < self.car_length / 2 + 0.05).any()
+        on_it = (np.abs(distance[within] - n.range) < self.footprint.length / 2 + 0.05).any()
         return bool(hidden or on_it)
+
+
+def off_the_floor(poses: np.ndarray, footprint: Footprint, seen: Perception, column_size: float) -> np.ndarray:
+    """Which cars (x, y, yaw: N x 3, relative, global frame) of outline `footprint` cannot stand
+    where they are: a corner beyond a wall `seen` found, or the outline into the column (taken as
+    the circle its faces touch), by more than ROOM_SLACK."""
+    corners = footprint.corners(poses)  # N x 4 x 2
+    beyond = np.zeros(len(poses), dtype=bool)
+    for wall in seen.walls:
+        beyond |= (corners @ np.array(_NORMALS[wall.side]) > wall.distance + ROOM_SLACK).any(axis=1)
+    if seen.column is not None:
+        beyond |= footprint.distance(np.asarray(seen.column), poses) < column_size / 2 - ROOM_SLACK
+    return beyond
 
 
 def _at(n: Neighbour, x: float, y: float) -> Neighbour:

@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
                 theta = angle + seen.heading
                 returns = np.column_stack([distance * np.cos(theta), distance * np.sin(theta)])
                 plan = decide(seen, returns, targets, cfg.params, 0.0, False, cfg.controller, cfg.safety,
-                              footprint, bicycle, reverse)
+                              footprint, bicycle, reverse, cfg.perception.column_size)
             _show(args.json, car, scan["seq"], seen, plan, match)
     print(f"carbot replay: {total} scans, {same} perceived as in the live run", flush=True)
     return 0
