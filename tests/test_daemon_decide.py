@@ -102,3 +102,37 @@ def test_a_car_just_beside_its_place_shuffles_into_it_instead_of_driving_round(s
     assert np.hypot(*(me - PLACE)) < 0.05
     assert driven < 1.0
 
+
+def _holding(me, heading, returns=np.empty((0, 2))):
+    """The decision of a car that was holding in its place."""
+    return decide(_seen(me, heading), returns, TARGETS, CONFIG.params, 0.0, True, CONFIG.controller, CONFIG.safety,
+                  CAR, Bicycle(CONFIG.vehicle), True, CONFIG.perception.column_size)
+
+
+def test_a_car_holding_8_cm_off_its_place_settles_into_it():
+    # 8 cm beside its place, D is between delta and the hysteresis' threshold: held there, it
+    # would leave its D on the truth above delta for good. It shuffles in instead.
+    me, heading = PLACE + (0.08, 0.0), math.pi / 2
+    decision = _holding(me, heading)
+    assert decision.kind == "step" and decision.reason.startswith("settling")
+    assert CONFIG.params.delta < decision.cost < CONFIG.params.delta * CONFIG.controller.resume_factor
+    for _ in range(3):  # once it steps it is no longer in its place: the ordinary planner lands it
+        me = me + (decision.step.end.x, decision.step.end.y)
+        heading = decision.step.end.yaw
+        decision = _decide(me, heading, reverse=True)
+        if decision.kind == "converged":
+            break
+    assert decision.kind == "converged"
+    assert np.hypot(*(me - PLACE)) < 0.05
+
+
+def test_a_car_holding_off_its_place_with_no_way_to_settle_in_holds_rather_than_being_blocked():
+    # Returns all round it, 5 cm from its outline: no step is clear. Out of its place it is blocked
+    # (and would in time give way); holding, it just stays in its place.
+    ring = np.radians(np.arange(0.0, 360.0, 2.0))
+    returns = np.column_stack([0.3 * np.cos(ring), 0.3 * np.sin(ring)])
+    assert _holding(PLACE + (0.08, 0.0), math.pi / 2, returns).kind == "converged"
+    assert _decide(PLACE + (0.12, 0.0), math.pi / 2, reverse=True).kind == "step"
+    out = decide(_seen(PLACE + (0.12, 0.0), math.pi / 2), returns, TARGETS, CONFIG.params, 0.0, False,
+                 CONFIG.controller, CONFIG.safety, CAR, Bicycle(CONFIG.vehicle), True, CONFIG.perception.column_size)
+    assert out.kind == "blocked"

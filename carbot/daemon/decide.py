@@ -42,6 +42,7 @@ LANDING_FRACTIONS = (1.0, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 1 / 12)  # of it: 0
 # m: what a step costs beyond its length (settling, a scan: about a second); a landing in one step
 # beats a shorter pair, and the first of a pair does most of the way.
 STEP_OVERHEAD = 0.3
+SETTLE_DISTANCE = 0.05  # m: a car in its place this far from its goal settles in (`_settling`)
 
 
 @dataclass(frozen=True)
@@ -93,14 +94,21 @@ def _decide(chosen, cost, rel, seen, targets, params, speed, converged, controll
             reverse) -> Decision:
     """The decision once the place is chosen (`decide` adds every target's D to it); `clear(steps)`
     says what each step would come too close to."""
-    # Hysteresis: a car in its place stays there until its cost clearly rises again.
+    # Hysteresis: a car in its place stays there until its cost clearly rises again, or only
+    # settles into it (below).
     threshold = params.delta * (controller.resume_factor if converged else 1.0)
-    if cost < threshold:
+    if cost < params.delta:
+        return Decision("converged", chosen.target, cost, cost, 0.0, None, f"D < {params.delta:g}", rel)
+    holding = cost < threshold
+    if holding and not converged:
         return Decision("converged", chosen.target, cost, cost, 0.0, None, f"D < {threshold:g}", rel)
     goal = _goal(rel, targets, params)
     heading = float(seen.heading)
     radius = bicycle.tightest_circle()
     now = float(reach(np.array([[0.0, 0.0, heading]]), goal, radius, reverse)[0])
+    if holding:
+        return _settling(goal, cost, threshold, rel, heading, targets, chosen.target, params, bicycle, reverse,
+                         now, clear)
     if np.hypot(*goal) < controller.min_step:
         return Decision("blocked", chosen.target, cost, cost, 0.0, None, "no move lowers D: waiting for the others",
                         rel)
@@ -133,6 +141,26 @@ def _decide(chosen, cost, rel, seen, targets, params, speed, converged, controll
             return decided(candidates[k], f"towards its goal {now:.2f} m away")
         blocked = f"the steps towards its goal are blocked by {why}"
     return Decision("blocked", chosen.target, cost, cost, 0.0, None, blocked, rel)
+
+
+def _settling(goal, cost, threshold, rel, heading, targets, target, params, bicycle, reverse, now, clear
+              ) -> Decision:
+    """A car in its place with D between delta and the hysteresis' threshold holds, unless its goal
+    is SETTLE_DISTANCE off, far more than perception's scatter moves it (~1 cm), its D there is
+    below delta, and a landing ends there: then it settles in. Held in that band, a car that is a few
+    centimetres off leaves the formation stuck short of it (its D on the truth above the band:
+    a car hidden from it, planned with at its place, hides its own misplacement)."""
+    held = Decision("converged", target, cost, cost, 0.0, None, f"D < {threshold:g}", rel)
+    if np.hypot(*goal) < SETTLE_DISTANCE:
+        return held
+    there = float(costs_of_configurations(rel[None] - goal, targets.views[target], params)[0])
+    if there >= params.delta:
+        return held
+    landing = _landing(goal, heading, bicycle, reverse, now, lambda c: _away_from_cars(c, rel, params), clear)
+    if landing is None:
+        return held
+    return Decision("step", target, cost, there, 0.0, landing, f"settling into its place {np.hypot(*goal):.2f} m off",
+                    rel)
 
 
 def _away_from_cars(steps: list[CarStep], rel: np.ndarray, params: Params) -> list[CarStep]:
