@@ -57,6 +57,16 @@ def test_the_car_at_the_foot_of_the_stem_holds_its_place_with_the_bar_middle_hid
     assert decision.kind == "converged", decision.reason
 
 
+def test_the_hidden_car_stands_where_the_cars_seen_put_the_formation_not_where_this_car_is_off_to():
+    # The foot stands 8 cm east and 5 cm south of its place; the cars it sees are in theirs. The
+    # bar's middle, hidden behind the junction, is planned where it stands: the foot's own offset
+    # shows in its view instead of being lent to the car it cannot see.
+    me = FOOT + (0.08, -0.05)
+    planned = _planned(_perceived(me, [JUNCTION, LEFT, RIGHT]))
+    assert len(planned) == 4
+    np.testing.assert_allclose(planned[-1], MIDDLE - me, atol=1e-12)
+
+
 def test_a_missing_car_whose_place_the_scan_sees_into_is_not_made_up():
     # The bar's right end is missing, and nothing stands between the foot and where it would be.
     seen = _perceived(FOOT, [JUNCTION, MIDDLE, LEFT])

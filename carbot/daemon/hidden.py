@@ -50,12 +50,15 @@ def with_hidden(rel: np.ndarray, seen: Perception, targets: Targets, params: Par
 
 
 def _unmatched(rel: np.ndarray, places: np.ndarray) -> np.ndarray:
-    """The places (relative to one) left over when each car seen takes the nearest it can."""
+    """The places (relative to one) left over when each car seen takes the nearest it can, where the
+    cars seen put them: the formation moved by the mean of their offsets from their places, so that
+    this car's own offset from its place is not lent to the cars it cannot see."""
     if len(places) <= len(rel):
         return np.empty((0, 2))
     distance = np.hypot(rel[:, None, 0] - places[None, :, 0], rel[:, None, 1] - places[None, :, 1])
-    _, taken = linear_sum_assignment(distance)
-    return np.delete(places, taken, axis=0)
+    seen, taken = linear_sum_assignment(distance)
+    shift = (rel[seen] - places[taken]).mean(axis=0)
+    return np.delete(places, taken, axis=0) + shift
 
 
 def _shaded(points: np.ndarray, seen: tuple[Neighbour, ...], footprint: Footprint) -> np.ndarray:
