@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from carbot.daemon.neighbours import NeighbourMemory, moving
+from carbot.daemon.neighbours import KEEP_S, NeighbourMemory, moving
 from carbot.perception import Neighbour, Perception, Wall
 
 ANGLES = np.radians(np.arange(360.0))  # body frame; heading 0, so also the global frame
@@ -38,6 +38,16 @@ def test_a_car_hidden_behind_a_nearer_one_is_kept():
     # The far car is now behind the near one: only the near one is detected.
     later = memory.update(_seen(_car(1.0, 0.0)), ANGLES, _scan((0.0, 1.0)), now=1.0)
     assert _positions(later) == {(1.0, 0.0), (3.0, 0.0)}
+
+
+def test_a_car_hidden_for_longer_than_the_keep_time_is_let_go():
+    # It may have stepped on behind the one that hides it: after KEEP_S only the car seen is planned with.
+    memory = NeighbourMemory(others=2)
+    memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0)), ANGLES, _scan((0.0, 1.0)), now=0.0)
+    kept = memory.update(_seen(_car(1.0, 0.0)), ANGLES, _scan((0.0, 1.0)), now=KEEP_S - 1.0)
+    assert _positions(kept) == {(1.0, 0.0), (3.0, 0.0)}
+    gone = memory.update(_seen(_car(1.0, 0.0)), ANGLES, _scan((0.0, 1.0)), now=KEEP_S + 1.0)
+    assert _positions(gone) == {(1.0, 0.0)}
 
 
 def test_a_car_whose_place_the_scan_sees_through_is_dropped():

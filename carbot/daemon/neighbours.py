@@ -15,6 +15,10 @@ this car, global frame; the car's own steps (odometry) shift the remembered
 ones, and the column, which does not move, corrects that shift: where the
 scan finds it against where odometry put it is how far odometry was off
 (a step ends centimetres to decimetres from where it was planned to).
+A car hidden for longer than KEEP_S is let go: behind the car that hides it,
+it may have stepped on (swarm traces: cars remembered for 40-55 s stood
+0.1-0.4 m from where they were kept), and where the cars seen put its place
+(hidden.py) is a better guess than where it once was.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from carbot.angles import wrap
 from carbot.daemon.motion import Footprint
 from carbot.perception import Neighbour, Perception
 
+KEEP_S = 10.0         # s a hidden car is remembered: four or five steps
 MATCH_RADIUS = 0.35   # m: a car seen this close to a remembered one is the same car
 SHADE_MARGIN = 0.3    # m: what hides a car must be at least this much nearer than it
 MOVING = 0.03         # m between two scans: more than perception's scatter on a car standing still (1 cm)
@@ -41,7 +46,7 @@ class _Remembered:
 
 
 class NeighbourMemory:
-    def __init__(self, others: int, keep_s: float = 60.0, footprint: Footprint = Footprint(0.45, 0.30),
+    def __init__(self, others: int, keep_s: float = KEEP_S, footprint: Footprint = Footprint(0.45, 0.30),
                  column_size: float = 0.30):
         self.others = others  # how many other cars there are
         self.keep_s = keep_s
