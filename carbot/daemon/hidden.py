@@ -8,7 +8,11 @@ gives each place the benefit of the doubt: a place whose view needs a car
 where the scan can show none, straight behind a car seen, gets that car
 there, unless a car could not stand there (in a wall or the column); the
 place this leaves nearest is the one planned with. A hidden car that is not
-there after all shows up elsewhere, and the count is full again.
+there after all shows up elsewhere, and the count is full again. The places
+are where the cars seen put the formation: a car a few centimetres off its
+own place would otherwise imagine the hidden ones off by as much, and see a
+view that agrees with it (a wedge's arm end held with D 0.12-0.17 on the
+true positions while its own view gave less than delta).
 """
 
 from __future__ import annotations
