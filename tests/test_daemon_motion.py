@@ -3,7 +3,8 @@
 import math
 
 import numpy as np
-from hypothesis import given, settings
+import pytest
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from carbot.daemon.config import SafetyConfig
@@ -143,6 +144,30 @@ def test_a_step_allowed_keeps_body_gap_and_half_the_free_gap_to_a_car_however_fa
     if obstruction_of(path, seen, np.empty((0, 2)), SAFETY, CAR) is None:
         needed = min(now, SAFETY.body_gap + (now - SAFETY.body_gap) / 2)
         assert CAR.gaps(path, car).min() >= needed - 1e-9
+
+
+def _seeing(x: float, y: float, yaw: float) -> Perception:
+    return Perception("ok", 0.0, None, (Neighbour(x, y, math.hypot(x, y), math.atan2(y, x), yaw, 20),), ())
+
+
+@pytest.mark.xfail(strict=True, reason="known defect (issue 8): each car keeps half the free gap from where the "
+                   "other stood, but the rule that makes two cars stepping at once safe bounds how far each one's "
+                   "body moves; bounding it so stalled the swarm (t5 trials went from ~40 s to over 10 min)")
+@settings(max_examples=500, deadline=None)
+@given(yaw, st.tuples(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0), yaw), step, step, step, step)
+# A swarm's contact (wedge seed 52): 0.57 m apart, each drove half a metre into where the other went.
+@example(-1.59, (0.763, -0.804, 3.0), -0.065, -0.49, -0.49, -0.037)
+def test_two_cars_that_each_take_an_allowed_step_at_once_stay_body_gap_apart(my_yaw, other, ax, ay, bx, by):
+    # Each plans on where the other stands; then both drive, in any timing against each other.
+    if CAR.gaps(np.array([[0.0, 0.0, my_yaw]]), np.array([other]))[0, 0] <= SAFETY.body_gap:
+        return  # already too close: only "not closer" is asked (the test above)
+    mine, theirs = _straight(ax, ay), _straight(bx, by)
+    mine[:, 2], theirs[:, 2] = my_yaw, other[2]
+    empty = np.empty((0, 2))
+    if obstruction_of(mine, _seeing(*other), empty, SAFETY, CAR) is None and \
+            obstruction_of(theirs, _seeing(-other[0], -other[1], my_yaw), empty, SAFETY, CAR) is None:
+        theirs[:, :2] += other[:2]
+        assert CAR.gaps(mine, theirs).min() >= SAFETY.body_gap - 1e-9
 
 
 @settings(max_examples=300, deadline=None)

@@ -5,9 +5,13 @@ distance (negative: reversing). Clearance is checked along the arc in the
 car's relative global frame (the car at the origin), body outline to body
 outline: two cars side by side may pass closer than nose to nose. Another car
 with a free gap g to this one may itself close half of (g - body_gap)
-meanwhile, so this car's path must keep body_gap plus that much from it: two
-cars stepping at once then stay apart (the formation library's safe-step
-rule, applied to car bodies), and moving away from a car is always allowed.
+meanwhile, so this car's path must keep body_gap plus that much from it, and
+moving away from a car is always allowed. That does not keep two cars
+stepping at once apart in every case: each keeps clear of where the other
+stood, not of where it goes (two cars 0.57 m apart each drove half a metre
+into the same spot). The formation library's safe-step rule bounds how far
+each moves instead; on car bodies that bound stalled the swarm. Known defect:
+a strict xfail in tests/test_daemon_motion.py.
 Every lidar return, the walls and the column keep their own clearances.
 """
 
