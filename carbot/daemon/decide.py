@@ -99,9 +99,7 @@ def _decide(chosen, cost, rel, seen, targets, params, speed, converged, controll
     threshold = params.delta * (controller.resume_factor if converged else 1.0)
     if cost < params.delta:
         return Decision("converged", chosen.target, cost, cost, 0.0, None, f"D < {params.delta:g}", rel)
-    holding = cost < threshold
-    if holding and not converged:
-        return Decision("converged", chosen.target, cost, cost, 0.0, None, f"D < {threshold:g}", rel)
+    holding = cost < threshold  # only a car in its place: otherwise the threshold is delta
     goal = _goal(rel, targets, params)
     heading = float(seen.heading)
     radius = bicycle.tightest_circle()
