@@ -110,7 +110,7 @@ controller:
   step_speed: 0.5  # speed (m/s) a step is driven at; its length sets its time
 # limits that outrank the algorithm
 safety:
-  body_gap: 0.25  # closest this car's body may come to another car's (m, outline to outline, the outline perception fits); each may close half the free gap meanwhile
+  body_gap: 0.25  # closest this car's body may come to another car's (m, outline to outline, the outline perception fits); each stays on its side of the line halfway across the gap
   wall_gap: 0.1  # closest the car's body may come to a wall (m)
   point_gap: 0.1  # closest the car's body may come to any lidar return (m): what perception took for no car (a missed car, a person, a box) is no less solid
   column_clearance: 0.55  # closest the car's centre may come to the column's centre (m)

@@ -150,12 +150,29 @@ def _seeing(x: float, y: float, yaw: float) -> Perception:
     return Perception("ok", 0.0, None, (Neighbour(x, y, math.hypot(x, y), math.atan2(y, x), yaw, 20),), ())
 
 
-@pytest.mark.xfail(strict=True, reason="known defect (issue 8): each car keeps half the free gap from where the "
-                   "other stood, but the rule that makes two cars stepping at once safe bounds how far each one's "
-                   "body moves; bounding it so stalled the swarm (t5 trials went from ~40 s to over 10 min)")
+@settings(max_examples=300, deadline=None)
+@given(pose, pose)
+def test_two_cars_draw_the_same_dividing_line_across_the_gap_between_them(a, b):
+    # Each car sees itself at the origin and the other relative to it; the line must be one.
+    a, b = np.array(a), np.array(b)
+    normal_a, reach_a, gap_a = CAR.dividing_lines(np.array([0.0, 0.0, a[2]]), np.array([[*(b[:2] - a[:2]), b[2]]]))
+    normal_b, reach_b, gap_b = CAR.dividing_lines(np.array([0.0, 0.0, b[2]]), np.array([[*(a[:2] - b[:2]), a[2]]]))
+    assert math.isclose(gap_a[0], gap_b[0], abs_tol=1e-9)
+    true_gap = float(CAR.gaps(a[None], b[None])[0, 0])
+    if true_gap > 0:  # apart: the line splits them by the whole gap
+        assert math.isclose(gap_a[0], true_gap, abs_tol=1e-9)
+        assert np.allclose(normal_a, -normal_b, atol=1e-6)
+        # The halfway lines, in the world: a's outline reaches a . n + reach_a; b's from the other side.
+        assert math.isclose(a[:2] @ normal_a[0] + reach_a[0] + gap_a[0] / 2,
+                            b[:2] @ -normal_b[0] - reach_b[0] - gap_b[0] / 2, abs_tol=1e-9)
+    else:
+        assert gap_a[0] <= 1e-9
+
+
 @settings(max_examples=500, deadline=None)
 @given(yaw, st.tuples(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0), yaw), step, step, step, step)
-# A swarm's contact (wedge seed 52): 0.57 m apart, each drove half a metre into where the other went.
+# A swarm's contact under the old rule (wedge seed 52): 0.57 m apart, each drove half a metre into
+# where the other went; each kept half the free gap from where the other stood.
 @example(-1.59, (0.763, -0.804, 3.0), -0.065, -0.49, -0.49, -0.037)
 def test_two_cars_that_each_take_an_allowed_step_at_once_stay_body_gap_apart(my_yaw, other, ax, ay, bx, by):
     # Each plans on where the other stands; then both drive, in any timing against each other.

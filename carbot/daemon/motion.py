@@ -3,16 +3,15 @@
 A car cannot move sideways: a step is an arc, the steering angle held for a
 distance (negative: reversing). Clearance is checked along the arc in the
 car's relative global frame (the car at the origin), body outline to body
-outline: two cars side by side may pass closer than nose to nose. Another car
-with a free gap g to this one may itself close half of (g - body_gap)
-meanwhile, so this car's path must keep body_gap plus that much from it, and
-moving away from a car is always allowed. That does not keep two cars
-stepping at once apart in every case: each keeps clear of where the other
-stood, not of where it goes (two cars 0.57 m apart each drove half a metre
-into the same spot). The formation library's safe-step rule bounds how far
-each moves instead; on car bodies that bound stalled the swarm. Known defect:
-a strict xfail in tests/test_daemon_motion.py.
-Every lidar return, the walls and the column keep their own clearances.
+outline: two cars side by side may pass closer than nose to nose. Two cars
+that see each other split the free gap between them by the line that
+separates their bodies widest, halfway across it; each keeps its body
+body_gap / 2 on its own side of that line while it steps (a buffered Voronoi
+cell). Both draw the same line from where they stand, so two cars stepping
+at once, in any timing, stay body_gap apart; either may drive along the
+line or away from it. A car already closer (a fit off, a push) only must
+not come closer to where the other stands. Every lidar return, the walls and the column keep their own
+clearances.
 """
 
 from __future__ import annotations
@@ -132,6 +131,43 @@ class Footprint:
         qv = np.abs(c * dy - s * dx) - self.width / 2
         return np.hypot(np.maximum(qu, 0.0), np.maximum(qv, 0.0)) + np.minimum(np.maximum(qu, qv), 0.0)
 
+    def nearest(self, points: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """The outline's point nearest each point (n x 2) at each pose (n x 3): n x 2 (a point inside
+        is its own)."""
+        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        dx, dy = points[:, 0] - poses[:, 0], points[:, 1] - poses[:, 1]
+        u = np.clip(c * dx + s * dy, -self.length / 2, self.length / 2)
+        v = np.clip(c * dy - s * dx, -self.width / 2, self.width / 2)
+        return np.column_stack([poses[:, 0] + c * u - s * v, poses[:, 1] + s * u + c * v])
+
+    def dividing_lines(self, here: np.ndarray, others: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For this outline at `here` (x, y, yaw) and each other car (O x 3), the direction that
+        separates the two widest: its unit normal towards the other (O x 2), how far this outline
+        reaches along it (O) and the free gap across it (O; negative: they overlap). Two apart are
+        separated widest across their closest points; two overlapping, least deep across a side."""
+        mine = self.corners(here[None])[0]                              # 4 x 2
+        theirs = self.corners(others)                                   # O x 4 x 2
+        count = len(others)
+        both = np.concatenate([mine[None].repeat(count, 0), theirs], axis=1).reshape(-1, 2)   # (O x 8) x 2
+        boxes = np.concatenate([others[:, None].repeat(4, 1), here[None, None].repeat(count, 0).repeat(4, 1)],
+                               axis=1).reshape(-1, 3)
+        pulls = (self.nearest(both, boxes) - both).reshape(count, 8, 2)  # each corner to the other outline
+        closest = pulls[np.arange(count), np.argmin(np.hypot(pulls[..., 0], pulls[..., 1]), axis=1)]
+        yaws = np.column_stack([np.full(count, here[2]), others[:, 2]])[..., None] + [0.0, np.pi / 2]
+        sides = np.stack([np.cos(yaws), np.sin(yaws)], axis=-1).reshape(count, 4, 2)
+        length = np.hypot(closest[:, 0], closest[:, 1])[:, None]
+        across = np.where(length > 1e-9, closest / np.maximum(length, 1e-9), sides[:, 0])  # touching: no direction
+        axes = np.concatenate([sides, across[:, None]], axis=1)
+        a = np.einsum("kd,oad->oak", mine, axes)                         # O x 5 axes x 4 corners
+        b = np.einsum("okd,oad->oak", theirs, axes)
+        ahead, behind = b.min(-1) - a.max(-1), a.min(-1) - b.max(-1)
+        best = np.argmax(np.maximum(ahead, behind), axis=1)
+        rows = np.arange(count)
+        sign = np.where(ahead[rows, best] >= behind[rows, best], 1.0, -1.0)
+        normals = axes[rows, best] * sign[:, None]
+        gaps = np.maximum(ahead, behind)[rows, best]
+        return normals, np.einsum("kd,od->ok", mine, normals).max(axis=1), gaps
+
     def gaps(self, poses: np.ndarray, others: np.ndarray) -> np.ndarray:
         """Gap (m) between this outline at each pose and each other car (x, y, yaw): poses x others;
         negative where they overlap. Between two convex outlines apart the gap is a corner's; they
@@ -197,11 +233,16 @@ def obstructions(paths: np.ndarray, seen: Perception, returns: np.ndarray, safet
     cars = np.array([(n.x, n.y, n.yaw) for n in seen.neighbours]).reshape(-1, 3)
     cars = cars[np.hypot(cars[:, 0], cars[:, 1]) < 2 * shift + safety.body_gap + 2 * half_diagonal]
     if len(cars):
-        now = footprint.gaps(here, cars)[0]
-        needed = np.minimum(now, safety.body_gap + (now - safety.body_gap) / 2)
-        short = footprint.gaps(poses, cars).reshape(count, samples, -1).min(axis=1) - needed  # steps x cars
-        worst = np.argmin(short, axis=1)
-        blame(short.min(axis=1) < 0, lambda k: f"a car {np.hypot(*cars[worst[k], :2]):.1f} m away")
+        normals, reach_now, gap = footprint.dividing_lines(here[0], cars)
+        limit = reach_now + (gap - safety.body_gap) / 2   # body_gap / 2 short of halfway
+        across = np.einsum("pkd,od->pko", footprint.corners(poses), normals).max(axis=1)   # poses x cars
+        over = across.reshape(count, samples, -1).max(axis=1) - limit                        # steps x cars
+        close = gap < safety.body_gap
+        if close.any():  # already too close (a fit off, a push): only the gap to where it stands must not shrink
+            kept = footprint.gaps(poses, cars[close]).reshape(count, samples, -1)
+            over[:, close] = kept[0, 0] - kept.min(axis=1)
+        worst = np.argmax(over, axis=1)
+        blame(over.max(axis=1) > 1e-9, lambda k: f"a car {np.hypot(*cars[worst[k], :2]):.1f} m away")
     returns = returns[np.hypot(returns[:, 0], returns[:, 1]) < 2 * shift + safety.point_gap + half_diagonal]
     if len(returns):
         # Returns within this car's own outline are its own (cables, the mount): left out. Any other
