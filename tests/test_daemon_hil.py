@@ -138,14 +138,33 @@ def test_the_lidar_unplugged_mid_step_stops_the_car_within_0_3_s_and_it_resumes_
     assert_pulses_within_limits(car)
 
 
+def test_the_column_hidden_longer_than_column_hidden_s_goes_on_by_the_three_corners_seen_empty(world, car,
+                                                                                            tmp_path):
+    config = tmp_path / "short-memory.yaml"
+    config.write_text(TEST_CONFIG + "safety: {column_hidden_s: 0.5}\n")
+    with Carbot(car, config) as carbot:
+        wait_mid_step(car, carbot)
+        # A crate over the column: past column_hidden_s the car no longer trusts the heading it
+        # tracked, but the scan sees the other three corners empty, so the column is in the fourth.
+        world.scene.add_box(tuple(world.scene.column_centre), (0.7, 0.7))
+        hidden = time.monotonic()
+        carbot.wait_for_line(r"state moving", 5.0, after=hidden + 2.0)
+        assert carbot.proc.poll() is None
+    assert not any(t > hidden and "heading lost" in line for t, line in carbot.lines), carbot.log()
+    assert world.collisions() == []
+
+
 def test_the_column_hidden_longer_than_column_hidden_s_holds_the_car(world, car, tmp_path):
     config = tmp_path / "short-memory.yaml"
     config.write_text(TEST_CONFIG + "safety: {column_hidden_s: 0.5}\n")
     with Carbot(car, config) as carbot:
         wait_mid_step(car, carbot)
-        # A crate set down over the column: the walls are there, the reference column is not; the car
-        # goes on by the walls and the heading it tracked for column_hidden_s, then cannot know it.
+        # Crates over the column and the opposite corner: the walls are there, the reference column
+        # is not, and either corner may hold it; the car goes on by the walls and the heading it
+        # tracked for column_hidden_s, then cannot know it.
         world.scene.add_box(tuple(world.scene.column_centre), (0.7, 0.7))
+        room = world.scene.room
+        world.scene.add_box(tuple(room.min(axis=0) + room.max(axis=0) - world.scene.column_centre), (0.7, 0.7))
         hidden = time.monotonic()
         held = carbot.wait_for_line(r"state holding \(heading lost: no_column", 5.0, after=hidden)
         time.sleep(2.0)  # watch it hold, ten revolutions long

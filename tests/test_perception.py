@@ -92,6 +92,26 @@ def test_a_heading_hint_that_puts_the_column_where_the_scan_sees_the_corner_empt
         assert perceive(*scan_of(scene), heading_hint=wrong).status == "no_column"
 
 
+def test_with_the_column_hidden_and_no_heading_yet_the_three_corners_seen_empty_tell_north():
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [2.0, 2.0, 0.3]}],
+                             "boxes": [{"centre": [4.6, 3.8], "size": [0.8, 0.2], "yaw": -0.8}]})  # hides it
+    for seed in range(3):
+        scan = scan_of(scene, seed=seed)
+        assert perceive(*scan).status == "no_column"  # one scan alone does not claim it
+        result = perceive(*scan, by_corners=True)
+        assert result.ok and not result.column_seen
+        assert abs(math.degrees(wrap(result.heading - 0.3))) < 1.0
+
+
+def test_with_a_second_corner_hidden_too_the_corners_do_not_tell_north():
+    # A crate across the south-west corner as well: two corners may hold the column.
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [2.0, 2.0, 0.3]}],
+                             "boxes": [{"centre": [4.6, 3.8], "size": [0.8, 0.2], "yaw": -0.8},
+                                       {"centre": [1.0, 1.1], "size": [0.8, 0.2], "yaw": -0.8}]})
+    for seed in range(3):
+        assert perceive(*scan_of(scene, seed=seed), by_corners=True).status == "no_column"
+
+
 def test_a_car_side_on_where_the_column_would_be_in_another_corner_is_not_the_column():
     # Car b stands 0.5 m from the east and the south wall, its 0.45 m side turned to the lidar: where
     # the column would be if east were north. Its returns fit the square's tolerances, its length does not.

@@ -242,6 +242,12 @@ class Controller:
             # The column hidden (another car in front of it): the walls and the heading tracked so far.
             seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception,
                             heading_hint=wrap(self.tracker.heading + self._turned))
+        elif raw.status == "no_column":
+            # No heading to go on (never had one, or blind too long): the three corners the scan
+            # sees empty, if it does, tell the column's as well as seeing it would.
+            seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception, by_corners=True)
+            if seen.ok:
+                self._driven_blind = 0.0
         seen = self.tracker.update(seen, self._turned)
         self._turned = 0.0
         decision = None

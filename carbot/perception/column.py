@@ -104,6 +104,18 @@ def column_from_heading(segs: Segments, room: Room, heading: float, config: Perc
     return Column(north, centre, np.flatnonzero(inside), seen=False)
 
 
+def column_by_corners(segs: Segments, room: Room, config: PerceptionConfig) -> Column | str:
+    """North without the column and without a known heading: the column stands in one corner, so
+    if the scan sees past where it would stand for three of the four ways the walls can face, the
+    fourth is north, the column hidden there ('no_column' unless exactly one is left)."""
+    left = []
+    for north in range(4):
+        column = column_from_heading(segs, room, np.pi / 2 - room.orientation - north * np.pi / 2, config)
+        if isinstance(column, Column):
+            left.append(column)
+    return left[0] if len(left) == 1 and left[0].centre is not None else "no_column"
+
+
 def _predicted(room: Room, north: int, config: PerceptionConfig) -> tuple[float, float] | None:
     """Where the column stands (room frame) if room direction `north` is north; None without the north
     and east walls."""

@@ -17,7 +17,7 @@ import numpy as np
 
 from carbot.angles import wrap
 from carbot.perception.cars import find_cars
-from carbot.perception.column import column_from_heading, find_column
+from carbot.perception.column import column_by_corners, column_from_heading, find_column
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.result import Neighbour, Perception, Wall, failed
 from carbot.perception.scan import prepare
@@ -30,10 +30,11 @@ COLUMN_OVERLAP = 0.05  # m: a car's outline reaching this far into the column (i
 
 
 def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
-             heading_hint: float | None = None) -> Perception:
+             heading_hint: float | None = None, by_corners: bool = False) -> Perception:
     """Perceive one scan given in the body frame: angle (rad, CCW), distance (m), quality (0 = no return);
     `heading_hint` (rad, global frame): the heading known from the last scans, used only if the
-    column is not seen."""
+    column is not seen; `by_corners`: without the column or a hint, north from the one corner the
+    scan does not see empty (`column_by_corners`)."""
     config = config or _DEFAULT
     points = prepare(angle, distance, quality, config)
     if isinstance(points, str):
@@ -46,6 +47,8 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
     column = find_column(segs, room, config)
     if column == "no_column" and heading_hint is not None:
         column = column_from_heading(segs, room, heading_hint, config)
+    elif column == "no_column" and by_corners:
+        column = column_by_corners(segs, room, config)
     if isinstance(column, str):
         return failed(column, n)
 
