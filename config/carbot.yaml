@@ -117,7 +117,7 @@ safety:
   max_scan_age_s: 0.25  # while moving, no new scan for this long stops the car (lidar lost)
   max_step_s: 2.0  # longest a single step may last
   retry_s: 0.5  # while holding on a fault, how often to try again
-  column_hidden_s: 30.0  # with the column hidden (by another car, say), drive on the walls and the tracked heading for at most this long (s of driving: standing still, the heading cannot drift), then hold
+  column_hidden_s: 30.0  # with the column hidden (by another car, say), drive on the walls and the tracked heading for at most this long (s of driving: standing still, the heading cannot drift), then only by the corners seen empty, else hold
 # publishing over Eclipse Zenoh, and commands (docs/telemetry.md)
 telemetry:
   enabled: false  # publish telemetry over zenoh (off: no socket, no zenoh import)

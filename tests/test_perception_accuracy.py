@@ -30,6 +30,12 @@ def test_no_heading_when_the_column_is_hidden(figures):
     assert figures.ok_while_hidden == 0
 
 
+def test_the_corners_seen_empty_answer_some_column_hidden_scans_and_never_with_a_wrong_corner(figures):
+    summary = figures.summary()
+    assert summary["by_corners_answers"] > 0
+    assert summary["by_corners_max_deg"] <= 3.0
+
+
 @pytest.mark.xfail(strict=True, reason="not met yet: recall 0.953 over 1000 scans (tools/eval_perception.py)")
 def test_recall_of_cars_within_6_m_and_half_visible(figures):
     assert figures.summary()["recall"] >= 0.98

@@ -55,6 +55,9 @@ def main() -> None:
                   f"target {sense} {target}   {'met' if met else 'NOT MET'}")
         print(f"  {'heading_max_deg':24s} {summary['heading_max_deg']:.2f}")
         print(f"  {'centre_error_p90_m':24s} {summary['centre_error_p90_m']:.4f}")
+        print(f"no_column scans that by_corners=True answers (the daemon's fallback): "
+              f"{summary['by_corners_answers']} of {summary['statuses'].get('no_column', 0)}, "
+              f"heading error at most {summary['by_corners_max_deg'] or 0.0:.2f} deg")
     for seed, what in figures.failures[:args.failures]:
         print(f"seed {seed}: {what}")
 

@@ -66,7 +66,8 @@ class SafetyConfig:
     column_hidden_s: float = setting(30.0, minimum=0.0,
                                      doc="with the column hidden (by another car, say), drive on the walls and "
                                          "the tracked heading for at most this long (s of driving: standing "
-                                         "still, the heading cannot drift), then hold")
+                                         "still, the heading cannot drift), then only by the corners seen "
+                                         "empty, else hold")
 
 
 @dataclass(frozen=True)

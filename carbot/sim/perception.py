@@ -12,7 +12,9 @@ the ground truth:
 - ghosts: the share of ok scans reporting a neighbour with no car of the
   scene (visible or not) within `MATCH_DISTANCE`; each ghost is listed among
   the failures with the scene's object nearest to it (what it was made of);
-- centre error: distance from each recalled car's true centre to its report.
+- centre error: distance from each recalled car's true centre to its report;
+- the daemon's fallback on the `no_column` scans, `by_corners=True`: how
+  many it answers and its largest heading error (over 45°: a wrong corner).
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ class Figures:
     found: int = 0
     ghost_scans: int = 0
     centre_errors: list = field(default_factory=list)    # m, found cars
+    corner_errors: list = field(default_factory=list)    # degrees, no_column scans that by_corners answers
     failures: list = field(default_factory=list)         # (seed, what) for a look at the bad cases
 
     @property
@@ -68,6 +71,8 @@ class Figures:
             "ghost_scan_rate": self.ghost_scans / self.ok_scans if self.ok_scans else None,
             "centre_error_median_m": float(np.median(c)) if len(c) else None,
             "centre_error_p90_m": float(np.percentile(c, 90)) if len(c) else None,
+            "by_corners_answers": len(self.corner_errors),
+            "by_corners_max_deg": max(self.corner_errors, default=None),
         }
 
 
@@ -81,7 +86,12 @@ def evaluate(scans: int, first_seed: int = 0, config: PerceptionConfig | None = 
         scan = sensor.revolution(scene, SENSING_CAR, np.random.default_rng(seed))
         angle, distance = body_frame(scan.angle_deg, scan.distance_mm, sensor.config.mount_yaw)
         result = perceive(angle, distance, scan.quality, config)
-        _score(figures, seed, result, ground_truth(scene, SENSING_CAR), scene)
+        truth = ground_truth(scene, SENSING_CAR)
+        _score(figures, seed, result, truth, scene)
+        if result.status == "no_column":  # the daemon's fallback with no heading to go on
+            by_corners = perceive(angle, distance, scan.quality, config, by_corners=True)
+            if by_corners.ok:
+                figures.corner_errors.append(float(abs(np.degrees(wrap(by_corners.heading - truth.heading)))))
     return figures
 
 
