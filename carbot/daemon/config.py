@@ -52,7 +52,8 @@ class ControllerConfig:
 class SafetyConfig:
     body_gap: float = setting(0.25, above=0.0,
                               doc="closest this car's body may come to another car's (m, outline to outline, "
-                                  "the outline perception fits); each stays on its side of the line halfway across the gap")
+                                  "the outline perception fits); each stays on its side of the line "
+                                  "halfway across the gap")
     wall_gap: float = setting(0.10, above=0.0, doc="closest the car's body may come to a wall (m)")
     point_gap: float = setting(0.10, above=0.0,
                                doc="closest the car's body may come to any lidar return (m): what perception "

@@ -10,8 +10,8 @@ body_gap / 2 on its own side of that line while it steps (a buffered Voronoi
 cell). Both draw the same line from where they stand, so two cars stepping
 at once, in any timing, stay body_gap apart; either may drive along the
 line or away from it. A car already closer (a fit off, a push) only must
-not come closer to where the other stands. Every lidar return, the walls and the column keep their own
-clearances.
+not come closer to where the other stands. Every lidar return, the walls
+and the column keep their own clearances.
 """
 
 from __future__ import annotations
