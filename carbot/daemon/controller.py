@@ -28,6 +28,7 @@ from carbot.telemetry import NullTelemetry, TelemetrySink
 from carbot.drivers.drive import DriveError, DriveState, DriveUnavailable
 from carbot.drivers.lidar import Scan
 from carbot.perception import HeadingTracker, Perception, perceive
+from carbot.perception.result import failed
 from carbot.telemetry.messages import perception_message, scan_message
 from carbot.world.bicycle import Bicycle
 from carbot.world.geometry import Pose
@@ -233,21 +234,18 @@ class Controller:
 
     def _plan(self, scan: Scan) -> Cycle:
         self._set_state("planning")
-        raw = perceive(scan.angle, scan.distance, scan.quality, self.config.perception)
-        seen = raw
-        if raw.ok:
+        # One perception, which goes on past a hidden column (another car in front of it) by the walls
+        # and the heading tracked so far; with no heading to go on (never had one, or blind too long),
+        # by the three corners the scan sees empty, which tell the column's as well as seeing it would.
+        hint = None
+        if self.tracker.heading is not None and self._driven_blind <= self.config.safety.column_hidden_s:
+            hint = wrap(self.tracker.heading + self._turned)
+        seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception,
+                        heading_hint=hint, by_corners=hint is None)
+        # What the scan alone says (published): the column not seen is no_column, whatever the hint gave.
+        raw = seen if seen.column_seen or not seen.ok else failed("no_column", seen.points)
+        if seen.ok and (seen.column_seen or hint is None):
             self._driven_blind = 0.0
-        elif raw.status == "no_column" and self.tracker.heading is not None and \
-                self._driven_blind <= self.config.safety.column_hidden_s:
-            # The column hidden (another car in front of it): the walls and the heading tracked so far.
-            seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception,
-                            heading_hint=wrap(self.tracker.heading + self._turned))
-        elif raw.status == "no_column":
-            # No heading to go on (never had one, or blind too long): the three corners the scan
-            # sees empty, if it does, tell the column's as well as seeing it would.
-            seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception, by_corners=True)
-            if seen.ok:
-                self._driven_blind = 0.0
         seen = self.tracker.update(seen, self._turned)
         self._turned = 0.0
         decision = None
