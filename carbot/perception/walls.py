@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from carbot.angles import wrap
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.segment import Segments
 
@@ -62,9 +61,12 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
     orientation = _vote(direction, precision)
     if orientation is None:
         return None
-    aligned = np.abs(wrap(4 * (direction - orientation)) / 4) < ALIGN_TOLERANCE + 2 / np.sqrt(precision)
+    # Each window's direction in quarter turns from the room's axes: the nearest axis, and how far from it.
+    quarters = (direction - orientation) * (2 / np.pi)
+    axis = np.rint(quarters)
+    aligned = np.abs(quarters - axis) < (ALIGN_TOLERANCE + 2 / np.sqrt(precision)) * (2 / np.pi)
     # Which points lie in an aligned window, and which way that window runs (0: along u, 1: along v).
-    along = np.round(wrap(2 * (direction - orientation)) / np.pi).astype(int) % 2
+    along = axis.astype(int) & 1
     n = len(segs.distance)
     # Mark the returns of every aligned window by a running count of windows, both kinds at once
     # (row `kind` of a 2 x (n + size + 1) count): one bincount each for windows' starts and ends.
@@ -136,11 +138,13 @@ def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
     # Smoothed over +-2 bins, round the circle (the votes are modulo 90°).
     smooth = np.convolve(np.concatenate([votes[-2:], votes, votes[:2]]), _SMOOTH, mode="valid")
     peak = (np.argmax(smooth) + 0.5) * VOTE_BIN
-    near = np.abs(wrap(4 * (folded - peak)) / 4) < 3 * VOTE_BIN
+    apart = np.abs(folded - peak)  # modulo 90°: near 0 or near 90°
+    near = (apart < 3 * VOTE_BIN) | (apart > np.pi / 2 - 3 * VOTE_BIN)
     if not near.any():
         return None
-    mean = np.angle(np.sum(weight[near] * np.exp(4j * folded[near]))) / 4
-    return float(mean)
+    # The weighted circular mean of the directions modulo 90° (angles times four).
+    weight, four = weight[near], 4 * folded[near]
+    return math.atan2(float(weight @ np.sin(four)), float(weight @ np.cos(four))) / 4
 
 
 def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientation: float,
