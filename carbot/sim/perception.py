@@ -26,7 +26,7 @@ import numpy as np
 
 from carbot.angles import wrap
 from carbot.perception import PerceptionConfig, body_frame, perceive
-from carbot.world import A1M8, ground_truth
+from carbot.world import A1M8, GroundTruth, RawScan, Scene, ground_truth
 from carbot.world.generate import SENSING_CAR, random_scene
 from carbot.world.geometry import edges, rectangle
 
@@ -82,8 +82,7 @@ def evaluate(scans: int, first_seed: int = 0, config: PerceptionConfig | None = 
     sensor = sensor or A1M8()
     figures = Figures()
     for seed in range(first_seed, first_seed + scans):
-        scene = random_scene(seed)
-        scan = sensor.revolution(scene, SENSING_CAR, np.random.default_rng(seed))
+        scene, scan = seen_scene(seed, sensor)
         angle, distance = body_frame(scan.angle_deg, scan.distance_mm, sensor.config.mount_yaw)
         result = perceive(angle, distance, scan.quality, config)
         truth = ground_truth(scene, SENSING_CAR)
@@ -93,6 +92,21 @@ def evaluate(scans: int, first_seed: int = 0, config: PerceptionConfig | None = 
             if by_corners.ok:
                 figures.corner_errors.append(float(abs(np.degrees(wrap(by_corners.heading - truth.heading)))))
     return figures
+
+
+def seen_scene(seed: int, sensor: A1M8) -> tuple[Scene, RawScan]:
+    """The random scene of `seed` and its sensing car's scan of it, with noise drawn from the seed."""
+    scene = random_scene(seed)
+    return scene, sensor.revolution(scene, SENSING_CAR, np.random.default_rng(seed))
+
+
+def ghosts_among(neighbours, truth: GroundTruth) -> np.ndarray:
+    """Which of the reported neighbours are ghosts: no car of the scene within MATCH_DISTANCE."""
+    reported = np.array([[n.x, n.y] for n in neighbours]).reshape(-1, 2)
+    cars = np.array(list(truth.neighbours.values())).reshape(-1, 2)
+    if len(cars) == 0:
+        return np.ones(len(reported), dtype=bool)
+    return np.hypot(*(reported[:, None] - cars[None]).transpose(2, 0, 1)).min(axis=1) > MATCH_DISTANCE
 
 
 def _score(figures: Figures, seed: int, result, truth, scene) -> None:
@@ -113,9 +127,7 @@ def _score(figures: Figures, seed: int, result, truth, scene) -> None:
         figures.failures.append((seed, f"heading off by {error:.1f}°"))
 
     reported = np.array([[n.x, n.y] for n in result.neighbours]).reshape(-1, 2)
-    cars = np.array(list(truth.neighbours.values())).reshape(-1, 2)
-    ghost = np.ones(len(reported), dtype=bool) if len(cars) == 0 else (
-        np.hypot(*(reported[:, None] - cars[None]).transpose(2, 0, 1)).min(axis=1) > MATCH_DISTANCE)
+    ghost = ghosts_among(result.neighbours, truth)
     figures.ghost_scans += bool(ghost.any())
     for neighbour in (n for n, is_ghost in zip(result.neighbours, ghost) if is_ghost):
         made_of = _nearest_object(scene, truth.position + (neighbour.x, neighbour.y))

@@ -1,7 +1,7 @@
 """Ghosts one scan cannot tell from a car: each ghost's scene again, with a car where it was fitted.
 
 For every ghost of `carbot.sim.perception`'s scenes (a reported neighbour
-with no car within `MATCH_DISTANCE`), the same scene is built with the
+with no car near it), the same scene is built with the
 clutter under the ghost taken away (boxes within `BOX_REACH` of it, posts and
 chairs within `ROUND_REACH`) and a car standing at the pose perception
 fitted, and the sensing car scans it with the same noise draws. The ghost is
@@ -19,9 +19,9 @@ import numpy as np
 
 from carbot.config import ConfigError
 from carbot.perception import body_frame, perceive
-from carbot.sim.perception import MATCH_DISTANCE, RECALL_RANGE
+from carbot.sim.perception import RECALL_RANGE, ghosts_among, seen_scene
 from carbot.world import A1M8, RawScan, Scene, ground_truth, visible_fraction
-from carbot.world.generate import SENSING_CAR, random_scene
+from carbot.world.generate import SENSING_CAR
 from carbot.world.geometry import contains, edges, point_segment_distances, rectangle
 from carbot.world.scene import CarConfig
 
@@ -51,16 +51,14 @@ def ghosts(scans: int, first_seed: int = 0, sensor: A1M8 | None = None) -> tuple
     sensor = sensor or A1M8()
     ok_scans, found = 0, []
     for seed in range(first_seed, first_seed + scans):
-        scene = random_scene(seed)
-        scan = sensor.revolution(scene, SENSING_CAR, np.random.default_rng(seed))
+        scene, scan = seen_scene(seed, sensor)
         result = perceive(*body_frame(scan.angle_deg, scan.distance_mm, sensor.config.mount_yaw), scan.quality)
         if not result.ok:
             continue
         ok_scans += 1
         truth = ground_truth(scene, SENSING_CAR)
-        cars = np.array(list(truth.neighbours.values())).reshape(-1, 2)
-        for neighbour in result.neighbours:
-            if len(cars) and np.hypot(*(cars - (neighbour.x, neighbour.y)).T).min() <= MATCH_DISTANCE:
+        for neighbour, is_ghost in zip(result.neighbours, ghosts_among(result.neighbours, truth)):
+            if not is_ghost:
                 continue
             twin = twin_scene(scene, truth.position + (neighbour.x, neighbour.y), neighbour.yaw)
             if isinstance(twin, str):
@@ -97,9 +95,7 @@ def twin_scene(scene: Scene, where: np.ndarray, yaw: float) -> Scene | str:
 
 def differing_samples(first: RawScan, second: RawScan, sensor: A1M8) -> int:
     """Samples of two scans (the same angles) that differ in having a return, or by more than TWIN_SIGMAS."""
-    config = sensor.config
     a, b = first.distance_mm / 1000, second.distance_mm / 1000
-    far = np.maximum(a, b)
-    sigma = np.where(far < config.near_range, config.near_noise, config.far_noise * far)
+    sigma = sensor.config.noise(np.maximum(a, b))
     hit_a, hit_b = first.quality > 0, second.quality > 0
     return int(np.count_nonzero((hit_a != hit_b) | (hit_a & hit_b & (np.abs(a - b) > TWIN_SIGMAS * sigma))))

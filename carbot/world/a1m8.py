@@ -60,6 +60,10 @@ class A1M8Config:
         if self.range_min >= self.range_max:
             raise ValueError(f"range_min ({self.range_min}) must be smaller than range_max ({self.range_max})")
 
+    def noise(self, distance: np.ndarray) -> np.ndarray:
+        """Standard deviation (m) of a distance measured at `distance` (m)."""
+        return np.where(distance < self.near_range, self.near_noise, self.far_noise * distance)
+
 
 @dataclass(frozen=True, eq=False)
 class RawScan:
@@ -130,7 +134,7 @@ class A1M8:
 
         hit = np.isfinite(true)
         true = np.where(hit, true, 0.0)
-        sigma = np.where(true < cfg.near_range, cfg.near_noise, cfg.far_noise * true)
+        sigma = cfg.noise(true)
         distance = true + sigma * rng.standard_normal(n)
         valid = hit & (distance >= cfg.range_min) & (distance <= cfg.range_max) & (rng.random(n) >= cfg.dropout)
 
