@@ -28,6 +28,10 @@ class DriveConfig:
     reconnect_min_s: float = setting(0.2, above=0.0, maximum=60.0,
                                      doc="first wait before reconnecting to a lost pigpiod")
     reconnect_max_s: float = setting(5.0, above=0.0, maximum=60.0, doc="longest wait between reconnection attempts")
+    restart_frozen: tuple[str, ...] = setting(
+        ("systemctl", "--no-block", "--no-ask-password", "restart", "pigpiod.service"),
+        doc="command run when pigpiod stops answering: its exit stops the pulses it left on (docs/drive.md); "
+            "[] for none")
 
     def __post_init__(self) -> None:
         if self.throttle.gpio == self.steering.gpio:

@@ -19,8 +19,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 # The defaults, but a short ESC arming (2 s on a car) so that the suite stays fast, and forward only: the
-# fault tests cut a step short at its forward cruise pulse.
-TEST_CONFIG = "car: a\ndrive: {throttle: {arm_s: 0.2, reverse: disabled}}\n"
+# fault tests cut a step short at its forward cruise pulse. No restart of a frozen pigpiod: the default
+# would ask this machine's systemd to restart its pigpiod.
+TEST_CONFIG = "car: a\ndrive: {throttle: {arm_s: 0.2, reverse: disabled}, restart_frozen: []}\n"
 
 
 class Carbot:

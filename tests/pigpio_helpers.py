@@ -12,8 +12,9 @@ NEUTRAL = 1500
 
 
 def drive_config(port: int, **overrides) -> DriveConfig:
-    """The defaults, on the fake's port, with a short arming time so tests stay fast."""
-    data = {"port": port, "throttle": {"arm_s": 0.05}}
+    """The defaults, on the fake's port, with a short arming time so tests stay fast, and no restart of
+    a frozen pigpiod (the default would ask this machine's systemd to restart its pigpiod)."""
+    data = {"port": port, "throttle": {"arm_s": 0.05}, "restart_frozen": []}
     for key, value in overrides.items():
         if isinstance(value, dict):
             data.setdefault(key, {}).update(value)

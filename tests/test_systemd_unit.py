@@ -6,6 +6,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -87,7 +88,8 @@ def test_the_car_does_not_wait_for_the_network(unit):
 
 @needs_systemd_analyze
 @pytest.mark.parametrize("name, program", [("carbot.service", "/opt/carbot/venv/bin/carbot"),
-                                           ("pigpiod.service", "/usr/local/bin/pigpiod")])
+                                           ("pigpiod.service", "/usr/local/bin/pigpiod"),
+                                           ("pigpiod-watchdog.service", "/bin/sh")])
 def test_systemd_accepts_the_unit_without_a_word(root, tmp_path, name, program):
     unit = root / "systemd" / name
     # verify insists that ExecStart's program exists; the installed one is not here, so
@@ -167,6 +169,10 @@ with serial.Serial(os.ttyname(device), 115200, timeout=1) as port:
 with socket.create_server(("127.0.0.1", 0)) as server:
     with socket.create_connection(server.getsockname(), timeout=1):
         server.accept()[0].close()
+
+import shutil, subprocess
+if shutil.which("systemctl"):  # a frozen pigpiod's restart (carbot.drivers.pigpiod_restart) runs it
+    subprocess.run(["systemctl", "--version"], check=True, capture_output=True, timeout=10)
 """
 
 # Telemetry, when zenoh is installed: two peers find each other by scouting, as two cars do,
@@ -218,3 +224,46 @@ def test_carbots_libraries_work_in_the_units_sandbox(unit, root):
             pytest.skip("zenoh peers do not find each other here even outside the sandbox (no multicast?)")
         pytest.fail("zenoh peers find each other, but not inside the sandbox")
     assert child.returncode == 0, child.stderr
+
+
+def exec_start(path) -> str:
+    """ExecStart= of a unit, its continuation lines joined and systemd's `$$` read as `$`."""
+    text = path.read_text().replace("\\\n", " ")
+    (line,) = [line for line in text.splitlines() if line.startswith("ExecStart=")]
+    return line.removeprefix("ExecStart=").replace("$$", "$")
+
+
+def test_the_pigpiod_watchdog_restarts_a_pigpiod_that_stops_answering(root, tmp_path):
+    """systemd/pigpiod-watchdog.service's loop, with `pigs` and `systemctl` played by scripts: a
+    pigpiod that answers is left alone; one that stops is restarted once, and then answers again."""
+    state, restarts = tmp_path / "pigpiod", tmp_path / "restarts"
+    state.write_text("answers")
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "pigs").write_text(f'#!/bin/sh\ngrep -q answers {state} && exit 0\nexec sleep 5\n')
+    (bin_dir / "systemctl").write_text(
+        f'#!/bin/sh\ncase "$*" in\n  "-q is-active pigpiod.service") exit 0 ;;\n'
+        f'  "restart pigpiod.service") echo restart >> {restarts}; echo answers > {state} ;;\n'
+        f'  *) exit 1 ;;\nesac\n')
+    for script in bin_dir.iterdir():
+        script.chmod(0o755)
+    program = exec_start(root / "systemd" / "pigpiod-watchdog.service").split(None, 2)
+    assert program[:2] == ["/bin/sh", "-c"]
+    loop = subprocess.Popen(["/bin/sh", "-c", program[2].strip("'")], stdout=subprocess.PIPE, text=True,
+                            env={**os.environ, "PATH": f"{bin_dir}:{os.environ['PATH']}"})
+    try:
+        time.sleep(2.0)
+        assert not restarts.exists(), "a pigpiod that answers was restarted"
+        state.write_text("frozen")
+        frozen = time.monotonic()
+        deadline = frozen + 5.0
+        while not restarts.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert restarts.exists(), "a frozen pigpiod was not restarted"
+        assert time.monotonic() - frozen <= 2.5  # two unanswered probes, 0.5 s apart, each 0.5 s at most
+        time.sleep(2.0)
+        assert restarts.read_text() == "restart\n"  # once: the restarted one answers
+    finally:
+        loop.kill()
+        loop.wait()
+    assert "pigpiod does not answer: restarting it" in loop.stdout.read()

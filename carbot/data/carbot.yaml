@@ -55,6 +55,7 @@ drive:
   off_after_neutral_s: 0.05  # on close: neutral held this long before pulses go off
   reconnect_min_s: 0.2  # first wait before reconnecting to a lost pigpiod
   reconnect_max_s: 5.0  # longest wait between reconnection attempts
+  restart_frozen: [systemctl, --no-block, --no-ask-password, restart, pigpiod.service]  # run when pigpiod stops answering: its exit stops the pulses it left on (docs/drive.md); [] for none
 # the room, column and cars
 perception:
   car_length: 0.45  # outline of a car along its forward axis (m)

@@ -4,9 +4,10 @@ Every movement runs inside pigpiod as the stored script MOTION_SCRIPT, which
 puts the throttle back to neutral by itself when the step's time is up or
 when carbot has not refreshed it for `deadman_s`, whichever comes first. A
 crash, `kill -9`, a hung Python or a frozen userspace therefore stops the car
-within `deadman_s`. (A frozen pigpiod is the one case this cannot cover: the
-Pi's DMA engine keeps the last pulses going without it. The ESC's own
-signal-loss cut-off only helps when the pulses stop.)
+within `deadman_s`. A frozen pigpiod cannot do that: the Pi's DMA engine keeps
+the last pulses going without it. When pigpiod stops answering, carbot has it
+restarted (`restart_frozen`, carbot.drivers.pigpiod_restart): its exit stops
+the pulses, and the ESC's signal-loss cut-off stops the motor.
 
 Every call to pigpiod is bounded in time. pigpio's client has no timeouts:
 its sockets block forever, so a hung pigpiod hangs the caller. The command
@@ -44,6 +45,7 @@ from carbot.drivers.calibration import (
     throttle_pulse,
 )
 from carbot.drivers.drive import Drive, DriveError, DriveState, DriveUnavailable
+from carbot.drivers.pigpiod_restart import PigpiodRestarter
 
 # Parameters of MOTION_SCRIPT. PROCU overwrites p0..pN-1, so the ones carbot
 # changes while a script runs come first: [steer] steers, [steer, throttle,
@@ -86,7 +88,11 @@ ENDLESS_US = 2**31 - 1  # a continuous motion: only the deadman ends it
 
 
 class _Lost(Exception):
-    """pigpiod did not answer in time, or the connection broke."""
+    """pigpiod did not answer in time (frozen), or the connection broke."""
+
+    def __init__(self, reason: str, frozen: bool = False):
+        super().__init__(reason)
+        self.frozen = frozen
 
 
 @dataclass
@@ -116,6 +122,7 @@ class PigpioDrive(Drive):
         self._state = DriveState.DISCONNECTED
         self._reason = ""
         self._backoff = _Backoff(self.config.reconnect_min_s, self.config.reconnect_max_s)
+        self.restarter = PigpiodRestarter(self.config.restart_frozen, clock)
         self._desynced = False
         self._steer_us = self.config.steering.centre_us
         self._throttle_us = self.config.throttle.neutral_us
@@ -353,7 +360,7 @@ class PigpioDrive(Drive):
         deadline = self._clock() + 5 * self.config.tick_s + self.config.call_timeout_s
         while self._script_running():
             if self._clock() > deadline:
-                self._lose("the motion script does not halt")
+                self._lose("the motion script does not halt", frozen=True)
             time.sleep(self.config.tick_s / 2)
         self._throttle_us = self.config.throttle.neutral_us
         self._state = DriveState.READY
@@ -378,15 +385,21 @@ class PigpioDrive(Drive):
             return fn(*args)
         except (OSError, struct.error) as exc:
             # OSError: timeout, refused, reset. struct.error: a short reply.
-            self._lose(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
+            self._lose(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__,
+                       frozen=isinstance(exc, TimeoutError))
         except pigpio.error as exc:
             raise DriveError(f"pigpiod refused {fn.__name__}: {exc.value}") from None
         except BaseException:
             self._desynced = True  # e.g. a signal between request and reply: the next reply is stale
             raise
 
-    def _lose(self, reason: str):
+    def _lose(self, reason: str, frozen: bool = False):
+        """Lost: nothing moves until a reconnection. `frozen`: pigpiod is there but does not answer,
+        or its scripts do not run, so the pulses it emits may be the last ones carbot set: restart it.
+        A refused or broken connection is not frozen: pigpiod is gone, and its exit stopped them."""
         self._discard_client()
+        if frozen:
+            self.restarter.request(reason)
         self._state = DriveState.PIGPIO_LOST
         self._reason = reason
         self._backoff.failed(self._clock())
@@ -398,14 +411,14 @@ class PigpioDrive(Drive):
         try:
             self._pi = self._open_client()
         except _Lost as exc:
-            self._lose(str(exc))
+            self._lose(str(exc), frozen=exc.frozen)
         self._desynced = False
         self._delete_left_scripts()
         self._script_id = self._call(self._pi.store_script, MOTION_SCRIPT.encode())
         deadline = self._clock() + cfg.call_timeout_s
         while self._call(self._pi.script_status, self._script_id)[0] == pigpio.PI_SCRIPT_INITING:
             if self._clock() > deadline:
-                self._lose("the motion script stays initialising")
+                self._lose("the motion script stays initialising", frozen=True)
             time.sleep(0.001)
         self._throttle_us = cfg.throttle.neutral_us
         self._call(self._pi.set_servo_pulsewidth, cfg.throttle.gpio, cfg.throttle.neutral_us)
@@ -437,7 +450,7 @@ class PigpioDrive(Drive):
         for script_id in left:
             while self._call(self._pi.script_status, script_id)[0] == pigpio.PI_SCRIPT_RUNNING:
                 if self._clock() > deadline:
-                    self._lose("a motion script left in pigpiod does not halt")
+                    self._lose("a motion script left in pigpiod does not halt", frozen=True)
                 time.sleep(self.config.tick_s / 2)
             self._call(self._pi.delete_script, script_id)
         self._script_id = None
@@ -463,7 +476,7 @@ class PigpioDrive(Drive):
         worker.join(self.config.connect_timeout_s)
         if worker.is_alive():
             abandoned.set()
-            raise _Lost(f"pigpiod did not answer a connection within {self.config.connect_timeout_s} s")
+            raise _Lost(f"pigpiod did not answer a connection within {self.config.connect_timeout_s} s", frozen=True)
         pi = box.get("pi")
         if pi is None or not pi.connected:
             raise _Lost("cannot connect to pigpiod")

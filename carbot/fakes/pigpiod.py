@@ -182,13 +182,7 @@ class FakePigpiod:
             return [c for c in self.changes if c.gpio == gpio]
 
     def wait_for(self, condition, timeout: float) -> bool:
-        """Poll `condition()` until true or `timeout` seconds pass; return its last value."""
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                return False
-            time.sleep(0.002)
-        return True
+        return wait_until(condition, timeout)
 
     def connection_count(self) -> int:
         """Open client connections (a pigpio.pi() makes two)."""
@@ -398,6 +392,16 @@ class FakePigpiod:
         else:
             script.stop()
         return 0
+
+
+def wait_until(condition, timeout: float) -> bool:
+    """Poll `condition()` until true or `timeout` seconds pass; return its last value."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.002)
+    return True
 
 
 def _hang_up(sock: socket.socket) -> None:

@@ -34,13 +34,18 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     print(f"fake pigpiod listening on {args.host}:{fake.port}", flush=True)
+    # As pigpiod's own handler: SIGTERM and SIGHUP (and ^C) run gpioTerminate, which resets the DMA
+    # channels, so every pulse stops (printed as 0 µs) before the process ends.
     done = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
+        signal.signal(signum, lambda *_: done.set())
     try:
-        done.wait()
-    except KeyboardInterrupt:
-        pass
+        # Timed: Python runs a handler in the main thread only between bytecodes, and an untimed
+        # wait is not woken when the kernel hands the signal to another thread (numpy's, the fake's).
+        while not done.wait(0.05):
+            pass
     finally:
+        fake.crash()
         fake.close()
     print("fake pigpiod stopped", file=sys.stderr)
     return 0
