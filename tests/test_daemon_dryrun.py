@@ -315,3 +315,32 @@ def test_a_car_does_not_step_while_a_car_near_it_is_moving():
     _run_until(service, push_d_once_a_is_near)
     assert "d" in marks and len(starts) > marks["steps"], "a did not step again"
     assert starts[int(marks["steps"])] >= marks["d"] + 1.5  # its next step only once d stood still again
+
+
+def test_a_continuous_car_stops_when_its_lidar_goes_quiet():
+    """Continuous mode drives between scans on a keepalive: it must stop as a stepwise step does when
+    the lidar faults or its last scan is older than safety.max_scan_age_s, not at the next plan."""
+    loaded = loaded_with(controller={"mode": "continuous"})
+    service, world, lidar, _ = sim_service(loaded)
+    car = loaded.config.dry_run.car
+    cruise = loaded.config.controller.step_speed
+    lag = loaded.config.vehicle.time_constant
+
+    async def main() -> float:
+        task = asyncio.ensure_future(service.run(signals=False))
+        loop = asyncio.get_running_loop()
+        while not (service.controller.state == "moving" and loop.time() > 5.0):
+            await asyncio.sleep(0.01)
+        await asyncio.sleep(0.3)  # at cruise speed
+        lidar.unplug(3.0)
+        world.advance()
+        x0, y0, _ = world.scene.pose(car)
+        await asyncio.sleep(2.0)
+        world.advance()
+        x1, y1, _ = world.scene.pose(car)
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        return math.hypot(x1 - x0, y1 - y0)
+
+    blind = virtual_time.run(main())
+    assert blind <= cruise * (loaded.config.safety.max_scan_age_s + lag), f"drove {blind:.3f} m with no lidar"

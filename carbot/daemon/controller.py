@@ -88,6 +88,7 @@ class Controller:
         self.ready = asyncio.Event()  # armed, and the lidar has given a complete scan
         self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
         self._driven_blind = math.inf  # s driven since a scan last showed the column (inf: lost)
+        self._cruise = 0.0  # continuous mode: the speed the keepalive holds (0: none); a hold ends it
         self._random = random.Random(seed)
         self._blocked = 0  # plans in a row that found no step
         self._patience = self._random.randint(*self.config.controller.give_way_after)
@@ -199,14 +200,18 @@ class Controller:
                 rest_since, at_rest = _now(), None
 
     async def _continuous(self) -> None:
-        """Plan on every scan while moving; the keepalive feeds the drive's deadman in between."""
-        cruise = 0.0
+        """Plan on every scan while moving; the keepalive feeds the drive's deadman in between, as long
+        as nothing would stop a step: an e-stop, a lidar fault, a scan older than max_scan_age_s."""
         steering = 0.0
 
         async def keepalive() -> None:
             while True:
-                if cruise != 0.0 and not self._estop.is_set():  # an e-stop's neutral must not be undone
-                    await self.drive.set_speed(cruise)
+                if self._cruise != 0.0:
+                    if self._motion_fault() is None:
+                        await self.drive.set_speed(self._cruise)
+                    else:  # the loop holds (and says why) when it next looks; stop now
+                        self._cruise = 0.0
+                        await self.drive.stop()
                 await asyncio.sleep(self.config.drive.refresh_s)
 
         feeder = asyncio.create_task(keepalive())
@@ -218,16 +223,16 @@ class Controller:
                         feeder.result()  # the keepalive's DriveUnavailable
                     await self._check_faults()
                     scan = await self._scan(started_after=None)
-                    self._turned += (math.tan(steering) * cruise * (scan.end - scan.start)
+                    self._turned += (math.tan(steering) * self._cruise * (scan.end - scan.start)
                                      / self.bicycle.config.wheelbase)
-                    if cruise != 0.0:
+                    if self._cruise != 0.0:
                         self._driven_blind += scan.end - scan.start
                     cycle = self._plan(scan)
                     decision = cycle.decision
                     if decision is None:
                         raise _Fault(f"heading lost: {cycle.seen.status}")
                     if decision.step is None:
-                        cruise = 0.0
+                        self._cruise = 0.0
                         await self.drive.stop()
                         self.in_place = decision.kind == "converged"
                         self._set_state("converged" if self.in_place else "holding", decision.reason)
@@ -237,10 +242,10 @@ class Controller:
                     self.in_place = False
                     steering = decision.step.steering
                     await self.drive.steer(steering)
-                    cruise = math.copysign(self.config.controller.step_speed, decision.step.distance)  # reverse too
+                    # reverse too
+                    self._cruise = math.copysign(self.config.controller.step_speed, decision.step.distance)
                     self._set_state("moving", decision.reason)
                 except (_Fault, DriveUnavailable) as fault:
-                    cruise = 0.0
                     if feeder.done():
                         retrieve(feeder)  # its DriveUnavailable is the fault held for here, or was
                         feeder = asyncio.create_task(keepalive())
@@ -387,6 +392,7 @@ class Controller:
                 continue
 
     async def _hold(self, reason: str) -> None:
+        self._cruise = 0.0
         await self._neutral()
         self.speed = 0.0
         self._set_state("holding", reason)

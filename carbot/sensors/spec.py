@@ -52,7 +52,8 @@ class LidarConfig(SensorSpec):
     start_timeout_s: float = setting(3.0, above=0.0,
                                      doc="time after a start for the first complete revolution (motor spin-up)")
     stall_s: float = setting(1.0, above=0.0, doc="no complete revolution for this long while reading is a stall")
-    lost_s: float = setting(0.45, above=0.0, doc="no good scan for this long: state 'lost' (above one scan period)")
+    lost_s: float = setting(0.45, above=0.0, maximum=5.0,
+                            doc="no good scan for this long: state 'lost' (above one scan period)")
     backoff_min_s: float = setting(0.05, above=0.0, doc="wait before the second reconnect in a row; doubles")
     backoff_max_s: float = setting(1.0, above=0.0, doc="longest wait between reconnects")
     reset_wait_s: float = setting(2.0, minimum=0.0, doc="wait after a RESET while the core reboots")
