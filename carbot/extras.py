@@ -18,6 +18,8 @@ OPTIONAL = {
     "matplotlib": ("matplotlib", "plot"),
     "mcap": ("mcap", "monitor"),
     "jsonschema": ("jsonschema", "monitor"),
+    "distributed": ("dask[distributed]", "cluster"),
+    "tqdm": ("tqdm", "cluster"),
 }
 
 

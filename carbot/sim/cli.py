@@ -8,6 +8,7 @@ import sys
 from dataclasses import replace
 
 from carbot.config import ConfigError
+from carbot.trials import cli as trials_cli
 
 
 def register(sub) -> None:
@@ -28,8 +29,7 @@ def register(sub) -> None:
     p.add_argument("--dynamics-list", default="single,double", help="trials: dynamics to compare")
     p.add_argument("--assignments", default="joint,greedy", help="trials: assignments to compare")
     p.add_argument("--kernels", default=None, help="trials: kernels to compare (default: the scenario's)")
-    p.add_argument("--jobs", type=int, default=None, help="trials: worker processes (default: all cores)")
-    p.add_argument("--json-out", metavar="FILE", help="trials: also write the table as JSON")
+    trials_cli.add_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -97,18 +97,14 @@ def _run_trials(scenario, args) -> int:
     dynamics = _choices(args.dynamics_list, {"single", "double"}, "--dynamics-list")
     assignments = _choices(args.assignments, {"greedy", "joint"}, "--assignments")
     kernels = _choices(args.kernels or scenario.params.kernel, {"paper", "convolved"}, "--kernels")
+    runner = trials_cli.runner(args)
     for name in formations:  # report a bad formation or start here, not from a worker process
         build(replace(scenario, formation=name), source=args.scenario or "scenario", trial=0)
-    rows = run_trials(scenario, args.trials, formations, dynamics, assignments, kernels, args.jobs,
-                      progress=True)
+    rows = run_trials(scenario, args.trials, formations, dynamics, assignments, kernels, runner)
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
         print(format_table(rows, scenario.params))
-    if args.json_out:
-        with open(args.json_out, "w", encoding="utf-8") as fh:
-            json.dump({"params": scenario.params.__dict__, "iterations": scenario.iterations,
-                       "rows": rows}, fh, indent=2)
     sys.stdout.flush()
     return 0
 

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import itertools
-import os
-import sys
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import asdict, replace
+from functools import partial
 
 import numpy as np
 
@@ -14,64 +11,42 @@ from carbot.formation import Params
 from carbot.shipped import names
 from carbot.sim.points import simulate
 from carbot.sim.scenario import Scenario, build
+from carbot.trials.job import Job, by_cell, grid
+from carbot.trials.run import Runner
+
+# The table's columns besides the formation, in the order they are listed (a job's options).
+OPTIONS = ("dynamics", "assignment", "kernel")
 
 
-@dataclass(frozen=True)
-class Cell:
-    formation: str
-    dynamics: str
-    assignment: str
-    kernel: str
-
-
-@dataclass(frozen=True)
-class Trial:
-    cell: Cell
-    seed: int
-    scenario: Scenario
-
-
-def run_trial(trial: Trial) -> dict:
-    scenario = replace(trial.scenario, formation=trial.cell.formation, dynamics=trial.cell.dynamics,
-                       params=replace(trial.scenario.params, assignment=trial.cell.assignment,
-                                      kernel=trial.cell.kernel))
-    formation, start, sensing = build(scenario, trial=trial.seed)
+def run_trial(job: Job, scenario: Scenario) -> dict:
+    """One random start (the job's seed) of the job's formation, dynamics, assignment and kernel."""
+    scenario = replace(scenario, formation=job.formation, dynamics=job.option("dynamics"),
+                       params=replace(scenario.params, assignment=job.option("assignment"),
+                                      kernel=job.option("kernel")))
+    formation, start, sensing = build(scenario, trial=job.seed)
     result = simulate(formation, scenario.params, start, scenario.dynamics, scenario.iterations, sensing)
-    return {"cell": trial.cell, "converged": result.converged, "iterations": result.success_iteration,
+    return {"converged": result.converged, "iterations": result.success_iteration,
             "min_distance": result.min_distance, "collisions": result.collisions,
             "shape_error": result.shape_error, "definition_iteration": result.definition_iteration,
             "shape_error_at_definition": result.shape_error_at_definition}
 
 
 def run_trials(scenario: Scenario, trials: int, formations: list[str], dynamics: list[str],
-               assignments: list[str], kernels: list[str], jobs: int | None = None,
-               progress: bool = False) -> list[dict]:
-    """Every cell of formation x dynamics x assignment x kernel, `trials` random starts each."""
-    cells = [Cell(*c) for c in itertools.product(formations, dynamics, assignments, kernels)]
-    work = [Trial(cell, seed, scenario) for cell in cells for seed in range(trials)]
-    results = parallel_map(run_trial, work, jobs, progress)
-    return [_summarise(cell, [r for r in results if r["cell"] == cell], scenario) for cell in cells]
+               assignments: list[str], kernels: list[str], runner: Runner | None = None) -> list[dict]:
+    """Every cell of formation x dynamics x assignment x kernel, `trials` random starts each (seeds
+    0..trials-1 drawn from the scenario's start seed)."""
+    jobs = grid(formations, range(trials), dict(zip(OPTIONS, (dynamics, assignments, kernels))))
+    settings = asdict(scenario)  # what every job shares; its formation, dynamics, assignment and kernel
+    del settings["formation"], settings["dynamics"], settings["params"]["assignment"], settings["params"]["kernel"]
+    results = (runner or Runner()).run(partial(run_trial, scenario=scenario), jobs, "carbot sim", settings)
+    return [_summarise(cell, cell_results, scenario) for cell, cell_results in by_cell(jobs, results)]
 
 
-def parallel_map(function, work: list, jobs: int | None = None, progress: bool = False,
-                 chunksize: int = 4) -> list:
-    """function over work on `jobs` processes (default: all cores), in order; progress on stderr."""
-    jobs = jobs or os.cpu_count() or 1
-    results = []
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        for done, result in enumerate(pool.map(function, work, chunksize=chunksize), start=1):
-            results.append(result)
-            if progress and (done % max(1, len(work) // 20) == 0 or done == len(work)):
-                print(f"  {done}/{len(work)} trials", file=sys.stderr, flush=True)
-    return results
-
-
-def _summarise(cell: Cell, results: list[dict], scenario: Scenario) -> dict:
+def _summarise(cell: dict, results: list[dict], scenario: Scenario) -> dict:
     its = np.array([r["iterations"] for r in results if r["converged"]], dtype=float)
     at_def = [r["shape_error_at_definition"] for r in results if r["shape_error_at_definition"] is not None]
     return {
-        "formation": cell.formation, "dynamics": cell.dynamics, "assignment": cell.assignment,
-        "kernel": cell.kernel, "trials": len(results),
+        "formation": cell["formation"], **{name: cell[name] for name in OPTIONS}, "trials": len(results),
         "success_rate": sum(r["converged"] for r in results) / len(results),
         "median_iterations": float(np.median(its)) if its.size else None,
         "p95_iterations": float(np.percentile(its, 95)) if its.size else None,

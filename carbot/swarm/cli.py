@@ -8,6 +8,7 @@ import tempfile
 from pathlib import Path
 
 from carbot.errors import UserError
+from carbot.trials import cli as trials_cli
 
 REVERSE = ("disabled", "direct", "double_tap")
 
@@ -35,7 +36,7 @@ def register(sub) -> None:
     p.add_argument("--trials", type=int, metavar="N", help="Monte Carlo: N random starts per cell")
     p.add_argument("--formations", default="square4,wedge7,t5", help="trials: comma-separated formations")
     p.add_argument("--reverse-list", default="double_tap,disabled", help="trials: reverse modes to compare")
-    p.add_argument("--jobs", type=int, default=None, help="trials: worker processes (default: all cores)")
+    trials_cli.add_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -83,6 +84,7 @@ def _run_trials(args: argparse.Namespace) -> int:
     if bad or not reverses or not formations:
         raise UserError(f"--formations / --reverse-list: expected comma-separated lists (reverse modes: "
                         f"{', '.join(REVERSE)})")
-    rows = run_trials(args.trials, formations, reverses, args.max_steps, args.jobs, progress=True)
+    runner = trials_cli.runner(args)
+    rows = run_trials(args.trials, formations, {"reverse": reverses}, args.max_steps, runner)
     print(json.dumps(rows, indent=2) if args.json else format_table(rows, args.max_steps))
     return 0

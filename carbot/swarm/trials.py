@@ -1,52 +1,54 @@
-"""The swarm's Monte Carlo table: formation x ESC reverse mode, random starts, on all cores."""
+"""The swarm's Monte Carlo table: formation x ESC reverse mode, random starts (carbot.trials runs them)."""
 
 from __future__ import annotations
 
 import tempfile
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from carbot.sim.trials import parallel_map, text_table, whole
+from carbot.sim.trials import text_table, whole
 from carbot.swarm.config import check_cars, write_config
 from carbot.swarm.run import run_swarm
 from carbot.swarm.world import room_for, swarm_scene
+from carbot.trials.job import Job, by_cell, grid
+from carbot.trials.run import Runner
+
+# The table's columns besides the formation, in the order they are listed (a job's options): a new
+# column is a name here, its values in run_trials' grid, and its use in run_trial.
+OPTIONS = ("reverse",)
 
 
-@dataclass(frozen=True)
-class Trial:
-    formation: str
-    reverse: str
-    seed: int
-    max_steps: int
-
-
-def run_trial(trial: Trial) -> dict:
+def run_trial(job: Job, max_steps: int) -> dict:
+    """One seeded swarm run of the job's formation with its options."""
     with tempfile.TemporaryDirectory(prefix="carbot-swarm-") as tmp:
         config = Path(tmp) / "car.yaml"
-        cars = check_cars(write_config(config, trial.formation, trial.reverse), None)
-        result, _ = run_swarm(swarm_scene(room_for(trial.formation), cars, trial.seed), config, trial.max_steps,
-                              trial.seed)
-    return {"formation": trial.formation, "reverse": trial.reverse, **result.to_json()}
+        cars = check_cars(write_config(config, job.formation, job.option("reverse")), None)
+        result, _ = run_swarm(swarm_scene(room_for(job.formation), cars, job.seed), config, max_steps, job.seed)
+    return result.to_json()
 
 
-def run_trials(trials: int, formations: list[str], reverses: list[str], max_steps: int, jobs: int | None = None,
-               progress: bool = False) -> list[dict]:
-    """`trials` seeds (0..trials-1) for every formation and reverse mode; one summary row per cell."""
+def run_trials(trials: int, formations: list[str], options: Mapping[str, Sequence[str]], max_steps: int,
+               runner: Runner | None = None) -> list[dict]:
+    """`trials` seeds (0..trials-1) for every formation and every combination of the options' values
+    (one list per name in OPTIONS, e.g. {"reverse": ["double_tap", "disabled"]}); a summary row per cell."""
+    assert set(options) == set(OPTIONS), f"options {sorted(options)}, the table's columns are {OPTIONS}"
     with tempfile.TemporaryDirectory(prefix="carbot-swarm-") as tmp:
         for formation in formations:  # a bad formation fails here, not in a worker
             write_config(Path(tmp) / "check.yaml", formation)
-    cells = [(f, r) for f in formations for r in reverses]
-    work = [Trial(f, r, seed, max_steps) for f, r in cells for seed in range(trials)]
-    results = parallel_map(run_trial, work, jobs, progress, chunksize=1)
-    return [_summarise(f, r, [x for x in results if (x["formation"], x["reverse"]) == (f, r)]) for f, r in cells]
+    jobs = grid(formations, range(trials), {name: options[name] for name in OPTIONS})
+    results = (runner or Runner()).run(partial(run_trial, max_steps=max_steps), jobs, "carbot swarm",
+                                       {"max_steps": max_steps})
+    return [_summarise(cell, cell_results) for cell, cell_results in by_cell(jobs, results)]
 
 
-def _summarise(formation: str, reverse: str, results: list[dict]) -> dict:
+def _summarise(cell: dict, results: list[dict]) -> dict:
     steps = np.array([r["steps"] for r in results if r["converged"]], dtype=float)
     return {
-        "formation": formation, "cars": results[0]["cars"], "reverse": reverse, "trials": len(results),
+        "formation": cell["formation"], "cars": results[0]["cars"], **{name: cell[name] for name in OPTIONS},
+        "trials": len(results),
         "success_rate": sum(r["converged"] for r in results) / len(results),
         "median_steps": float(np.median(steps)) if steps.size else None,
         "p95_steps": float(np.percentile(steps, 95)) if steps.size else None,
@@ -57,10 +59,10 @@ def _summarise(formation: str, reverse: str, results: list[dict]) -> dict:
 
 
 def format_table(rows: list[dict], max_steps: int) -> str:
-    cells = [[r["formation"], str(r["cars"]), r["reverse"], str(r["trials"]), f"{100 * r['success_rate']:.1f}%",
-              whole(r["median_steps"]), whole(r["p95_steps"]), str(r["trials_with_collision"]),
-              f"{r['worst_min_body_distance']:.3f}"] for r in rows]
-    return text_table(["formation", "cars", "reverse", "trials", "success", "med st", "p95 st", "collide", "min body"],
+    cells = [[r["formation"], str(r["cars"]), *(str(r[name]) for name in OPTIONS), str(r["trials"]),
+              f"{100 * r['success_rate']:.1f}%", whole(r["median_steps"]), whole(r["p95_steps"]),
+              str(r["trials_with_collision"]), f"{r['worst_min_body_distance']:.3f}"] for r in rows]
+    return text_table(["formation", "cars", *OPTIONS, "trials", "success", "med st", "p95 st", "collide", "min body"],
                       cells, f"(success: every controller in place at once and, on the true positions, Definition 2.3 "
                              f"within 2 delta and the shape within 0.10 m, within {max_steps} steps; collide: "
                              f"trials with car bodies touching; min body: least distance between two car bodies "
