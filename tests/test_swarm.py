@@ -86,12 +86,18 @@ def test_bad_requests_are_one_clear_line(capsys, argv, message):
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
-def test_trials_print_a_table(capsys):
+def test_trials_print_a_table_and_stream_each_trial(capsys, tmp_path):
+    out = tmp_path / "swarm.jsonl"
     assert main(["swarm", "--trials", "1", "--formations", "square4", "--reverse-list", "disabled",
-                 "--max-steps", "3", "--jobs", "1", "--json"]) == 0
+                 "--max-steps", "3", "--jobs", "1", "--json", "--json-out", str(out)]) == 0
     (row,) = json.loads(capsys.readouterr().out)
-    assert row["formation"] == "square4" and row["cars"] == 4 and row["trials"] == 1
+    assert row["formation"] == "square4" and row["cars"] == 4 and row["reverse"] == "disabled" and row["trials"] == 1
     assert 0.0 <= row["success_rate"] <= 1.0
+    header, record = map(json.loads, out.read_text().splitlines())
+    assert header == {"table": "carbot swarm", "settings": {"max_steps": 3}}
+    assert {k: v for k, v in record.items() if k != "result"} == {"formation": "square4", "seed": 0,
+                                                                 "reverse": "disabled"}
+    assert record["result"]["cars"] == 4 and record["result"]["steps"] <= 4
 
 
 def test_four_daemons_in_their_own_processes_form_the_square(capsys):

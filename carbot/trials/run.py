@@ -8,9 +8,10 @@ Dask (`distributed`) is imported only when a scheduler is given.
 
 from __future__ import annotations
 
+import functools
+import multiprocessing
 import os
-from collections.abc import Callable, Generator, Iterator, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from collections.abc import Callable, Generator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -66,18 +67,21 @@ class Runner:
         return on_processes(trial, jobs, workers)
 
 
-def on_processes(trial: Trial, jobs: list[Job], workers: int) -> Iterator[tuple[Job, dict]]:
-    # One job at a time per worker (no chunks): a result streams out as soon as its trial ends.
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        pending = {pool.submit(trial, job): job for job in jobs}
-        try:
-            while pending:
-                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    yield pending.pop(future), future.result()
-        finally:  # interrupted, or a trial failed: the queued trials need not run
-            for future in pending:
-                future.cancel()
+def on_processes(trial: Trial, jobs: list[Job], workers: int) -> Generator[tuple[Job, dict], None, None]:
+    # multiprocessing's Pool, not concurrent.futures': an interrupted table terminates its workers
+    # instead of waiting for their trials (minutes, in a large swarm). One job at a time per worker
+    # (no chunks): a result streams out as soon as its trial ends.
+    pool = multiprocessing.Pool(workers)
+    try:
+        yield from pool.imap_unordered(functools.partial(_keyed, trial), jobs, chunksize=1)
+        pool.close()
+    finally:
+        pool.terminate()  # a no-op once every trial is done; else the rest need not run
+        pool.join()
+
+
+def _keyed(trial: Trial, job: Job) -> tuple[Job, dict]:
+    return job, trial(job)
 
 
 def on_dask(trial: Trial, jobs: list[Job], address: str) -> Generator[tuple[Job, dict], None, None]:
