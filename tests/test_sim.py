@@ -8,6 +8,7 @@ from carbot.shipped import formation_path, scenario_path
 from carbot.sim.points import Sensing, simulate
 from carbot.sim.scenario import build, load_scenario
 from carbot.sim.trials import run_trials
+from carbot.trials.run import Runner
 
 
 def run_cli(capsys, *args):
@@ -68,7 +69,7 @@ def test_sensing_hides_the_given_pairs_and_far_agents():
 
 def test_trials_table_counts_every_trial():
     scenario, _ = load_scenario("wedge")
-    rows = run_trials(scenario, 3, ["square4"], ["single"], ["joint", "greedy"], ["convolved"], jobs=1)
+    rows = run_trials(scenario, 3, ["square4"], ["single"], ["joint", "greedy"], ["convolved"], Runner(workers=1))
     assert [(r["assignment"], r["trials"]) for r in rows] == [("joint", 3), ("greedy", 3)]
     for r in rows:
         assert 0.0 <= r["success_rate"] <= 1.0

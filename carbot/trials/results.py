@@ -34,7 +34,8 @@ def _number(value: Any) -> Any:
 
 
 class ResultsFile:
-    """The file a table streams its results into; `done` holds what an earlier run of it finished."""
+    """The file a table streams its results into. Made, it has read what an earlier run finished into
+    `done` (with `resume`) and written nothing; `open` starts the writing."""
 
     def __init__(self, path: str | Path, table: str, settings: Mapping[str, Any], resume: bool):
         self.path = Path(path)
@@ -86,7 +87,8 @@ class ResultsFile:
                             f"is not their header); use another --json-out, or drop --resume to write it anew")
         theirs, ours = record.get("settings"), self.header["settings"]
         if theirs != ours:
-            differ = sorted(k for k in set(theirs or {}) | set(ours) if (theirs or {}).get(k) != ours.get(k))
+            theirs = theirs if isinstance(theirs, dict) else {}
+            differ = sorted(k for k in set(theirs) | set(ours) if theirs.get(k) != ours.get(k))
             raise UserError(f"{self.path}: written with other settings ({', '.join(differ)}); resuming would mix "
                             f"two experiments in one table: use another --json-out, or drop --resume")
 

@@ -42,10 +42,10 @@ class Runner:
         results = dict(out.done) if out else {}
         todo = [job for job in jobs if job not in results]
         finished = self._finished(trial, todo)  # connects to a cluster before the file is written
-        if out:
-            out.open()
         progress = Progress(len(jobs), len(jobs) - len(todo), self.progress)
         try:
+            if out:
+                out.open()
             for job, result in finished:
                 results[job] = plain(result)
                 if out:
