@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # carbot as a user gets it: build the wheel, install it into a fresh venv with the fleet's
 # constraints (constraints/fleet.txt), and from an empty directory outside the source tree run
-# the dry run, a simulation and a swarm of shipped formations, config init + config check, and
-# config check of a telemetry config before and after the telemetry extra is installed.
+# the dry run, a simulation and a swarm of shipped formations, config init + config check, a trials
+# table (and --scheduler without the cluster extra), and config check of a telemetry config before
+# and after the telemetry extra is installed.
 #
 #   tools/check_wheel.sh            # uses python3; PYTHON=python3.13 tools/check_wheel.sh for another
 #
@@ -69,6 +70,18 @@ set -e
 case "$out" in *"pip install 'carbot[telemetry]'"*) ;; *) printf '%s\n' "$out"; fail "the fix is not named" ;; esac
 [ "$(printf '%s\n' "$out" | wc -l)" = 1 ] || { printf '%s\n' "$out"; fail "more than one line"; }
 say "ok: without zenoh, carbot config check telemetry-on.yaml -> exit 2: $out"
+
+# a table on a cluster, dask not installed: one line, the extra named, exit 2, before any trial runs
+set +e
+out=$(carbot sim --trials 1 --formations square4 --json-out trials.jsonl --scheduler tcp://127.0.0.1:8786 2>&1)
+code=$?
+set -e
+[ "$code" = 2 ] && [ "$(printf '%s\n' "$out" | wc -l)" = 1 ] && [ ! -e trials.jsonl ] \
+    || { printf '%s\n' "$out"; fail "--scheduler without dask: exit $code"; }
+case "$out" in *"pip install 'carbot[cluster]'"*) ;; *) printf '%s\n' "$out"; fail "the cluster extra is not named" ;; esac
+say "ok: without dask, carbot sim --trials 1 --scheduler ... -> exit 2: $out"
+run carbot sim --trials 2 --formations square4 --dynamics-list single --iterations 60 --json-out trials.jsonl
+[ "$(wc -l < trials.jsonl)" = 5 ] || fail "trials.jsonl: not a header and 4 trials"
 
 "${pip[@]}" install -c "$repo/constraints/fleet.txt" "$wheel[telemetry]" 2>&1 | grep -v '^WARNING: Location' || true
 run carbot config check telemetry-on.yaml
