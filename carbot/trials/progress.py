@@ -31,6 +31,7 @@ class Progress:
         if mode == "bar":
             from tqdm import tqdm
 
+            tqdm.monitor_interval = 0  # no monitor thread: the local pool forks after the bar has started
             self._bar = tqdm(total=total, initial=done, file=self.stream, unit="trial", dynamic_ncols=True)
         elif mode == "lines" and done:
             self._line(f"{done}/{total} trials already done")
