@@ -33,7 +33,9 @@ def test_record_then_replay_gives_the_live_perception(tmp_path, capsys):
     assert all(r["as_live"] and r["car"] == "car5" for r in replayed)
     # the scene's three other cars, in most scans (perception misses one now and then)
     assert sum(r["status"] == "ok" and len(r["neighbours"]) == 3 for r in replayed) >= len(replayed) / 2
-    assert lines[-1] == f"carbot replay: {len(replayed)} scans, {len(replayed)} perceived as in the live run"
+    # every revolution is recorded; those the car planned with are replayed, the others counted
+    assert lines[-1].startswith(f"carbot replay: {len(replayed)} scans, {len(replayed)} perceived as in the "
+                                "live run (") and lines[-1].endswith(" revolutions the car did not plan with left out)")
 
 
 def test_replay_of_a_file_that_is_not_a_recording_is_a_clear_error(tmp_path, capsys):

@@ -14,7 +14,7 @@ from carbot.telemetry.session import open_session
 
 pytestmark = pytest.mark.slow  # real time, processes or the fakes' I/O
 
-DAEMON_TOPICS = ("state", "scan", "perception", "view", "control", "health")
+DAEMON_TOPICS = ("state", "scan", "perception", "pose", "view", "control", "health")
 WINDOW_S = 4.0
 
 
@@ -47,8 +47,12 @@ def test_every_key_arrives_from_a_running_daemon_and_decodes(tmp_path):
             assert encoding == codec.encoding(topic)
             jsonschema.validate(codec.decode(topic, payload), SCHEMAS[topic])
         rate = {t: (after[t] - before[t]) / WINDOW_S for t in DAEMON_TOPICS}
-        # a scan and its perception every control cycle (a step, ~1.5 s, while driving), health at 1 Hz
-        assert rate["scan"] >= 0.4 and abs(rate["scan"] - rate["perception"]) <= 1 / WINDOW_S
+        # every revolution, whether planned with or not: the scans' own numbers show none missing
+        seqs = [codec.decode("scan", p)["seq"] for k, _, p in _samples(inbox) if k.endswith("/scan")]
+        assert len(set(seqs)) >= 0.9 * (max(seqs) - min(seqs) + 1)
+        # a perception and its pose every control cycle (a step, ~1.5 s, while driving), health at 1 Hz
+        assert rate["perception"] >= 0.4 and rate["pose"] == rate["perception"]
+        assert rate["scan"] > 2 * rate["perception"]
         assert 0.5 <= rate["health"] <= 1.5
     finally:
         laptop.close()

@@ -42,6 +42,22 @@ def test_a_stalled_link_drops_the_oldest_and_counts_them():
     assert outbox.sent == 5
 
 
+def test_behind_a_stalled_link_only_the_newest_scan_waits_and_the_others_still_go():
+    link = StalledLink()
+    outbox = Outbox(link, size=8)
+    outbox.put("state", _state(0))
+    assert link.entered.wait(5)
+    for seq in range(1, 21):             # twenty revolutions while the link is stuck
+        outbox.put("scan", {**messages(n=10)["scan"], "seq": seq})
+        if seq % 5 == 0:
+            outbox.put("state", _state(seq))
+    assert outbox.dropped == 19          # every scan but the newest; no state lost to them
+    link.release.set()
+    outbox.close(timeout=5)
+    assert [(t, m.get("seq", m.get("step"))) for t, m in link.sent] == [
+        ("state", 0), ("state", 5), ("state", 10), ("state", 15), ("scan", 20), ("state", 20)]
+
+
 def test_a_message_that_cannot_be_encoded_is_counted_and_the_next_one_still_goes():
     sent = []
     outbox = Outbox(lambda topic, payload: sent.append(topic), size=8)

@@ -25,11 +25,12 @@ from carbot.drivers.drive import DriveError, DriveState, DriveUnavailable
 from carbot.kinematics.geometry import Pose
 from carbot.perception import HeadingTracker, Perception, perceive
 from carbot.perception.result import failed
+from carbot.perception.room import locate
 from carbot.planner import CarModel, Decision, Planner, PlanState, StepPlanner, own_view
 from carbot.planner.neighbours import NeighbourMemory, moving
 from carbot.sensors import Scan
 from carbot.telemetry import NullTelemetry, TelemetrySink
-from carbot.telemetry.messages import perception_message, scan_message
+from carbot.telemetry.messages import perception_message, pose_message, scan_message
 
 log = logging.getLogger("carbot.daemon")
 
@@ -54,6 +55,7 @@ class Cycle:
     seen: Perception        # after the heading tracker and the memory of cars: what was planned with
     decision: Decision | None
     latency: float  # s from the scan's end to the step commanded (or the decision made)
+    fresh: int = 0  # of seen.neighbours, the first `fresh` are in this scan (the rest remembered)
 
 
 class Controller:
@@ -97,6 +99,9 @@ class Controller:
         self._estop = asyncio.Event()   # latched by estop(), cleared by the loop once it held and a resume came
         self._resume = asyncio.Event()
         self._stopping: asyncio.Task | None = None  # estop()'s immediate neutral
+        # Every revolution goes out as it comes, not only those planned with: a watcher sees the car
+        # drive, not blind between two plans (the outbox thins them out if the link cannot keep up).
+        lidar.listeners.append(lambda scan: self.telemetry.publish("scan", scan_message(scan)))
 
     # ---- commands ---------------------------------------------------------------
 
@@ -268,6 +273,7 @@ class Controller:
         seen = self.tracker.update(seen, self._turned)
         self._turned = 0.0
         decision = None
+        fresh = len(seen.neighbours)
         if seen.ok:
             seen = self.memory.update(seen, scan.angle, scan.distance, _now())
             global_angle = scan.angle + seen.heading
@@ -275,7 +281,7 @@ class Controller:
             decision = self.planner.plan(seen, returns, PlanState(self.speed, self.in_place,
                                                                   give_way=self._blocked >= self._patience))
             self._note_blocked(decision.kind == "blocked")
-        cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end)
+        cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end, fresh)
         self.cycles.append((cycle.t, cycle.latency))
         self._publish(cycle)
         self.last_cycle = cycle
@@ -413,9 +419,13 @@ class Controller:
 
     def _publish(self, cycle: Cycle) -> None:
         publish = self.telemetry.publish
-        publish("scan", scan_message(cycle.scan))
         publish("perception", perception_message(cycle.perceived))
         decision = cycle.decision
+        target = None if decision is None else decision.target
+        publish("pose", pose_message(
+            cycle.scan.seq, locate(cycle.seen, self.config.perception), len(self.targets) - 1,
+            None if decision is None else decision.relative, cycle.fresh, len(cycle.seen.neighbours) - cycle.fresh,
+            target, None if target is None else self.targets.places[target]))
         psi = None if decision is None or decision.target is None else own_view(decision, self.params)
         if psi is not None:
             publish("view", {"psi": psi, "target": self.targets.views[decision.target],

@@ -9,6 +9,7 @@ the same ports. The telemetry port is `carbot.telemetry.TelemetrySink`.
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Callable
 from typing import Protocol
 
 from carbot.drivers.drive import Drive, DriveState
@@ -19,6 +20,8 @@ class ScanPort(Protocol):
     state: str                 # "ok", "recovering" or "lost"
     latest: Scan | None
     discarded: dict[str, int]  # samples dropped and revolutions rejected so far, by why
+    # called on the loop with every revolution as it comes (telemetry publishes each); must not block or raise
+    listeners: list[Callable[[Scan], None]]
 
     def start(self) -> None: ...
     async def close(self) -> None: ...

@@ -203,6 +203,7 @@ class Lidar:
         self._reported_at = 0.0
         self._state: State = "recovering"
         self._latest: Scan | None = None
+        self.listeners: list[Callable[[Scan], None]] = []  # every revolution, on the loop (ScanPort)
         self._taken = 0
         self._seq = 0  # the reader thread's count of revolutions handed out
         self._error: BaseException | None = None
@@ -286,6 +287,8 @@ class Lidar:
         self._arm_lost_timer()
         self._set_state("ok")
         self._notify()
+        for listener in self.listeners:
+            listener(scan)
 
     def _fault(self, reason: str) -> None:
         self.faults.append(reason)

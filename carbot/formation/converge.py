@@ -35,3 +35,25 @@ def shape_error(positions, formation_positions) -> float:
     sq = ((p[:, None, :] - f[None, :, :]) ** 2).sum(axis=2)
     rows, cols = linear_sum_assignment(sq)
     return float(np.sqrt(sq[rows, cols].mean()))
+
+
+def placed(own, others, places) -> np.ndarray:
+    """The formation where this agent's measurements put it, its own place first ((K + 1) x 2).
+
+    `own`: the agent's position; `others`: the other agents' (M x 2, same
+    frame); `places`: the other places relative to the agent's chosen one
+    (Targets.places[j]). The formation is set on the agent, the others are
+    matched to the nearest places (an assignment), and the whole shifted by
+    the mean residual of the matched pairs, the agent's own (zero) included:
+    the least-squares translation for that assignment. So an agent in its
+    place among agents in theirs sees its place where it stands.
+    """
+    own = np.asarray(own, dtype=float).reshape(2)
+    anchored = np.vstack([np.zeros((1, 2)), np.asarray(places, dtype=float).reshape(-1, 2)]) + own
+    others = np.asarray(others, dtype=float).reshape(-1, 2)
+    if not len(others) or len(anchored) == 1:
+        return anchored
+    sq = ((others[:, None, :] - anchored[None, 1:, :]) ** 2).sum(axis=2)
+    rows, cols = linear_sum_assignment(sq)
+    shift = (others[rows] - anchored[1 + cols]).sum(axis=0) / (len(rows) + 1)
+    return anchored + shift

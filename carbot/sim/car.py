@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -100,6 +101,7 @@ class SimLidar:
         self.sensor = A1M8()
         self.state = "recovering"
         self.latest: Scan | None = None
+        self.listeners: list[Callable[[Scan], None]] = []  # every revolution (ScanPort)
         self.faults: list[str] = []
         self.discarded: dict[str, int] = {}
         self._rng = np.random.default_rng(seed)
@@ -172,6 +174,8 @@ class SimLidar:
             self.latest = to_scan(self._seq, start, _now(), revolution, self.config)
             self.state = "ok"
             self._notify()
+            for listener in self.listeners:
+                listener(self.latest)
 
 
 class SimDrive:

@@ -1,7 +1,9 @@
 """`carbot replay IN.mcap`: a recorded run's scans through perception and the planner again, offline.
 
-Each recorded scan is perceived again with the config given (the defaults
-otherwise), and compared with the perception the car published for it; the
+Each recorded scan the car planned with is perceived again with the config
+given (the defaults otherwise), and compared with the perception the car
+published for it (the other revolutions, published for watchers, are left
+out and counted); the
 planner then says what it would do with that perception alone (at rest, not
 yet in place: the live run's tracker and memory of cars are not replayed).
 With other settings (`--config`), the same run shows what they would change.
@@ -29,28 +31,44 @@ def register(sub) -> None:
 
 
 def read_recording(path: str) -> dict[str, list[tuple[dict, dict | None]]]:
-    """car -> its scans in recorded order, each with the perception published for it (None if
-    the recording lacks it). The daemon publishes a scan and then its perception, so a
-    perception belongs to the scan that arrived just before it."""
+    """car -> its scans in recorded order, each with the perception published for it (None for
+    the revolutions the car did not plan with). The daemon publishes every revolution as it
+    comes, and with each plan a perception and then its pose, which names the scan perceived.
+    (A recording without poses, from before: a perception belongs to the scan just before it.)"""
     from mcap.reader import make_reader
 
-    cars: dict[str, list[tuple[dict, dict | None]]] = {}
+    cars: dict[str, list[list]] = {}
+    numbered: dict[str, dict[int, list]] = {}
+    pending: dict[str, dict] = {}
+    posed: set[str] = set()
     try:
         with open(path, "rb") as f:
             for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
                 parts = channel.topic.split("/")
-                if len(parts) != 3 or parts[2] not in ("scan", "perception"):
+                if len(parts) != 3 or parts[2] not in ("scan", "perception", "pose"):
                     continue
-                scans = cars.setdefault(parts[1], [])
-                if parts[2] == "scan":
-                    scans.append((json.loads(message.data), None))
-                elif scans and scans[-1][1] is None:
-                    scans[-1] = (scans[-1][0], json.loads(message.data))
+                car, topic, data = parts[1], parts[2], json.loads(message.data)
+                scans = cars.setdefault(car, [])
+                if topic == "scan":
+                    scans.append([data, None])
+                    numbered.setdefault(car, {})[data["seq"]] = scans[-1]
+                elif topic == "perception":
+                    pending[car] = data
+                    if car not in posed and scans and scans[-1][1] is None:
+                        scans[-1][1] = data
+                else:
+                    if car not in posed:  # the first pose: pairing by the scans' numbers from now on
+                        posed.add(car)
+                        for scan in scans:
+                            scan[1] = None
+                    scan = numbered.get(car, {}).get(data["scan"])
+                    if scan is not None and car in pending:
+                        scan[1] = pending.pop(car)
     except OSError as exc:
         raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
     except Exception as exc:  # mcap's own errors for a file that is not MCAP
         raise UserError(f"{path}: not an MCAP recording ({exc})") from None
-    return cars
+    return {car: [(scan, live) for scan, live in scans] for car, scans in cars.items()}
 
 
 def same_perception(a: dict, b: dict, tolerance: float = 1e-3) -> bool:
@@ -84,13 +102,16 @@ def run(args: argparse.Namespace) -> int:
         if args.car not in cars:
             raise UserError(f"--car: no scans of {args.car!r} in {args.recording} (cars: {', '.join(cars) or 'none'})")
         cars = {args.car: cars[args.car]}
-    total = same = 0
+    total = same = unplanned = 0
     for car, scans in cars.items():
         for scan, live in scans:
+            if live is None:
+                unplanned += 1
+                continue
             angle, distance = np.array(scan["angle"], dtype=float), np.array(scan["distance"], dtype=float)
             seen = perceive(angle, distance, np.array(scan["quality"]), cfg.perception)
             again = json.loads(json.dumps(perception_message(seen)))
-            match = live is not None and same_perception(again, live)
+            match = same_perception(again, live)
             total, same = total + 1, same + match
             plan = None
             if seen.ok:
@@ -98,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
                 returns = np.column_stack([distance * np.cos(theta), distance * np.sin(theta)])
                 plan = planner.plan(seen, returns, PlanState())
             _show(args.json, car, scan["seq"], seen, plan, match)
-    print(f"carbot replay: {total} scans, {same} perceived as in the live run", flush=True)
+    print(f"carbot replay: {total} scans, {same} perceived as in the live run"
+          + (f" ({unplanned} revolutions the car did not plan with left out)" if unplanned else ""), flush=True)
     return 0
 
 

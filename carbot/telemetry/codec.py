@@ -27,7 +27,7 @@ import numpy as np
 VERSION = 1
 MAGIC = b"CB"
 SCAN_KIND, VIEW_KIND = 1, 2
-JSON_TOPICS = ("state", "perception", "control", "health")
+JSON_TOPICS = ("state", "perception", "pose", "control", "health")
 BINARY_TOPICS = ("scan", "view")
 TOPICS = BINARY_TOPICS + JSON_TOPICS
 

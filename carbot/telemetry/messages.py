@@ -2,6 +2,7 @@
 
     sink.publish("scan", scan_message(scan))            # carbot.drivers.lidar.Scan
     sink.publish("perception", perception_message(p))   # carbot.perception.Perception
+    sink.publish("pose", pose_message(...))             # where the car and its swarm are, room frame
 
 The other topics are the daemon's own values: docs/telemetry.md lists their fields.
 """
@@ -10,6 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 from typing import Any
+
+import numpy as np
+
+from carbot.formation import placed
+from carbot.perception.room import RoomPose, to_room
 
 
 def scan_message(scan: Any) -> dict:
@@ -29,3 +35,31 @@ def perception_message(perception: Any) -> dict:
         "walls": [dataclasses.asdict(w) for w in perception.walls],
         "points": perception.points,
     }
+
+
+def pose_message(scan: int, pose: RoomPose | None, others: int, planned: np.ndarray | None, fresh: int,
+                 remembered: int, target: int | None, places: np.ndarray | None) -> dict:
+    """The car, its place and its neighbours in the room frame (carbot.perception.room), for one perception.
+
+    `others`: how many other cars the formation has; `planned`: the neighbours
+    planned with (M x 2, relative, global frame: Decision.relative), of which
+    the first `fresh` are in this scan, the next `remembered` come from memory
+    of earlier scans, and the rest are ghosts (cars the formation puts in a
+    shadow, carbot.planner.hidden); `places`: Targets.places[target].
+    """
+    planned = np.empty((0, 2)) if planned is None else np.asarray(planned, dtype=float).reshape(-1, 2)
+    message: dict[str, Any] = {"scan": scan, "known": pose is not None, "x": None, "y": None, "heading": None,
+                               "source": "none", "target_index": -1, "place": None, "places": [],
+                               "neighbours": [], "missing": others}
+    if pose is None:
+        return message
+    at = to_room(pose, planned)
+    kinds = ["seen"] * fresh + ["remembered"] * remembered
+    kinds += ["ghost"] * (len(at) - len(kinds))
+    message.update(x=pose.x, y=pose.y, heading=pose.heading, source=pose.source,
+                   neighbours=[{"x": float(x), "y": float(y), "kind": kind} for (x, y), kind in zip(at, kinds)],
+                   missing=max(0, others - len(at)))
+    if target is not None and places is not None:
+        formation = placed((pose.x, pose.y), at, places)
+        message.update(target_index=target, place=formation[0].tolist(), places=formation.tolist())
+    return message

@@ -3,7 +3,11 @@
 `put()` only appends under a lock held for a few instructions, so the loop
 never waits for encoding or the network. When the queue is full the oldest
 message goes (for live monitoring the newest state matters most) and is
-counted; so is any message that fails to encode or send.
+counted; so is any message that fails to encode or send. Of the topics in
+LATEST_ONLY (the scans, one every revolution) at most one waits: a newer one
+takes the place of the one still waiting, counted as dropped too. So a link
+that keeps up gets every revolution, and one that does not gets fewer scans
+but still every other message.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from carbot.telemetry import codec
 
 log = logging.getLogger(__name__)
 
+LATEST_ONLY = frozenset({"scan"})
 Send = Callable[[str, bytes], None]  # (topic, payload); may block or raise, only the worker waits for it
 
 
@@ -46,6 +51,11 @@ class Outbox:
         with self._lock:
             if self._closed:
                 return
+            if topic in LATEST_ONLY:
+                waiting = next((i for i, (t, _) in enumerate(self._queue) if t == topic), None)
+                if waiting is not None:
+                    del self._queue[waiting]
+                    self._dropped += 1
             if len(self._queue) == self._queue.maxlen:
                 self._dropped += 1
             self._queue.append((topic, message))

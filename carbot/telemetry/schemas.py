@@ -18,6 +18,7 @@ _NUMBER = {"type": "number"}
 _NUMBERS = {"type": "array", "items": _NUMBER}
 _OPTIONAL_NUMBER = {"type": ["number", "null"]}
 _COUNT = {"type": "integer", "minimum": 0}
+_POINT = {**_NUMBERS, "minItems": 2, "maxItems": 2}
 
 
 def _object(title: str, description: str, properties: dict[str, Any]) -> dict[str, Any]:
@@ -55,6 +56,25 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "walls": {"type": "array", "items": _record({
             "side": {"enum": ["north", "east", "south", "west"]}, "distance": _NUMBER, "points": _COUNT})},
         "points": _COUNT,
+    }),
+    "pose": _object("pose", "the car, its place and its neighbours in the room frame, with every perception "
+                            "(origin the column's centre, x east, y north, m; docs/telemetry.md)", {
+        "scan": {**_COUNT, "description": "seq of the scan perceived"},
+        "known": {"type": "boolean", "description": "false: this perception cannot place the car (x, y null)"},
+        "x": _OPTIONAL_NUMBER,
+        "y": _OPTIONAL_NUMBER,
+        "heading": {**_OPTIONAL_NUMBER, "description": "rad, CCW from east"},
+        "source": {"enum": ["column", "walls", "none"], "description": "what gave the position"},
+        "target_index": {"type": "integer", "minimum": -1, "description": "the chosen place, -1 for none"},
+        "place": {"oneOf": [{"type": "null"}, _POINT], "description": "the chosen place"},
+        "places": {"type": "array", "items": _POINT,
+                   "description": "the formation where this car sees it, its own place first"},
+        "neighbours": {"type": "array", "items": _record({
+            "x": _NUMBER, "y": _NUMBER,
+            "kind": {"enum": ["seen", "remembered", "ghost"],
+                     "description": "in this scan, kept from earlier ones, or put in a shadow by the formation"}}),
+            "description": "the cars it plans with"},
+        "missing": {**_COUNT, "description": "other cars of the formation it plans without (lost)"},
     }),
     "view": _object("view", "the view psi and the chosen target psi_obj (binary on the wire)", {
         "psi": _NUMBERS,
