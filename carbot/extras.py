@@ -18,6 +18,7 @@ OPTIONAL = {
     "matplotlib": ("matplotlib", "plot"),
     "mcap": ("mcap", "monitor"),
     "jsonschema": ("jsonschema", "monitor"),
+    "foxglove": ("foxglove-sdk", "monitor"),
 }
 
 

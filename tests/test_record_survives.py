@@ -74,7 +74,7 @@ class FakeClock:
 
 def _feed(recorder: record.Recorder, clock: FakeClock, ticks: int, t0_ns: int = 1_765_000_000_000_000_000,
           after_tick=lambda: None) -> None:
-    """A car at 10 Hz: state, scan (and so laserscan), control each tick."""
+    """A car at 10 Hz: state (and so /log), scan (and so /lidar), control each tick."""
     state, scan, control = (codec.encode(t, messages()[t]) for t in ("state", "scan", "control"))
     for i in range(ticks):
         t = t0_ns + i * 100_000_000
@@ -100,21 +100,22 @@ def test_every_write_leaves_a_file_the_plain_reader_reads_whole(tmp_path):
 
         snapshot()
         _feed(recorder, clock, 45, after_tick=snapshot)
-        assert 0 < recorder.written - recorder.saved <= 4 * 10  # at most the last second (4 messages a tick) waits
+        assert 0 < recorder.written - recorder.saved <= 5 * 10  # at most the last second (5 messages a tick) waits
         recorder.finish()
-    assert [saved for _, saved in snapshots] == [0, 40, 80, 120, 160]   # 4.5 s of data: a chunk each second
+    assert [saved for _, saved in snapshots] == [0, 50, 100, 150, 200]   # 4.5 s of data: a chunk each second
     assert read_complete(snapshots[0][0]) == []   # the header and the provisional end: an empty recording
     for data, saved in snapshots[1:]:
         assert data.endswith(MAGIC)
         got = read_complete(data)
         assert len(got) == saved
-        assert {topic for topic, _ in got} == {f"carbot/car1/{t}" for t in ("state", "scan", "laserscan", "control")}
+        carbot = {f"carbot/car1/{t}" for t in ("state", "scan", "control")}
+        assert {topic for topic, _ in got} == carbot | {"/lidar", "/log"}
         assert read_stream(data) == (got, None)
     final = read_complete(path.read_bytes())
-    assert len(final) == recorder.written == 45 * 4
+    assert len(final) == recorder.written == 45 * 5
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()   # a normal end has the full index
-    assert summary is not None and len(summary.chunk_indexes) == 5 and summary.statistics.message_count == 180
+    assert summary is not None and len(summary.chunk_indexes) == 5 and summary.statistics.message_count == 225
 
 
 def test_a_file_cut_anywhere_keeps_its_complete_chunks(tmp_path):
@@ -132,7 +133,7 @@ def test_a_file_cut_anywhere_keeps_its_complete_chunks(tmp_path):
 
         _feed(recorder, clock, 35, after_tick=mark)
     data = path.read_bytes()   # no finish: the file of a recorder killed after 3.5 s
-    assert [saved for _, saved in ends] == [0, 40, 80, 120]   # a chunk of 10 ticks each second
+    assert [saved for _, saved in ends] == [0, 50, 100, 150]   # a chunk of 10 ticks each second
     for cut in range(ends[0][0], len(data), 211):
         got, error = read_stream(data[:cut])
         whole = max(saved for end, saved in ends if end <= cut)
@@ -207,7 +208,7 @@ def test_a_summary_that_does_not_fit_keeps_every_message(tmp_path):
             recorder.finish()
         assert recorder.salvage()
     got = read_complete(path.read_bytes())
-    assert len(got) == recorder.saved == recorder.written == 100
+    assert len(got) == recorder.saved == recorder.written == 25 * 5
 
 
 def test_the_plain_reader_in_time_order_reads_nothing_of_a_cut_file(tmp_path):
@@ -217,7 +218,7 @@ def test_the_plain_reader_in_time_order_reads_nothing_of_a_cut_file(tmp_path):
     with open(path, "wb", buffering=0) as out:
         _feed(record.Recorder(out, flush_interval=1.0, clock=clock), clock, 25)
     cut = path.read_bytes()[:-100]
-    assert len(read_stream(cut)[0]) == 80
+    assert len(read_stream(cut)[0]) == 20 * 5
     for stream in (io.BytesIO(cut), io.BufferedReader(_NonSeekable(cut))):   # SeekingReader, NonSeekingReader
         got = []
         with pytest.raises(Exception):  # noqa: B017 (whatever the cut gives: here EndOfFile or a footer error)

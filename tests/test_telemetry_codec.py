@@ -13,7 +13,7 @@ from hypothesis.extra import numpy as hnp
 from telemetry_messages import messages
 
 from carbot.telemetry import codec
-from carbot.telemetry.schemas import LASER_SCAN, SCHEMAS
+from carbot.telemetry.schemas import SCHEMAS
 
 FINITE32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
 
@@ -27,7 +27,7 @@ def test_every_topic_decodes_to_a_valid_message(topic):
 
 
 def test_schemas_are_valid_json_schemas():
-    for schema in [*SCHEMAS.values(), LASER_SCAN]:
+    for schema in SCHEMAS.values():
         jsonschema.Draft202012Validator.check_schema(schema)
 
 

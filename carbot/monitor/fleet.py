@@ -14,15 +14,12 @@ import threading
 from collections import deque
 from dataclasses import dataclass, field
 
-import jsonschema
-
 from carbot.telemetry import codec
-from carbot.telemetry.schemas import SCHEMAS
+from carbot.telemetry.valid import valid
 
 log = logging.getLogger(__name__)
 
 COLUMNS = ("car", "link", "state", "reason", "target", "D", "speed", "lidar", "drive", "lost", "age")
-VALIDATORS = {topic: jsonschema.Draft202012Validator(SCHEMAS[topic]) for topic in codec.JSON_TOPICS}
 HISTORY = 600  # (time, value) pairs of D and of speed kept per car for the page's plots: 10 min at 1 Hz steps
 
 
@@ -59,16 +56,13 @@ class Fleet:
             with self._lock:
                 _count_gap(self._cars.setdefault(car, Car()), topic, sequence)
         try:
-            message = codec.decode(topic, payload)
-            if topic in VALIDATORS:
-                VALIDATORS[topic].validate(message)
-        except (ValueError, jsonschema.ValidationError) as exc:
+            message = valid(topic, payload)
+        except ValueError as exc:
             with self._lock:
                 entry = self._cars.setdefault(car, Car())
                 entry.bad += 1
             if entry.bad == 1:
-                log.warning("%s: bad %s message (%s); further ones are counted", car, topic,
-                            getattr(exc, "message", exc))
+                log.warning("%s: bad %s message (%s); further ones are counted", car, topic, exc)
             return
         with self._lock:
             entry = self._cars.setdefault(car, Car())

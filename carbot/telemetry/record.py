@@ -1,11 +1,17 @@
-"""`carbot record OUT.mcap`: every telemetry key on the network into an MCAP file, JSON with JSON Schemas.
+"""`carbot record OUT.mcap`: every telemetry key on the network into an MCAP file, and the swarm as Foxglove draws it.
 
 Each key `carbot/<car>/<topic>` becomes a channel of that name holding the
-decoded message (the schema `carbot.<topic>` of carbot/telemetry/schemas.py);
-each scan is written a second time on `carbot/<car>/laserscan` as
-`foxglove.LaserScan`, so Foxglove's 3D panel draws it. Messages are stamped
-with the time they arrived (log_time = publish_time, unix ns) and the car's
-per-key sequence number (MCAP `sequence`).
+decoded message as JSON (the schema `carbot.<topic>` of
+carbot/telemetry/schemas.py): what `carbot replay` reads. Beside them, the
+swarm in the room frame in Foxglove's own schemas, protobuf-encoded
+(carbot.telemetry.foxglove_scene: /tf, /lidar, /swarm, /room, /log), so that
+one 3D panel draws the room, every car and every scan. Messages are stamped
+with the time they arrived (log_time = publish_time, unix ns); the carbot
+channels carry the car's per-key sequence number (MCAP `sequence`). A message
+that does not decode, or not to its schema, is skipped and counted.
+
+Written with the `mcap` package's Writer, not foxglove-sdk's: docs/telemetry.md
+("Which MCAP writer") has the measurements.
 
 The recording survives its recorder: at least every `FLUSH_INTERVAL_S` the
 chunk in progress is closed and written, followed by a provisional end (a
@@ -23,31 +29,28 @@ import argparse
 import errno
 import json
 import logging
-import math
 import queue
 import sys
 import time
 from collections.abc import Callable
 from typing import BinaryIO
 
-import numpy as np
-
 from carbot import extras
 from carbot.errors import UserError
 from carbot.telemetry import codec, laptop
-from carbot.telemetry.schemas import LASER_SCAN, SCHEMAS
+from carbot.telemetry.schemas import SCHEMAS
 
 log = logging.getLogger(__name__)
 
-LASER_BINS = 720  # Foxglove wants equally spaced ranges: the scan's returns go into 0.5° bins
 FLUSH_INTERVAL_S = 1.0  # the longest a received message waits in memory before it is in the file
 EXIT_FAILED = 1  # the recording was cut short by the machine (disk full, I/O error); 2 is for the user's mistakes
 
 
 def register(sub) -> None:
     p = sub.add_parser("record", help="record every car's telemetry into an MCAP file (Foxglove can open it)",
-                       description="Subscribe to carbot/** and write each message as JSON into OUT.mcap; scans "
-                                   "also as foxglove.LaserScan. What was received is in the file within "
+                       description="Subscribe to carbot/** and write each message as JSON into OUT.mcap, and the "
+                                   "swarm in Foxglove's schemas (room frame: transforms, scans, cars, walls, "
+                                   "state changes). What was received is in the file within "
                                    f"{FLUSH_INTERVAL_S:g} s, readable even if the recorder is killed.")
     p.add_argument("out", metavar="OUT.mcap", help="the file to write (replaced)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after this many seconds (default: until ^C)")
@@ -62,6 +65,8 @@ def _open_output(path: str) -> BinaryIO:
 
 def run(args: argparse.Namespace) -> int:
     extras.require("mcap", "carbot record")
+    extras.require("foxglove", "carbot record")
+    extras.require("jsonschema", "carbot record")
     extras.require("zenoh", "carbot record")
     from carbot.telemetry.session import open_session, sequence_of
 
@@ -199,6 +204,9 @@ class Recorder:
                  clock: Callable[[], float] = time.monotonic):
         from mcap.writer import Writer
 
+        from carbot.telemetry.foxglove_scene import SwarmScene
+
+        self._scene = SwarmScene()
         self._stream = _Committed(out)
         self._writer = Writer(self._stream)  # type: ignore[arg-type] (a stream: write, tell, flush)
         self._writer.start(profile="", library="carbot")
@@ -219,18 +227,21 @@ class Recorder:
         if len(parts) != 3 or parts[2] not in codec.TOPICS:
             return  # commands are not telemetry
         car, topic = parts[1], parts[2]
+        from carbot.telemetry.valid import valid  # jsonschema: the laptop's, not the car's (run checked it)
+
         try:
-            message = codec.decode(topic, payload)
+            message = valid(topic, payload)
             data = _json(message)  # before anything is written: NaN or inf in a float32 array has no JSON
         except ValueError as exc:
             self.skipped += 1
             log.warning("%s: undecodable, skipped (%s)", key, exc)
             return
         sequence %= 2**32
-        self._write(key, f"carbot.{topic}", SCHEMAS[topic], data, time_ns, sequence)
-        if topic == "scan":
-            self._write(f"carbot/{car}/laserscan", "foxglove.LaserScan", LASER_SCAN,
-                        _json(laser_scan(message, f"{car}/lidar", time_ns)), time_ns, sequence)
+        self._write(key, f"carbot.{topic}", "jsonschema", json.dumps(SCHEMAS[topic]).encode(), "json", data,
+                    time_ns, sequence)
+        for channel, drawn in self._scene.update(car, topic, message, time_ns):
+            schema = type(drawn).get_schema()  # foxglove.<Name>, protobuf, its FileDescriptorSet
+            self._write(channel, schema.name, schema.encoding, schema.data, "protobuf", drawn.encode(), time_ns, 0)
 
     def due(self) -> float:
         """Seconds until `tick` writes the next chunk (0 when it is due)."""
@@ -263,14 +274,14 @@ class Recorder:
         """After an OSError from the file: keep it readable (see _Committed.salvage); the writer is done."""
         return self._stream.salvage()
 
-    def _write(self, channel: str, schema_name: str, schema: dict, data: bytes, time_ns: int,
-               sequence: int) -> None:
+    def _write(self, channel: str, schema_name: str, schema_encoding: str, schema: bytes, encoding: str,
+               data: bytes, time_ns: int, sequence: int) -> None:
         if schema_name not in self._schemas:
             self._schemas[schema_name] = self._writer.register_schema(
-                name=schema_name, encoding="jsonschema", data=json.dumps(schema).encode())
+                name=schema_name, encoding=schema_encoding, data=schema)
         if channel not in self.channels:
             self.channels[channel] = self._writer.register_channel(
-                topic=channel, message_encoding="json", schema_id=self._schemas[schema_name])
+                topic=channel, message_encoding=encoding, schema_id=self._schemas[schema_name])
         self._writer.add_message(self.channels[channel], log_time=time_ns, publish_time=time_ns, data=data,
                                  sequence=sequence)
         self.written += 1
@@ -279,29 +290,3 @@ class Recorder:
 def _json(message: dict) -> bytes:
     return json.dumps(message, allow_nan=False, separators=(",", ":")).encode()
 
-
-def laser_scan(scan: dict, frame_id: str, time_ns: int, bins: int = LASER_BINS) -> dict:
-    """A decoded scan as foxglove.LaserScan: the nearest return in each of `bins` equal sectors.
-
-    Sectors without a return get range 0 (JSON has no NaN); intensities are
-    the returns' qualities. Stamped `time_ns` (unix ns): the scan's own times
-    are on the car's monotonic clock, which Foxglove cannot place.
-    """
-    width = 2 * math.pi / bins
-    angle, distance = np.asarray(scan["angle"], float), np.asarray(scan["distance"], float)
-    sector = np.floor((angle + math.pi) / width).astype(int) % bins
-    ranges, intensities = np.zeros(bins), np.zeros(bins)
-    order = np.lexsort((distance, sector))                   # by sector, nearest first
-    first = order[np.unique(sector[order], return_index=True)[1]]
-    ranges[sector[first]] = distance[first]
-    intensities[sector[first]] = np.asarray(scan["quality"], float)[first]
-    sec, nsec = divmod(time_ns, 1_000_000_000)
-    return {
-        "timestamp": {"sec": sec, "nsec": nsec},
-        "frame_id": frame_id,
-        "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
-        "start_angle": -math.pi + width / 2,
-        "end_angle": -math.pi + width / 2 + (bins - 1) * width,
-        "ranges": ranges.tolist(),
-        "intensities": intensities.tolist(),
-    }

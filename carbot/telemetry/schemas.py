@@ -103,17 +103,3 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     }),
 }
 
-# Foxglove's own LaserScan, JSON encoding (docs.foxglove.dev, "LaserScan"); `carbot record` adds one per scan.
-_XYZ = {c: _NUMBER for c in "xyz"}
-LASER_SCAN: dict[str, Any] = {
-    "$schema": DRAFT, "title": "foxglove.LaserScan", "type": "object",
-    "properties": {
-        "timestamp": _record({"sec": _COUNT, "nsec": _COUNT}),
-        "frame_id": {"type": "string"},
-        "pose": _record({"position": _record(_XYZ), "orientation": _record({**_XYZ, "w": _NUMBER})}),
-        "start_angle": _NUMBER,
-        "end_angle": _NUMBER,
-        "ranges": _NUMBERS,
-        "intensities": _NUMBERS,
-    },
-}
