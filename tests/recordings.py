@@ -10,8 +10,13 @@ from mcap_protobuf.decoder import DecoderFactory
 
 
 def read(path) -> dict[str, tuple[str, list]]:
-    """channel -> (schema name, messages in file order); each JSON channel's first message checked
+    """channel -> (schema name, messages in log time order); each JSON channel's first message checked
     against the schema in the file (only the first: jsonschema takes milliseconds per scan)."""
+    return {topic: (schema, [data for _, data in timed]) for topic, (schema, timed) in read_timed(path).items()}
+
+
+def read_timed(path) -> dict[str, tuple[str, list[tuple[int, object]]]]:
+    """`read`, each message with its log time (unix ns)."""
     seen: dict[str, tuple[str, list]] = {}
     decode = DecoderFactory()
     with open(path, "rb") as f:
@@ -24,5 +29,5 @@ def read(path) -> dict[str, tuple[str, list]]:
             else:
                 assert (schema.encoding, channel.message_encoding) == ("protobuf", "protobuf")
                 data = decode.decoder_for(channel.message_encoding, schema)(message.data)
-            seen.setdefault(channel.topic, (schema.name, []))[1].append(data)
+            seen.setdefault(channel.topic, (schema.name, []))[1].append((message.log_time, data))
     return seen

@@ -20,8 +20,8 @@ def _decoded(topic: str, **changes) -> dict:
 def _plain(message):
     """A Foxglove message as the plain mcap reader's protobuf decoder gives it back."""
     schema = type(message).get_schema()
-    return DecoderFactory().decoder_for("protobuf", Schema(id=1, name=schema.name, encoding=schema.encoding, data=schema.data))(
-        message.encode())
+    record = Schema(id=1, name=schema.name, encoding=schema.encoding, data=schema.data)
+    return DecoderFactory().decoder_for("protobuf", record)(message.encode())
 
 
 def test_a_scan_becomes_a_cloud_of_its_real_returns_only():
