@@ -22,7 +22,10 @@ class Element {
       : undefined, set: () => true});
   }
 }
-const ids = {status: new Element("span"), allstop: new Element("div"), cars: new Element("div")};
+const map = new Element("canvas");
+map.setAttribute("width", 900); map.setAttribute("height", 700);
+const ids = {status: new Element("span"), allstop: new Element("div"), cars: new Element("div"), map,
+             positions: new Element("ul")};
 const head = new Element("tr"), body = new Element("tbody");
 const document = {
   createElement: tag => new Element(tag),
@@ -40,6 +43,8 @@ const context = {
       console.log(JSON.stringify({car: title.textContent, info: info.textContent, points: scan.dataset.points,
         bins: view.dataset.bins, drawn: {scan: scan.calls, view: view.calls, trend: trend.calls},
         buttons: card.children.filter(c => c.tag === "button").map(c => c.textContent),
+        shown: !card.classes.has("unselected"), map: map.calls,
+        position: (ids.positions.children.find(li => li.attrs["data-car"] === title.textContent) || {attrs: {}}).attrs,
         rows: body.children.length, status: ids.status.textContent}));
     }
   },

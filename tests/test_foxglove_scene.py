@@ -54,6 +54,7 @@ def test_an_unknown_pose_draws_nothing_and_states_become_logs():
     assert scene.update("car1", "pose", _decoded("pose", known=False, x=None, y=None, heading=None), 1) == []
     [(topic, log)] = scene.update("car1", "state", _decoded("state"), 2)
     assert topic == "/log" and _plain(log).message == "car1: moving (step 3 of the plan)"
+    assert scene.update("car1", "state", _decoded("state", state="scanning"), 3) == []  # every scan: not news
 
 
 def test_the_walls_are_placed_from_the_pose_and_the_distances_seen():

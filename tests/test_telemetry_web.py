@@ -106,6 +106,10 @@ def test_the_page_script_draws_every_car_under_node(server_for, root):
     assert all(n > 0 for n in cards["car1"]["drawn"].values())
     assert cards["car1"]["buttons"] == ["E-STOP", "resume"] and cards["car1"]["rows"] == 2
     assert cards["car2"]["points"] == 0 and "target -" in cards["car2"]["info"]
+    # one map for all, one card shown (the first car's until another is clicked), the pose as the page has it
+    assert cards["car1"]["map"] > 0 and cards["car1"]["shown"] and not cards["car2"]["shown"]
+    assert (cards["car1"]["position"]["data-x"], cards["car1"]["position"]["data-y"]) == (-2.5, -1.0)
+    assert "data-x" not in cards["car2"]["position"]
 
 
 def test_live_page_shows_the_car_and_its_e_stop_reaches_it(tmp_path, root):

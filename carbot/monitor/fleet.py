@@ -21,6 +21,7 @@ log = logging.getLogger(__name__)
 
 COLUMNS = ("car", "link", "state", "reason", "target", "D", "speed", "lidar", "drive", "lost", "age")
 HISTORY = 600  # (time, value) pairs of D and of speed kept per car for the page's plots: 10 min at 1 Hz steps
+TRAIL = 300    # room-frame positions kept per car for the map's trail: minutes of steps
 
 
 @dataclass
@@ -33,6 +34,7 @@ class Car:
     sequence: dict[str, int] = field(default_factory=dict) # topic -> last sequence number seen
     cost: deque = field(default_factory=lambda: deque(maxlen=HISTORY))   # (t, D) from views
     speed: deque = field(default_factory=lambda: deque(maxlen=HISTORY))  # (t, speed) from controls
+    trail: deque = field(default_factory=lambda: deque(maxlen=TRAIL))    # (x, y) in the room, from poses
 
 
 class Fleet:
@@ -72,6 +74,10 @@ class Fleet:
                 entry.cost.append((now, message["cost"]))
             elif topic == "control":
                 entry.speed.append((now, message["speed"]))
+            elif topic == "pose" and message["known"]:
+                point = (message["x"], message["y"])
+                if not entry.trail or entry.trail[-1] != point:
+                    entry.trail.append(point)
 
     def rows(self, now: float) -> list[dict[str, str]]:
         with self._lock:
@@ -84,7 +90,8 @@ class Fleet:
             return {"cars": {
                 name: {"row": _row(name, car, now), "latest": dict(car.latest),
                        "cost": [(round(t - now, 3), d) for t, d in car.cost],
-                       "speed": [(round(t - now, 3), v) for t, v in car.speed]}
+                       "speed": [(round(t - now, 3), v) for t, v in car.speed],
+                       "trail": [(round(x, 3), round(y, 3)) for x, y in car.trail]}
                 for name, car in sorted(self._cars.items())}}
 
 

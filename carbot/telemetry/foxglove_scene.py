@@ -13,7 +13,8 @@ shows the whole swarm:
     /swarm   foxglove.SceneUpdate     one entity per car: outline coloured by state, heading, name,
                                       its place, the formation as it sees it, its neighbours (ghosts pale)
     /room    foxglove.SceneUpdate     the walls where the cars see them, the column
-    /log     foxglove.Log             every state change, "<car>: <state> (<reason>)"
+    /log     foxglove.Log             every state change, "<car>: <state> (<reason>)", but for the
+                                      scanning and planning a stepwise car passes through every scan
 
 The scans' body-frame angles already include the lidar's mounting (the
 driver turns them once), and the lidar sits at the car's centre: <car> →
@@ -43,6 +44,7 @@ STATE_COLOURS = {
     "scanning": (0.55, 0.55, 0.55), "converged": (0.15, 0.65, 0.25), "holding": (0.90, 0.55, 0.10),
     "arming": (0.60, 0.40, 0.80), "starting": (0.60, 0.40, 0.80), "stopping": (0.80, 0.10, 0.10),
 }
+TRANSIENT = frozenset({"scanning", "planning"})  # neither logged nor coloured: the state before them is shown
 _UNKNOWN = (0.3, 0.3, 0.3)
 _LEVELS = {"holding": fg.LogLevel.Warning, "stopping": fg.LogLevel.Warning}
 Out = list[tuple[str, Any]]
@@ -73,6 +75,8 @@ class SwarmScene:
             entry.walls = {w["side"]: w["distance"] for w in message["walls"]}
             return []
         if topic == "state":
+            if message["state"] in TRANSIENT:  # a stepwise car passes through these on every scan
+                return []
             entry.state, entry.reason = message["state"], message["reason"]
             text = f"{car}: {entry.state}" + (f" ({entry.reason})" if entry.reason else "")
             out: Out = [("/log", fg.Log(timestamp=stamp, level=_LEVELS.get(entry.state, fg.LogLevel.Info),
