@@ -79,6 +79,8 @@ def test_plot_without_matplotlib_stops_before_running(tmp_path, argv):
     ("zenoh", ["record", "out.mcap", "--duration", "0.1"], "carbot record needs eclipse-zenoh"),
     ("jsonschema", ["monitor", "--text", "--duration", "0.1"], "carbot monitor needs jsonschema"),
     ("mcap", ["replay", "in.mcap"], "carbot replay needs mcap"),
+    ("foxglove", ["record", "out.mcap", "--duration", "0.1"], "carbot record needs foxglove-sdk"),
+    ("foxglove", ["monitor", "--foxglove", "--duration", "0.1"], "carbot monitor --foxglove needs foxglove-sdk"),
 ])
 def test_laptop_commands_name_their_extra(tmp_path, blocked, argv, fix):
     line = one_line(carbot_without(blocked, *argv, cwd=tmp_path))
@@ -96,8 +98,10 @@ def _top_level_imports(path: Path) -> set[str]:
     return found
 
 
-# Laptop-only modules, imported only by `carbot monitor` after extras.require: no setting reaches them.
-LAPTOP_ONLY = {"carbot/monitor/fleet.py"}
+# Laptop-only modules, imported only by `carbot monitor` and `carbot record` after extras.require: no
+# setting reaches them.
+LAPTOP_ONLY = {"carbot/monitor/fleet.py", "carbot/monitor/foxglove_live.py", "carbot/telemetry/valid.py",
+               "carbot/telemetry/foxglove_scene.py"}
 
 
 def test_no_module_imports_an_optional_package_at_its_top_level():

@@ -2,7 +2,8 @@
 
 The page is served on http://127.0.0.1:PORT/ (carbot.monitor.web). The text
 table redraws in place on a terminal; piped or over a log, it is printed
-whole each interval.
+whole each interval. `--foxglove` serves the swarm to the Foxglove app as
+well, on ws://127.0.0.1:FOXGLOVE_PORT (carbot.monitor.foxglove_live).
 """
 
 from __future__ import annotations
@@ -27,6 +28,10 @@ def register(sub) -> None:
     p.add_argument("--port", type=int, default=8765, help="the page's port on 127.0.0.1 (8765; 0: any free one)")
     p.add_argument("--interval", type=float, default=1.0, metavar="S", help="seconds between text refreshes (1)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after this many seconds (default: until ^C)")
+    p.add_argument("--foxglove", action="store_true",
+                   help="also serve the swarm live to the Foxglove app (foxglove-sdk's WebSocket server)")
+    p.add_argument("--foxglove-port", type=int, default=8766, metavar="PORT",
+                   help="the Foxglove server's port on 127.0.0.1 (8766; 0: any free one)")
     laptop.add_arguments(p)
     p.set_defaults(run=run)
 
@@ -36,20 +41,28 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--interval must be above 0")
     extras.require("jsonschema", "carbot monitor")
     extras.require("zenoh", "carbot monitor")
+    if args.foxglove:
+        extras.require("foxglove", "carbot monitor --foxglove")
     from carbot.monitor.fleet import Fleet
     from carbot.telemetry.commands import CommandSender
     from carbot.telemetry.session import open_session, sequence_of
 
     config, source = laptop.config_from(args)
     fleet = Fleet()
+    bridge = _foxglove(args.foxglove_port) if args.foxglove else None
     session = open_session(config, source)
     import zenoh  # present: open_session succeeded
+
+    def sample(s) -> None:
+        key, payload = str(s.key_expr), s.payload.to_bytes()
+        fleet.sample(key, payload, time.monotonic(), sequence_of(s))
+        if bridge is not None:
+            bridge.sample(key, payload)
 
     try:
         session.liveliness().declare_subscriber(
             "carbot/*", lambda s: fleet.liveliness(str(s.key_expr), s.kind == zenoh.SampleKind.PUT), history=True)
-        session.declare_subscriber("carbot/*/*", lambda s: fleet.sample(
-            str(s.key_expr), s.payload.to_bytes(), time.monotonic(), sequence_of(s)))
+        session.declare_subscriber("carbot/*/*", sample)
         end = None if args.duration is None else time.monotonic() + args.duration
         if args.text:
             _text(fleet, args.interval, end)
@@ -60,7 +73,21 @@ def run(args: argparse.Namespace) -> int:
             _web(fleet, args.port, commander, end)
     finally:
         session.close()
+        if bridge is not None:
+            bridge.close()
     return 0
+
+
+def _foxglove(port: int):
+    from carbot.monitor.foxglove_live import FoxgloveBridge
+
+    try:
+        bridge = FoxgloveBridge(port)
+    except Exception as exc:  # noqa: BLE001 (the SDK raises its own errors for a port it cannot bind)
+        raise UserError(f"cannot serve Foxglove on 127.0.0.1:{port} ({exc}); try --foxglove-port") from None
+    print(f"carbot monitor: Foxglove on ws://127.0.0.1:{bridge.port} (open it in the app with "
+          "carbot/data/foxglove-layout.json)", flush=True)
+    return bridge
 
 
 def _text(fleet, interval: float, end: float | None) -> None:
