@@ -9,6 +9,7 @@ path, taken as given:
     formation_path("mine/square4.yaml")  # Path("mine/square4.yaml"), if it is a file
     names("formations")                  # ['diamond4', 'line4', ...]
     default_config_text("carbot.yaml")   # the commented config, as `carbot config init` writes it
+    foxglove_layout_path()               # the Foxglove app's layout for the swarm (docs/telemetry.md)
 """
 
 from __future__ import annotations
@@ -109,3 +110,8 @@ def config_path(name: str) -> Path:
 def default_config_text(name: str) -> str:
     """The text of config_path(name), as `carbot config init` writes it."""
     return config_path(name).read_text(encoding="utf-8")
+
+
+def foxglove_layout_path() -> Path:
+    """The layout to import into the Foxglove app: the room, every car and scan in one 3D panel, the state log."""
+    return _as_path(_data() / "foxglove-layout.json")

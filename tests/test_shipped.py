@@ -49,3 +49,20 @@ def test_errors_name_the_key_and_list_the_known_names(name, problem):
         formation_path(name, "car.yaml", "formation.file")
     assert caught.value.source == "car.yaml" and caught.value.key == "formation.file"
     assert f"{name!r}: {problem} (known names: {', '.join(names('formations'))};" in str(caught.value)
+
+
+def test_the_foxglove_layout_draws_the_topics_the_swarm_is_published_on():
+    import json
+
+    from carbot.shipped import foxglove_layout_path
+    from carbot.telemetry.foxglove_scene import FRAME, TOPICS
+
+    layout = json.loads(foxglove_layout_path().read_text())
+    panels = layout["configById"]
+    three_d = next(config for panel, config in panels.items() if panel.startswith("3D!"))
+    assert three_d["followTf"] == FRAME
+    shown = {topic for topic, settings in three_d["topics"].items() if settings["visible"]}
+    assert shown | {"/tf", "/log"} == set(TOPICS)  # transforms need no toggle; the log has its panel
+    assert next(config for panel, config in panels.items() if panel.startswith("RosOut!"))["topicToRender"] == "/log"
+    mosaic = json.dumps(layout["layout"])
+    assert all(panel in mosaic for panel in panels)

@@ -85,8 +85,10 @@ def _foxglove(port: int):
         bridge = FoxgloveBridge(port)
     except Exception as exc:  # noqa: BLE001 (the SDK raises its own errors for a port it cannot bind)
         raise UserError(f"cannot serve Foxglove on 127.0.0.1:{port} ({exc}); try --foxglove-port") from None
-    print(f"carbot monitor: Foxglove on ws://127.0.0.1:{bridge.port} (open it in the app with "
-          "carbot/data/foxglove-layout.json)", flush=True)
+    from carbot.shipped import foxglove_layout_path
+
+    print(f"carbot monitor: Foxglove on ws://127.0.0.1:{bridge.port} (the app's layout: {foxglove_layout_path()})",
+          flush=True)
     return bridge
 
 
