@@ -39,6 +39,14 @@ def test_schema_refuses_a_message_with_a_key_missing_or_unknown():
         jsonschema.validate({**state, "colour": "red"}, SCHEMAS["state"])
 
 
+def test_a_pose_that_says_known_must_have_a_position_and_a_heading():
+    pose = codec.decode("pose", codec.encode("pose", messages()["pose"]))
+    jsonschema.validate({**pose, "known": False, "x": None, "y": None, "heading": None}, SCHEMAS["pose"])
+    for field in ("x", "y", "heading"):
+        with pytest.raises(jsonschema.ValidationError):
+            jsonschema.validate({**pose, field: None}, SCHEMAS["pose"])
+
+
 def test_scan_is_compact_binary():
     payload = codec.encode("scan", messages(n=400)["scan"])
     assert len(payload) == 4 + 28 + 400 * 9  # header, seq/start/end/n, float32 angle and distance, uint8 quality

@@ -36,6 +36,19 @@ def test_a_car_that_left_stays_listed_as_gone():
     assert row["link"] == "gone" and row["state"] == "-" and row["age"] == "-"
 
 
+def test_the_trail_follows_the_known_poses_and_a_bad_pose_is_counted_not_kept():
+    fleet = Fleet()
+    pose = messages()["pose"]
+    for x in (-2.5, -2.5, -2.4):  # standing still adds nothing
+        fleet.sample("carbot/car1/pose", codec.encode("pose", {**pose, "x": x}), 1.0)
+    fleet.sample("carbot/car1/pose", codec.encode("pose", {**pose, "known": False, "x": None, "y": None,
+                                                           "heading": None}), 2.0)
+    fleet.sample("carbot/car1/pose", codec.encode("pose", {**pose, "y": None}), 3.0)  # known, but where?
+    car = fleet.snapshot(now=4.0)["cars"]["car1"]
+    assert car["trail"] == [(-2.5, -1.0), (-2.4, -1.0)]
+    assert car["latest"]["pose"]["known"] is False and car["row"]["link"] == "gone (1 bad)"
+
+
 def test_undecodable_or_invalid_payloads_are_counted_and_commands_ignored():
     fleet = Fleet()
     fleet.sample("carbot/car1/scan", b"garbage", 1.0)

@@ -75,7 +75,8 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                      "description": "in this scan, kept from earlier ones, or put in a shadow by the formation"}}),
             "description": "the cars it plans with"},
         "missing": {**_COUNT, "description": "other cars of the formation it plans without (lost)"},
-    }),
+    }) | {"if": {"properties": {"known": {"const": True}}},  # known: a position and a heading to draw
+          "then": {"properties": {"x": _NUMBER, "y": _NUMBER, "heading": _NUMBER}}},
     "view": _object("view", "the view psi and the chosen target psi_obj (binary on the wire)", {
         "psi": _NUMBERS,
         "target": {**_NUMBERS, "description": "psi_obj, as many bins as psi"},
