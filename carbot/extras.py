@@ -20,6 +20,7 @@ OPTIONAL = {
     "jsonschema": ("jsonschema", "monitor"),
     "distributed": ("dask[distributed]", "cluster"),
     "tqdm": ("tqdm", "cluster"),
+    "foxglove": ("foxglove-sdk", "monitor"),
 }
 
 

@@ -13,7 +13,7 @@ from hypothesis.extra import numpy as hnp
 from telemetry_messages import messages
 
 from carbot.telemetry import codec
-from carbot.telemetry.schemas import LASER_SCAN, SCHEMAS
+from carbot.telemetry.schemas import SCHEMAS
 
 FINITE32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
 
@@ -27,7 +27,7 @@ def test_every_topic_decodes_to_a_valid_message(topic):
 
 
 def test_schemas_are_valid_json_schemas():
-    for schema in [*SCHEMAS.values(), LASER_SCAN]:
+    for schema in SCHEMAS.values():
         jsonschema.Draft202012Validator.check_schema(schema)
 
 
@@ -37,6 +37,14 @@ def test_schema_refuses_a_message_with_a_key_missing_or_unknown():
         jsonschema.validate({k: v for k, v in state.items() if k != "step"}, SCHEMAS["state"])
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate({**state, "colour": "red"}, SCHEMAS["state"])
+
+
+def test_a_pose_that_says_known_must_have_a_position_and_a_heading():
+    pose = codec.decode("pose", codec.encode("pose", messages()["pose"]))
+    jsonschema.validate({**pose, "known": False, "x": None, "y": None, "heading": None}, SCHEMAS["pose"])
+    for field in ("x", "y", "heading"):
+        with pytest.raises(jsonschema.ValidationError):
+            jsonschema.validate({**pose, field: None}, SCHEMAS["pose"])
 
 
 def test_scan_is_compact_binary():
