@@ -84,9 +84,16 @@ class Bicycle:
     def along(self, pose: Pose, steering: float, distances: np.ndarray) -> np.ndarray:
         """The body's poses (x, y, yaw; N x 3) after its rear axle has travelled each of `distances`
         (m) along one arc."""
+        return self.along_arcs(pose, [steering], np.asarray(distances, dtype=float)[None])[0]
+
+    def along_arcs(self, pose: Pose, steerings, distances: np.ndarray) -> np.ndarray:
+        """The body's poses (x, y, yaw; S x N x 3) along S arcs from `pose`, arc k at steerings[k]
+        after its rear axle has travelled each of distances[k] (S x N, or N for every arc): all at
+        once, to the last bit as `along` one by one."""
         cfg = self.config
         distances = np.asarray(distances, dtype=float)
-        turn = distances * (math.tan(self.clamp(steering)) / cfg.wheelbase)
+        curvature = np.array([math.tan(self.clamp(steering)) / cfg.wheelbase for steering in steerings])
+        turn = distances * curvature[:, None]
         # Rear-axle displacement in its own frame: (R sin a, R (1 - cos a)), written
         # with sinc so that it stays exact and finite as the turn goes to zero.
         forward = distances * np.sinc(turn / math.pi)
@@ -95,5 +102,5 @@ class Bicycle:
         rear_x = pose.x - cfg.rear_axle * c + forward * c - left * s
         rear_y = pose.y - cfg.rear_axle * s + forward * s + left * c
         yaw = pose.yaw + turn
-        return np.column_stack([rear_x + cfg.rear_axle * np.cos(yaw), rear_y + cfg.rear_axle * np.sin(yaw),
-                                wrap(yaw)])
+        return np.stack([rear_x + cfg.rear_axle * np.cos(yaw), rear_y + cfg.rear_axle * np.sin(yaw), wrap(yaw)],
+                        axis=-1)

@@ -18,8 +18,9 @@ sideways), that end on the goal.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Literal
 
@@ -27,7 +28,7 @@ import numpy as np
 
 from carbot.formation import Params, Targets, assign, plan_step, radial_speed
 from carbot.formation.view import CollisionError, costs_of_configurations, view
-from carbot.kinematics.bicycle import Bicycle
+from carbot.kinematics.bicycle import Bicycle, BicycleConfig
 from carbot.perception import Perception
 from carbot.planner.config import ControllerConfig, SafetyConfig
 from carbot.planner.hidden import with_hidden
@@ -44,6 +45,7 @@ LANDING_FRACTIONS = (1.0, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 1 / 12)  # of it: 0
 # beats a shorter pair, and the first of a pair does most of the way.
 STEP_OVERHEAD = 0.3
 SETTLE_DISTANCE = 0.05  # m: a car in its place this far from its goal settles in (`_settling`)
+FIRST_CHECKED = 8  # steps whose clearance is checked first (best first); then four times as many, and so on
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,15 @@ class _Plan:
 
     def usable(self, steps: list[CarStep]) -> list[CarStep]:
         return _away_from_cars(steps, self.rel, self.car.params)
+
+    def in_order(self, steps: list[CarStep]) -> Iterator[str | None]:
+        """What each step (best first) would come too close to, as `clear`, checked a few at a time:
+        a loop over them stops at the first clear one, mostly among the first few, and the many
+        behind it are never checked. A step's verdict does not depend on the others checked with it."""
+        start, size = 0, FIRST_CHECKED
+        while start < len(steps):
+            yield from self.clear(steps[start:start + size])
+            start, size = start + size, 4 * size
 
 
 def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanState) -> Decision:
@@ -167,7 +178,7 @@ def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision
     left = reach(ends, goal, radius, car.reverse)
     blocked = "no step brings it nearer its goal"
     nearer = [k for k in np.argsort(left) if left[k] < way - controller.min_step / 2]
-    for k, why in zip(nearer, plan.clear([candidates[k] for k in nearer])):
+    for k, why in zip(nearer, plan.in_order([candidates[k] for k in nearer])):
         if why is None:
             return decided(candidates[k], f"towards its goal {way:.2f} m away")
         blocked = f"the steps towards its goal are blocked by {why}"
@@ -195,9 +206,11 @@ def _settling(plan: _Plan, goal: np.ndarray, cost: float, threshold: float, targ
 
 def _away_from_cars(steps: list[CarStep], rel: np.ndarray, params: Params) -> list[CarStep]:
     """The steps that end farther than r_d from every car (the view is not defined nearer)."""
-    if not len(rel):
+    if not len(rel) or not steps:
         return steps
-    return [c for c in steps if np.hypot(rel[:, 0] - c.end.x, rel[:, 1] - c.end.y).min() > params.r_d * 1.01]
+    ends = np.array([c.end[:2] for c in steps])
+    apart = np.hypot(rel[:, 0] - ends[:, :1], rel[:, 1] - ends[:, 1:]).min(axis=1) > params.r_d * 1.01
+    return [c for c, keep in zip(steps, apart.tolist()) if keep]
 
 
 def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
@@ -216,20 +229,30 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
         return None
     ends = np.array([step.end for step in first])                                     # K x 3
     cost = STEP_OVERHEAD + _driven(first)
-    second = arcs(bicycle, 0.0, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS)  # in the car's own frame
-    offsets = np.array([step.end for step in second])                                 # J x 3
+    offsets, second = _second_arcs(cfg, reverse)                                      # J x 3, J
     c, s = np.cos(ends[:, 2:3]), np.sin(ends[:, 2:3])
     x = ends[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]                           # K x J
     y = ends[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
-    pair = cost[:, None] + STEP_OVERHEAD + _driven(second)
+    pair = cost[:, None] + STEP_OVERHEAD + second
     lands_now = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1]) <= GOAL_TOLERANCE
     lands_next = np.hypot(x - goal[0], y - goal[1]) <= GOAL_TOLERANCE
     best = np.where(lands_now, cost, np.where(lands_next, pair, np.inf).min(axis=1))
     order = [k for k in np.argsort(best, kind="stable") if best[k] < way + STEP_OVERHEAD]
-    for k, why in zip(order, plan.clear([first[k] for k in order])):
+    for k, why in zip(order, plan.in_order([first[k] for k in order])):
         if why is None:
             return first[k]
     return None
+
+
+@functools.lru_cache(maxsize=8)
+def _second_arcs(config: BicycleConfig, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A landing's second arcs, in the car's own frame: where each ends (J x 3) and its length as
+    `_driven` counts it (J). The same for every plan of a car: made once."""
+    second = arcs(Bicycle(config), 0.0, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS)
+    offsets, driven = np.array([step.end for step in second]), _driven(second)
+    offsets.setflags(write=False)
+    driven.setflags(write=False)
+    return offsets, driven
 
 
 def _driven(steps: list[CarStep]) -> np.ndarray:
@@ -250,7 +273,7 @@ def _give_way(plan: _Plan, blocked: Decision) -> Decision:
     else:
         room = np.zeros(len(candidates))
     order = np.argsort(-room)
-    for k, why in zip(order, plan.clear([candidates[k] for k in order])):
+    for k, why in zip(order, plan.in_order([candidates[k] for k in order])):
         if why is None:
             return dataclasses.replace(blocked, kind="give_way", step=candidates[k],
                                        reason=f"giving way ({blocked.reason})")

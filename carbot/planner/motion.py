@@ -55,13 +55,10 @@ def arcs(bicycle: Bicycle, heading: float, length: float, reverse: bool, steerin
     """The steps to choose from: `steerings` angles across the lock, each driven for these
     fractions of `length`, forward and (if allowed) backwards."""
     limit = bicycle.config.max_steering
-    start = Pose(0.0, 0.0, heading)
-    distances = np.array([f * length for f in fractions] + ([-f * length for f in fractions] if reverse else []))
-    steps = []
-    for a in np.linspace(-limit, limit, steerings):
-        ends = bicycle.along(start, float(a), distances)
-        steps += [CarStep(float(a), float(d), Pose(*map(float, end))) for d, end in zip(distances, ends)]
-    return steps
+    distances = [f * length for f in fractions] + ([-f * length for f in fractions] if reverse else [])
+    angles = np.linspace(-limit, limit, steerings).tolist()
+    ends = bicycle.along_arcs(Pose(0.0, 0.0, heading), angles, np.array(distances)).tolist()
+    return [CarStep(a, d, Pose(*end)) for a, row in zip(angles, ends) for d, end in zip(distances, row)]
 
 
 def reach(poses: np.ndarray, goal: np.ndarray, radius: float, reverse: bool) -> np.ndarray:
@@ -96,14 +93,8 @@ def paths(bicycle: Bicycle, heading: float, steps: list[CarStep]) -> np.ndarray:
     that first, the end last."""
     start = Pose(0.0, 0.0, heading)
     fractions = np.linspace(0.0, 1.0, _PATH_SAMPLES + 1)
-    out = np.empty((len(steps), _PATH_SAMPLES + 1, 3))
-    by_steering: dict[float, list[int]] = {}
-    for k, step in enumerate(steps):
-        by_steering.setdefault(step.steering, []).append(k)
-    for steering, ks in by_steering.items():  # one call per steering angle: the candidates share a few
-        distances = np.array([steps[k].distance for k in ks])[:, None] * fractions
-        out[ks] = bicycle.along(start, steering, distances.ravel()).reshape(len(ks), _PATH_SAMPLES + 1, 3)
-    return out
+    distances = np.array([step.distance for step in steps]).reshape(-1, 1) * fractions
+    return bicycle.along_arcs(start, [step.steering for step in steps], distances)
 
 
 @dataclass(frozen=True)
