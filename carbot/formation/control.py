@@ -20,6 +20,7 @@ assumes they stand still while it moves. Three rules go beyond the paper
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -107,7 +108,7 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     safe = (nearest - params.r_d) / 2.0 * _SAFETY_MARGIN / params.step_time
     wanted = radial_speed(now, params)
     lo = 0.0
-    directions = np.arange(params.candidates) * (TWO_PI / params.candidates)
+    directions, unit = _candidates(params.candidates)
     if dynamics == "double":
         # Eq. (12): the speed of (11) with its change limited to accel_limit either way (braking
         # harder only for the safe step); a moving agent turns by at most turn_limit, one at
@@ -118,6 +119,7 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
         if motion.speed > 0.0 or motion.steered:
             near_heading = np.abs(wrap(directions - motion.direction)) <= params.turn_limit
             directions = np.append(directions[near_heading], motion.direction % TWO_PI)
+            unit = _unit(directions)
     hi = min(wanted, safe)
     if not hi > 0.0:
         return Plan(chosen.target, now, now, 0.0, motion.direction, "hold", params.step_time)
@@ -126,11 +128,11 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     if farthest is not None and dist.max() + hi * params.step_time <= farthest:
         farthest = None  # no step this short can break cohesion
     if params.line_search:
-        probed = _modelled_costs(stencil, spacing, directions, min(hi, _PROBE / params.step_time))
+        probed = _modelled_costs(stencil, spacing, unit, min(hi, _PROBE / params.step_time))
     else:  # the paper's rule: every candidate direction evaluated for the full step
         probed = _costs_after(rel, directions, np.full(len(directions), hi), target, params)
     if farthest is not None:
-        probed[~_cohesive(rel, directions, np.full(len(directions), hi), params, farthest)] = np.inf
+        probed[~_cohesive(rel, unit, np.full(len(directions), hi), params, farthest)] = np.inf
     if not np.isfinite(probed).any():
         return Plan(chosen.target, now, now, lo, motion.direction, "hold" if lo == 0.0 else "move",
                     params.step_time)
@@ -144,7 +146,7 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     along = np.full(len(speeds), direction)
     tried = _costs_after(rel, along, speeds, target, params)
     if farthest is not None:
-        tried[~_cohesive(rel, along, speeds, params, farthest)] = np.inf
+        tried[~_cohesive(rel, _unit(along), speeds, params, farthest)] = np.inf
     if lo == 0.0:  # standing still is allowed; listed first, it wins unless a step lowers D
         speeds, tried = np.append(0.0, speeds), np.append(now, tried)
     pick = int(np.argmin(tried))
@@ -157,6 +159,16 @@ def _unit(directions: np.ndarray) -> np.ndarray:
     return np.stack([np.cos(directions), np.sin(directions)], axis=1)
 
 
+@functools.lru_cache(maxsize=8)
+def _candidates(count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The K candidate directions (rad) and their unit vectors (K x 2), read-only: the same every step."""
+    directions = np.arange(count) * (TWO_PI / count)
+    unit = _unit(directions)
+    directions.setflags(write=False)
+    unit.setflags(write=False)
+    return directions, unit
+
+
 def _moved(rel, directions, speeds, params: Params) -> np.ndarray:
     """The neighbours' relative positions after each candidate step (C x M x 2)."""
     return rel[None, :, :] - (speeds * params.step_time)[:, None, None] * _unit(directions)[:, None, :]
@@ -167,14 +179,15 @@ def _costs_after(rel, directions, speeds, target, params: Params) -> np.ndarray:
     return costs_of_configurations(_moved(rel, directions, speeds, params), target, params)
 
 
-def _cohesive(rel, directions, speeds, params: Params, farthest: float) -> np.ndarray:
-    """Which steps keep every neighbour within `farthest`: |rel_j - s u|^2 <= farthest^2 for all j."""
+def _cohesive(rel, unit, speeds, params: Params, farthest: float) -> np.ndarray:
+    """Which steps (along `unit`: C x 2) keep every neighbour within `farthest`:
+    |rel_j - s u|^2 <= farthest^2 for all j."""
     s = (speeds * params.step_time)[:, None]
-    sq = np.sum(rel**2, axis=1)[None, :] - 2.0 * s * (_unit(directions) @ rel.T) + s**2
+    sq = np.sum(rel**2, axis=1)[None, :] - 2.0 * s * (unit @ rel.T) + s**2
     return sq.max(axis=1) <= farthest**2
 
 
-def _modelled_costs(stencil, h, directions, length) -> np.ndarray:
+def _modelled_costs(stencil, h, unit, length) -> np.ndarray:
     """D after a short step along each direction, from the gradient and Hessian of D.
 
     Seven exact evaluations (the finite-difference stencil) replace one per
@@ -186,7 +199,7 @@ def _modelled_costs(stencil, h, directions, length) -> np.ndarray:
     hxx = (dxp - 2 * now + dxm) / h**2
     hyy = (dyp - 2 * now + dym) / h**2
     hxy = (dpp - dxp - dyp + 2 * now - dxm - dym + dmm) / (2 * h**2)
-    u = _unit(directions)
+    u = unit  # the candidate directions' unit vectors (C x 2)
     curvature = hxx * u[:, 0] ** 2 + 2 * hxy * u[:, 0] * u[:, 1] + hyy * u[:, 1] ** 2
     return now + length * (u @ gradient) + 0.5 * length**2 * curvature
 

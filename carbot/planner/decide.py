@@ -229,14 +229,20 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
         return None
     ends = np.array([step.end for step in first])                                     # K x 3
     cost = STEP_OVERHEAD + _driven(first)
-    offsets, second = _second_arcs(cfg, reverse)                                      # J x 3, J
-    c, s = np.cos(ends[:, 2:3]), np.sin(ends[:, 2:3])
-    x = ends[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]                           # K x J
-    y = ends[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
-    pair = cost[:, None] + STEP_OVERHEAD + second
-    lands_now = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1]) <= GOAL_TOLERANCE
+    offsets, second, span = _second_arcs(cfg, reverse)                                # J x 3, J
+    off = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
+    lands_now = off <= GOAL_TOLERANCE
+    # Only a first arc that ends within a second's span of the goal can land with two: the pairs
+    # of the others are not worked out (their ends would all miss it; 1e-9 m: rounding).
+    rows = np.flatnonzero(off <= span + GOAL_TOLERANCE + 1e-9)
+    near = ends[rows]
+    c, s = np.cos(near[:, 2:3]), np.sin(near[:, 2:3])
+    x = near[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]                           # rows x J
+    y = near[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
     lands_next = np.hypot(x - goal[0], y - goal[1]) <= GOAL_TOLERANCE
-    best = np.where(lands_now, cost, np.where(lands_next, pair, np.inf).min(axis=1))
+    shortest = np.full(len(first), np.inf)  # the shortest second arc that lands (a sum's order is its terms')
+    shortest[rows] = np.where(lands_next, second, np.inf).min(axis=1)
+    best = np.where(lands_now, cost, cost + STEP_OVERHEAD + shortest)
     order = [k for k in np.argsort(best, kind="stable") if best[k] < way + STEP_OVERHEAD]
     for k, why in zip(order, plan.in_order([first[k] for k in order])):
         if why is None:
@@ -245,14 +251,15 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
 
 
 @functools.lru_cache(maxsize=8)
-def _second_arcs(config: BicycleConfig, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
-    """A landing's second arcs, in the car's own frame: where each ends (J x 3) and its length as
-    `_driven` counts it (J). The same for every plan of a car: made once."""
+def _second_arcs(config: BicycleConfig, reverse: bool) -> tuple[np.ndarray, np.ndarray, float]:
+    """A landing's second arcs, in the car's own frame: where each ends (J x 3), its length as
+    `_driven` counts it (J), and the farthest any ends from its start (m). The same for every plan
+    of a car: made once."""
     second = arcs(Bicycle(config), 0.0, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS)
     offsets, driven = np.array([step.end for step in second]), _driven(second)
     offsets.setflags(write=False)
     driven.setflags(write=False)
-    return offsets, driven
+    return offsets, driven, float(np.hypot(offsets[:, 0], offsets[:, 1]).max())
 
 
 def _driven(steps: list[CarStep]) -> np.ndarray:
