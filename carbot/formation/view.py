@@ -35,9 +35,9 @@ def kappa(r, params: Params):
 def collision_weights(r, params: Params):
     """alpha_j of eq. (6); r must be greater than r_d everywhere."""
     r = np.asarray(r, dtype=float)
-    if not np.isfinite(r).all():
-        raise ValueError("neighbour distances must be finite numbers")
-    if np.any(r <= params.r_d):
+    if not ((r > params.r_d) & (r < np.inf)).all():  # one test for the usual case (NaN fails it too)
+        if not np.isfinite(r).all():
+            raise ValueError("neighbour distances must be finite numbers")
         raise CollisionError(f"a neighbour is within r_d = {params.r_d} m (closest at {r.min():.3f} m)")
     # r_d < r means the denominator is positive; np.maximum keeps it so under rounding.
     near = r / np.maximum(r - params.r_d, _TINY)
@@ -72,8 +72,12 @@ def costs_of_configurations(relative_positions, target, params: Params) -> np.nd
     """D to `target` for each of C neighbour configurations (C x M x 2); all must be feasible."""
     rel = np.asarray(relative_positions, dtype=float)
     count, neighbours = rel.shape[:2]
-    out = np.empty(count)
     per_chunk = max(1, _CHUNK_SAMPLES // max(1, neighbours * params.bins))
+    if count <= per_chunk:  # one chunk (a planning step's handful): as the loop below, with fewer calls
+        psi = views_of(rel, params)
+        psi -= target
+        return np.einsum("cb,cb->c", psi, psi) * params.bin_width
+    out = np.empty(count)
     for start in range(0, count, per_chunk):
         psi = views_of(rel[start:start + per_chunk], params)
         psi -= target

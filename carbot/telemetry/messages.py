@@ -25,7 +25,13 @@ def perception_message(perception: Any) -> dict:
         "reason": perception.reason,
         "heading": perception.heading,
         "column": None if perception.column is None else list(perception.column),
-        "neighbours": [dataclasses.asdict(n) for n in perception.neighbours],
-        "walls": [dataclasses.asdict(w) for w in perception.walls],
+        "neighbours": [_fields(n) for n in perception.neighbours],
+        "walls": [_fields(w) for w in perception.walls],
         "points": perception.points,
     }
+
+
+def _fields(record: Any) -> dict:
+    """A flat dataclass (numbers and strings) as a dict: `dataclasses.asdict` without its deep copy,
+    which cost more than the rest of the message, every scan."""
+    return {field.name: getattr(record, field.name) for field in dataclasses.fields(record)}
