@@ -32,7 +32,8 @@ from carbot.kinematics.bicycle import Bicycle, BicycleConfig
 from carbot.perception import Perception
 from carbot.planner.config import ControllerConfig, SafetyConfig
 from carbot.planner.hidden import with_hidden
-from carbot.planner.motion import REVERSE_PENALTY, CarStep, Footprint, arcs, cornered, obstructions, paths, reach
+from carbot.planner.motion import (REVERSE_PENALTY, Arcs, CarStep, Footprint, arcs, cornered, obstructions, paths,
+                                   reach)
 
 Kind = Literal["step", "give_way", "converged", "blocked"]
 
@@ -97,8 +98,8 @@ class _Plan:
     heading: float
     clear: Clear
 
-    def usable(self, steps: list[CarStep]) -> list[CarStep]:
-        return _away_from_cars(steps, self.rel, self.car.params)
+    def usable(self, steps: Arcs) -> Arcs:
+        return steps.where(_away_from_cars(steps.ends, self.rel, self.car.params))
 
     def in_order(self, steps: list[CarStep]) -> Iterator[str | None]:
         """What each step (best first) would come too close to, as `clear`, checked a few at a time:
@@ -172,15 +173,14 @@ def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision
     if landing is not None:
         return decided(landing, f"landing on its goal {np.hypot(*goal):.2f} m away")
     candidates = plan.usable(arcs(car.bicycle, heading, length, car.reverse))
-    if not candidates:
+    if not len(candidates):
         return Decision("blocked", target, cost, cost, 0.0, None, "boxed in by cars", rel)
-    ends = np.array([c.end for c in candidates])
-    left = reach(ends, goal, radius, car.reverse)
+    left = reach(candidates.ends, goal, radius, car.reverse)
     blocked = "no step brings it nearer its goal"
-    nearer = [k for k in np.argsort(left) if left[k] < way - controller.min_step / 2]
-    for k, why in zip(nearer, plan.in_order([candidates[k] for k in nearer])):
+    nearer = [candidates.step(k) for k in np.argsort(left) if left[k] < way - controller.min_step / 2]
+    for step, why in zip(nearer, plan.in_order(nearer)):
         if why is None:
-            return decided(candidates[k], f"towards its goal {way:.2f} m away")
+            return decided(step, f"towards its goal {way:.2f} m away")
         blocked = f"the steps towards its goal are blocked by {why}"
     return Decision("blocked", target, cost, cost, 0.0, None, blocked, rel)
 
@@ -204,13 +204,12 @@ def _settling(plan: _Plan, goal: np.ndarray, cost: float, threshold: float, targ
                     rel)
 
 
-def _away_from_cars(steps: list[CarStep], rel: np.ndarray, params: Params) -> list[CarStep]:
-    """The steps that end farther than r_d from every car (the view is not defined nearer)."""
-    if not len(rel) or not steps:
-        return steps
-    ends = np.array([c.end[:2] for c in steps])
-    apart = np.hypot(rel[:, 0] - ends[:, :1], rel[:, 1] - ends[:, 1:]).min(axis=1) > params.r_d * 1.01
-    return [c for c, keep in zip(steps, apart.tolist()) if keep]
+def _away_from_cars(ends: np.ndarray, rel: np.ndarray, params: Params) -> np.ndarray:
+    """Which steps, by where they end (K x 3), end farther than r_d from every car (the view is not
+    defined nearer)."""
+    if not len(rel):
+        return np.ones(len(ends), dtype=bool)
+    return np.hypot(rel[:, 0] - ends[:, :1], rel[:, 1] - ends[:, 1:2]).min(axis=1) > params.r_d * 1.01
 
 
 def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
@@ -225,10 +224,10 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     if np.hypot(*goal) > 2 * farthest + GOAL_TOLERANCE:
         return None  # beyond two arcs' reach
     first = plan.usable(arcs(bicycle, plan.heading, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS))
-    if not first:
+    if not len(first):
         return None
-    ends = np.array([step.end for step in first])                                     # K x 3
-    cost = STEP_OVERHEAD + _driven(first)
+    ends = first.ends                                                                 # K x 3
+    cost = STEP_OVERHEAD + _driven(first.distance)
     offsets, second, span = _second_arcs(cfg, reverse)                                # J x 3, J
     off = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
     lands_now = off <= GOAL_TOLERANCE
@@ -243,10 +242,10 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     shortest = np.full(len(first), np.inf)  # the shortest second arc that lands (a sum's order is its terms')
     shortest[rows] = np.where(lands_next, second, np.inf).min(axis=1)
     best = np.where(lands_now, cost, cost + STEP_OVERHEAD + shortest)
-    order = [k for k in np.argsort(best, kind="stable") if best[k] < way + STEP_OVERHEAD]
-    for k, why in zip(order, plan.in_order([first[k] for k in order])):
+    order = [first.step(k) for k in np.argsort(best, kind="stable") if best[k] < way + STEP_OVERHEAD]
+    for step, why in zip(order, plan.in_order(order)):
         if why is None:
-            return first[k]
+            return step
     return None
 
 
@@ -256,15 +255,15 @@ def _second_arcs(config: BicycleConfig, reverse: bool) -> tuple[np.ndarray, np.n
     `_driven` counts it (J), and the farthest any ends from its start (m). The same for every plan
     of a car: made once."""
     second = arcs(Bicycle(config), 0.0, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS)
-    offsets, driven = np.array([step.end for step in second]), _driven(second)
+    offsets, driven = second.ends, _driven(second.distance)
     offsets.setflags(write=False)
     driven.setflags(write=False)
     return offsets, driven, float(np.hypot(offsets[:, 0], offsets[:, 1]).max())
 
 
-def _driven(steps: list[CarStep]) -> np.ndarray:
-    """Each step's length, reversing counted REVERSE_PENALTY longer (as `reach` counts it)."""
-    return np.array([step.length * (REVERSE_PENALTY if step.distance < 0 else 1.0) for step in steps])
+def _driven(distance: np.ndarray) -> np.ndarray:
+    """Each step's length (by its `distance`), reversing counted REVERSE_PENALTY longer (as `reach` counts it)."""
+    return np.abs(distance) * np.where(distance < 0, REVERSE_PENALTY, 1.0)
 
 
 def _give_way(plan: _Plan, blocked: Decision) -> Decision:
@@ -273,17 +272,16 @@ def _give_way(plan: _Plan, blocked: Decision) -> Decision:
     others' view of it changes, and so does theirs of the way."""
     car, seen = plan.car, plan.seen
     candidates = arcs(car.bicycle, plan.heading, car.controller.max_step / 2, car.reverse)
-    ends = np.array([c.end for c in candidates])
+    ends = candidates.ends
     if seen.neighbours:
         cars = np.array([(n.x, n.y, n.yaw) for n in seen.neighbours])
         room = car.footprint.gaps(ends, cars).min(axis=1)
     else:
         room = np.zeros(len(candidates))
-    order = np.argsort(-room)
-    for k, why in zip(order, plan.in_order([candidates[k] for k in order])):
+    order = [candidates.step(k) for k in np.argsort(-room)]
+    for step, why in zip(order, plan.in_order(order)):
         if why is None:
-            return dataclasses.replace(blocked, kind="give_way", step=candidates[k],
-                                       reason=f"giving way ({blocked.reason})")
+            return dataclasses.replace(blocked, kind="give_way", step=step, reason=f"giving way ({blocked.reason})")
     return blocked
 
 

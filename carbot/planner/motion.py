@@ -50,15 +50,37 @@ class CarStep:
         return math.atan2(self.end.y, self.end.x)
 
 
+@dataclass(frozen=True)
+class Arcs:
+    """Steps to choose from, as arrays (a plan weighs a few hundred and drives one): each one's
+    steering (rad), distance (m, negative reversing) and where the body ends (x, y, yaw; relative
+    to where it starts, global frame)."""
+
+    steering: np.ndarray  # K
+    distance: np.ndarray  # K
+    ends: np.ndarray      # K x 3
+
+    def __len__(self) -> int:
+        return len(self.distance)
+
+    def step(self, k: int) -> CarStep:
+        x, y, yaw = self.ends[k].tolist()
+        return CarStep(float(self.steering[k]), float(self.distance[k]), Pose(x, y, yaw))
+
+    def where(self, keep: np.ndarray) -> Arcs:
+        """The arcs `keep` (a mask or indices) selects."""
+        return Arcs(self.steering[keep], self.distance[keep], self.ends[keep])
+
+
 def arcs(bicycle: Bicycle, heading: float, length: float, reverse: bool, steerings: int = 15,
-         fractions: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125)) -> list[CarStep]:
+         fractions: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125)) -> Arcs:
     """The steps to choose from: `steerings` angles across the lock, each driven for these
     fractions of `length`, forward and (if allowed) backwards."""
     limit = bicycle.config.max_steering
     distances = [f * length for f in fractions] + ([-f * length for f in fractions] if reverse else [])
-    angles = np.linspace(-limit, limit, steerings).tolist()
-    ends = bicycle.along_arcs(Pose(0.0, 0.0, heading), angles, np.array(distances)).tolist()
-    return [CarStep(a, d, Pose(*end)) for a, row in zip(angles, ends) for d, end in zip(distances, row)]
+    angles = np.linspace(-limit, limit, steerings)
+    ends = bicycle.along_arcs(Pose(0.0, 0.0, heading), angles.tolist(), np.array(distances))  # S x D x 3
+    return Arcs(np.repeat(angles, len(distances)), np.tile(distances, steerings), ends.reshape(-1, 3))
 
 
 def reach(poses: np.ndarray, goal: np.ndarray, radius: float, reverse: bool) -> np.ndarray:
