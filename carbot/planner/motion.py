@@ -91,11 +91,14 @@ def reach(poses: np.ndarray, goal: np.ndarray, radius: float, reverse: bool) -> 
     dx, dy = goal[0] - poses[:, 0], goal[1] - poses[:, 1]
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     ahead, left = c * dx + s * dy, c * dy - s * dx  # the goal in each car's own frame
-    forward = np.minimum(_turn_then_straight(ahead, left, radius), _turn_then_straight(ahead, -left, radius))
+    # Turning left and right (and, reversing, backwards left and right) in one call: rows of one array.
+    ways = 4 if reverse else 2
+    length = _turn_then_straight(np.concatenate([ahead, ahead, -ahead, -ahead][:ways]),
+                                 np.concatenate([left, -left, left, -left][:ways]), radius).reshape(ways, -1)
+    forward = np.minimum(length[0], length[1])
     if not reverse:
         return forward
-    backward = np.minimum(_turn_then_straight(-ahead, left, radius), _turn_then_straight(-ahead, -left, radius))
-    return np.minimum(forward, REVERSE_PENALTY * backward)
+    return np.minimum(forward, REVERSE_PENALTY * np.minimum(length[2], length[3]))
 
 
 def _turn_then_straight(ahead: np.ndarray, left: np.ndarray, radius: float) -> np.ndarray:
