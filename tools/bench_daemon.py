@@ -23,7 +23,9 @@ Timed with time.perf_counter, per cycle (a cycle starts when the controller take
 - plan: the planner's `plan`;
 - command: from the plan's end to the drive port called (drive_step in stepwise, steer or stop
   in continuous): the controller's bookkeeping, telemetry, logging; 0 when nothing is commanded;
-- cycle: from taking the scan to the command (or to the plan's end when none), all of it.
+- cycle: from taking the scan to the command (or to the plan's end when none), all of it;
+- cycle CPU: the same span in this thread's CPU time (time.thread_time), which other jobs on
+  the machine's cores disturb less than the wall clock (it leaves out the time waiting for a core).
 The simulated world's own work (ray casting, moving the cars) is not part of a cycle.
 
 `--cpu-limit F` emulates a slower core: this tool runs itself again pinned to one CPU and
@@ -65,17 +67,19 @@ from carbot.telemetry import NullTelemetry, open_telemetry
 from carbot.world import load_scene
 
 ARM_S = 0.2  # instead of a car's 2 s: arming is not part of a cycle
-PARTS = ("cycle", "perception", "plan", "command")
+PARTS = ("cycle", "perception", "plan", "command", "cycle CPU")
 SLICE_S = 0.010  # --cpu-limit's period: the child runs F of every SLICE_S
 
 
 @dataclasses.dataclass
 class _Cycle:
     start: float
+    cpu_start: float                # time.thread_time() then: this thread's CPU time, which sharing cores disturbs less
     perception: float = 0.0
     plan: float = 0.0
     planned: float | None = None    # perf_counter at the plan's end
     command: float | None = None    # s from the plan's end to the drive port called
+    cpu: float = 0.0                # the thread's CPU seconds from taking the scan to the command
 
 
 class Timings:
@@ -90,7 +94,8 @@ class Timings:
         command = np.array([c.command or 0.0 for c in done])
         return {"cycle": np.array([c.planned - c.start for c in done]) + command,
                 "perception": np.array([c.perception for c in done]),
-                "plan": np.array([c.plan for c in done]), "command": command}
+                "plan": np.array([c.plan for c in done]), "command": command,
+                "cycle CPU": np.array([c.cpu for c in done])}
 
 
 def _timed(timings: Timings, part: str, function):
@@ -110,9 +115,10 @@ def instrument(service: Service, timings: Timings) -> None:
     plan_cycle = controller._plan
 
     def _plan(scan):
-        timings.cycles.append(_Cycle(time.perf_counter()))
+        timings.cycles.append(_Cycle(time.perf_counter(), time.thread_time()))
         cycle = plan_cycle(scan)
         timings.cycles[-1].planned = time.perf_counter()
+        timings.cycles[-1].cpu = time.thread_time() - timings.cycles[-1].cpu_start
         timings.decisions.append(_decision(cycle))
         return cycle
 
@@ -128,6 +134,7 @@ def instrument(service: Service, timings: Timings) -> None:
             cycle = timings.cycles[-1] if timings.cycles else None
             if cycle is not None and cycle.planned is not None and cycle.command is None:
                 cycle.command = time.perf_counter() - cycle.planned
+                cycle.cpu = time.thread_time() - cycle.cpu_start
             return _original(*args, **kwargs)
 
         setattr(drive, name, command)

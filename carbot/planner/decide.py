@@ -32,8 +32,7 @@ from carbot.kinematics.bicycle import Bicycle, BicycleConfig
 from carbot.perception import Perception
 from carbot.planner.config import ControllerConfig, SafetyConfig
 from carbot.planner.hidden import with_hidden
-from carbot.planner.motion import (REVERSE_PENALTY, Arcs, CarStep, Footprint, arcs, cornered, obstructions, paths,
-                                   reach)
+from carbot.planner.motion import REVERSE_PENALTY, Arcs, CarStep, Footprint, arcs, cornered, obstructions, paths, reach
 
 Kind = Literal["step", "give_way", "converged", "blocked"]
 
