@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 
 from carbot.angles import TWO_PI, wrap
-from carbot.formation.assign import assign
+from carbot.formation.assign import Assignment, assign
 from carbot.formation.params import Params
 from carbot.formation.shape import Targets
 from carbot.formation.view import costs_of_configurations
@@ -80,26 +80,30 @@ def radial_speed(cost: float, params: Params) -> float:
 
 
 def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dynamics = "single",
-              motion: Motion = Motion(), sensing_radius: float | None = None) -> Plan:
+              motion: Motion = Motion(), sensing_radius: float | None = None, *,
+              chosen: Assignment | None = None) -> Plan:
     """Choose this step's target, direction and speed.
 
     `relative_positions`: the neighbours seen (M x 2, global frame, metres).
     `targets`: from `Formation.targets(params)`. `motion`: the agent's current
     velocity, which limits the double integrator's turn and acceleration.
     `sensing_radius`: how far the agent sees, if limited (unseen agents are at
-    least that far away, which bounds the safe step).
+    least that far away, which bounds the safe step). `chosen`: `assign` of these very positions,
+    if the caller has it already.
     """
     rel = np.asarray(relative_positions, dtype=float).reshape(-1, 2)
     if not np.isfinite(rel).all():
         raise ValueError("relative positions must be finite numbers")
     dist = np.hypot(rel[:, 0], rel[:, 1])
-    if dist.size and dist.min() <= params.r_d:
+    closest, farthest_now = (float(dist.min()), float(dist.max())) if dist.size else (np.inf, None)
+    if closest <= params.r_d:
         return _escape(rel, params)
 
-    chosen = assign(rel, targets, params)
+    if chosen is None:
+        chosen = assign(rel, targets, params)
     target = targets.views[chosen.target]
     # Unseen agents are at least the sensing radius away.
-    nearest = min(dist.min() if dist.size else np.inf, sensing_radius or np.inf)
+    nearest = min(closest, sensing_radius or np.inf)
     # D here and around here, by the same formula as every candidate, so comparisons are exact;
     # the stencil shrinks so that it never reaches a neighbour's r_d.
     spacing = min(_STENCIL, (nearest - params.r_d) / 4.0)
@@ -124,15 +128,15 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     if not hi > 0.0:
         return Plan(chosen.target, now, now, 0.0, motion.direction, "hold", params.step_time)
 
-    farthest = max(dist.max(), targets.reach) if (params.cohesion and dist.size) else None
-    if farthest is not None and dist.max() + hi * params.step_time <= farthest:
+    farthest = max(farthest_now, targets.reach) if (params.cohesion and farthest_now is not None) else None
+    if farthest is not None and farthest_now + hi * params.step_time <= farthest:
         farthest = None  # no step this short can break cohesion
     if params.line_search:
         probed = _modelled_costs(stencil, spacing, unit, min(hi, _PROBE / params.step_time))
     else:  # the paper's rule: every candidate direction evaluated for the full step
         probed = _costs_after(rel, directions, np.full(len(directions), hi), target, params)
     if farthest is not None:
-        probed[~_cohesive(rel, unit, np.full(len(directions), hi), params, farthest)] = np.inf
+        probed[~_cohesive(rel, unit, hi, params, farthest)] = np.inf
     if not np.isfinite(probed).any():
         return Plan(chosen.target, now, now, lo, motion.direction, "hold" if lo == 0.0 else "move",
                     params.step_time)
@@ -143,10 +147,10 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
 
     speeds = hi * _HALVING_FACTORS
     speeds = np.append(speeds[speeds > lo], lo) if lo > 0.0 else speeds
-    along = np.full(len(speeds), direction)
-    tried = _costs_after(rel, along, speeds, target, params)
+    along = _unit(np.full(len(speeds), direction))
+    tried = costs_of_configurations(_moved(rel, along, speeds, params), target, params)
     if farthest is not None:
-        tried[~_cohesive(rel, _unit(along), speeds, params, farthest)] = np.inf
+        tried[~_cohesive(rel, along, speeds, params, farthest)] = np.inf
     if lo == 0.0:  # standing still is allowed; listed first, it wins unless a step lowers D
         speeds, tried = np.append(0.0, speeds), np.append(now, tried)
     pick = int(np.argmin(tried))
@@ -169,20 +173,20 @@ def _candidates(count: int) -> tuple[np.ndarray, np.ndarray]:
     return directions, unit
 
 
-def _moved(rel, directions, speeds, params: Params) -> np.ndarray:
-    """The neighbours' relative positions after each candidate step (C x M x 2)."""
-    return rel[None, :, :] - (speeds * params.step_time)[:, None, None] * _unit(directions)[:, None, :]
+def _moved(rel, unit, speeds, params: Params) -> np.ndarray:
+    """The neighbours' relative positions after each candidate step along `unit` (C x 2): C x M x 2."""
+    return rel[None, :, :] - (speeds * params.step_time)[:, None, None] * unit[:, None, :]
 
 
 def _costs_after(rel, directions, speeds, target, params: Params) -> np.ndarray:
     """D after moving speed*T_s along each direction, the neighbours standing still."""
-    return costs_of_configurations(_moved(rel, directions, speeds, params), target, params)
+    return costs_of_configurations(_moved(rel, _unit(directions), speeds, params), target, params)
 
 
 def _cohesive(rel, unit, speeds, params: Params, farthest: float) -> np.ndarray:
-    """Which steps (along `unit`: C x 2) keep every neighbour within `farthest`:
-    |rel_j - s u|^2 <= farthest^2 for all j."""
-    s = (speeds * params.step_time)[:, None]
+    """Which steps (along `unit`: C x 2, at `speeds`: C, or one for all) keep every neighbour within
+    `farthest`: |rel_j - s u|^2 <= farthest^2 for all j."""
+    s = np.reshape(speeds * params.step_time, (-1, 1))
     sq = np.sum(rel**2, axis=1)[None, :] - 2.0 * s * (unit @ rel.T) + s**2
     return sq.max(axis=1) <= farthest**2
 

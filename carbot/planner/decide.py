@@ -26,7 +26,7 @@ from typing import Literal
 
 import numpy as np
 
-from carbot.formation import Params, Targets, assign, plan_step, radial_speed
+from carbot.formation import Assignment, Params, Targets, assign, plan_step, radial_speed
 from carbot.formation.view import CollisionError, costs_of_configurations, view
 from carbot.kinematics.bicycle import Bicycle, BicycleConfig
 from carbot.perception import Perception
@@ -96,6 +96,7 @@ class _Plan:
     rel: np.ndarray  # the neighbours planned with, hidden ones included (global frame)
     heading: float
     clear: Clear
+    chosen: Assignment  # the place chosen for `rel`, and every target's D
 
     def usable(self, steps: Arcs) -> Arcs:
         return steps.where(_away_from_cars(steps.ends, self.rel, self.car.params))
@@ -130,7 +131,7 @@ def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanStat
             why = [w or ("a corner with no way on" if s else None) for w, s in zip(why, stuck)]
         return why
 
-    plan = _Plan(car, seen, rel, heading, clear)
+    plan = _Plan(car, seen, rel, heading, clear, chosen)
     decision = _decide(plan, chosen.target, float(chosen.costs[chosen.target]), state)
     if state.give_way and decision.kind == "blocked":
         decision = _give_way(plan, decision)
@@ -147,7 +148,7 @@ def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision
     if cost < params.delta:
         return Decision("converged", target, cost, cost, 0.0, None, f"D < {params.delta:g}", rel)
     holding = cost < threshold  # only a car in its place: otherwise the threshold is delta
-    goal = _goal(rel, car.targets, params)
+    goal = _goal(rel, car.targets, params, plan.chosen)
     radius = car.bicycle.tightest_circle()
     way = float(reach(np.array([[0.0, 0.0, heading]]), goal, radius, car.reverse)[0])  # left to the goal (m)
     if holding:
@@ -284,14 +285,15 @@ def _give_way(plan: _Plan, blocked: Decision) -> Decision:
     return blocked
 
 
-def _goal(rel: np.ndarray, targets: Targets, params: Params) -> np.ndarray:
+def _goal(rel: np.ndarray, targets: Targets, params: Params, chosen: Assignment) -> np.ndarray:
     """Where the paper's agent would go with the others still: its rule (10) and speed law (11)
     followed from here until it stops (a point agent moves in any direction; the car then drives
-    there as it can). Relative, global frame (m)."""
+    there as it can). Relative, global frame (m). `chosen`: `assign` of `rel`, the first step's."""
     goal = np.zeros(2)
-    for _ in range(GOAL_ITERATIONS):
+    for k in range(GOAL_ITERATIONS):
         try:
-            plan = plan_step(rel - goal, targets, params, "single", sensing_radius=targets.sensing_radius)
+            plan = plan_step(rel - goal, targets, params, "single", sensing_radius=targets.sensing_radius,
+                             chosen=chosen if k == 0 else None)
         except CollisionError:
             break
         if plan.mode != "move" or plan.speed * plan.step_time < GOAL_PRECISION:
