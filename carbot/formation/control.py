@@ -128,9 +128,11 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     if not hi > 0.0:
         return Plan(chosen.target, now, now, 0.0, motion.direction, "hold", params.step_time)
 
-    farthest = max(farthest_now, targets.reach) if (params.cohesion and farthest_now is not None) else None
-    if farthest is not None and farthest_now + hi * params.step_time <= farthest:
-        farthest = None  # no step this short can break cohesion
+    farthest = None
+    if params.cohesion and farthest_now is not None:
+        farthest = max(farthest_now, targets.reach)
+        if farthest_now + hi * params.step_time <= farthest:
+            farthest = None  # no step this short can break cohesion
     if params.line_search:
         probed = _modelled_costs(stencil, spacing, unit, min(hi, _PROBE / params.step_time))
     else:  # the paper's rule: every candidate direction evaluated for the full step

@@ -101,13 +101,15 @@ class _Plan:
     def usable(self, steps: Arcs) -> Arcs:
         return steps.where(_away_from_cars(steps.ends, self.rel, self.car.params))
 
-    def in_order(self, steps: list[CarStep]) -> Iterator[str | None]:
-        """What each step (best first) would come too close to, as `clear`, checked a few at a time:
-        a loop over them stops at the first clear one, mostly among the first few, and the many
-        behind it are never checked. A step's verdict does not depend on the others checked with it."""
+    def in_order(self, steps: Arcs, order) -> Iterator[tuple[CarStep, str | None]]:
+        """The steps `order` lists (indices, best first), each with what it would come too close to
+        (`clear`), checked a few at a time: a loop over them stops at the first clear one, mostly
+        among the first few, and the many behind it are never made nor checked. A step's verdict
+        does not depend on the others checked with it."""
         start, size = 0, FIRST_CHECKED
-        while start < len(steps):
-            yield from self.clear(steps[start:start + size])
+        while start < len(order):
+            few = [steps.step(k) for k in order[start:start + size]]
+            yield from zip(few, self.clear(few))
             start, size = start + size, 4 * size
 
 
@@ -177,8 +179,8 @@ def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision
         return Decision("blocked", target, cost, cost, 0.0, None, "boxed in by cars", rel)
     left = reach(candidates.ends, goal, radius, car.reverse)
     blocked = "no step brings it nearer its goal"
-    nearer = [candidates.step(k) for k in np.argsort(left) if left[k] < way - controller.min_step / 2]
-    for step, why in zip(nearer, plan.in_order(nearer)):
+    nearer = [k for k in np.argsort(left) if left[k] < way - controller.min_step / 2]
+    for step, why in plan.in_order(candidates, nearer):
         if why is None:
             return decided(step, f"towards its goal {way:.2f} m away")
         blocked = f"the steps towards its goal are blocked by {why}"
@@ -242,8 +244,8 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     shortest = np.full(len(first), np.inf)  # the shortest second arc that lands (a sum's order is its terms')
     shortest[rows] = np.where(lands_next, second, np.inf).min(axis=1)
     best = np.where(lands_now, cost, cost + STEP_OVERHEAD + shortest)
-    order = [first.step(k) for k in np.argsort(best, kind="stable") if best[k] < way + STEP_OVERHEAD]
-    for step, why in zip(order, plan.in_order(order)):
+    order = [k for k in np.argsort(best, kind="stable") if best[k] < way + STEP_OVERHEAD]
+    for step, why in plan.in_order(first, order):
         if why is None:
             return step
     return None
@@ -278,8 +280,7 @@ def _give_way(plan: _Plan, blocked: Decision) -> Decision:
         room = car.footprint.gaps(ends, cars).min(axis=1)
     else:
         room = np.zeros(len(candidates))
-    order = [candidates.step(k) for k in np.argsort(-room)]
-    for step, why in zip(order, plan.in_order(order)):
+    for step, why in plan.in_order(candidates, np.argsort(-room)):
         if why is None:
             return dataclasses.replace(blocked, kind="give_way", step=step, reason=f"giving way ({blocked.reason})")
     return blocked
