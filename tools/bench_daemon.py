@@ -24,6 +24,7 @@ Timed with time.perf_counter, per cycle (a cycle starts when the controller take
 - command: from the plan's end to the drive port called (drive_step in stepwise, steer or stop
   in continuous): the controller's bookkeeping, telemetry, logging; 0 when nothing is commanded;
 - cycle: from taking the scan to the command (or to the plan's end when none), all of it;
+- other: the cycle less the three parts (telemetry messages, the log, the controller's bookkeeping);
 - cycle CPU: the same span in this thread's CPU time (time.thread_time), which other jobs on
   the machine's cores disturb less than the wall clock (it leaves out the time waiting for a core).
 The simulated world's own work (ray casting, moving the cars) is not part of a cycle.
@@ -67,7 +68,7 @@ from carbot.telemetry import NullTelemetry, open_telemetry
 from carbot.world import load_scene
 
 ARM_S = 0.2  # instead of a car's 2 s: arming is not part of a cycle
-PARTS = ("cycle", "perception", "plan", "command", "cycle CPU")
+PARTS = ("cycle", "perception", "plan", "command", "other", "cycle CPU")
 SLICE_S = 0.010  # --cpu-limit's period: the child runs F of every SLICE_S
 
 
@@ -92,10 +93,10 @@ class Timings:
     def parts(self) -> dict[str, np.ndarray]:
         done = [c for c in self.cycles if c.planned is not None]
         command = np.array([c.command or 0.0 for c in done])
-        return {"cycle": np.array([c.planned - c.start for c in done]) + command,
-                "perception": np.array([c.perception for c in done]),
-                "plan": np.array([c.plan for c in done]), "command": command,
-                "cycle CPU": np.array([c.cpu for c in done])}
+        cycle = np.array([c.planned - c.start for c in done]) + command
+        perception, plan = np.array([c.perception for c in done]), np.array([c.plan for c in done])
+        return {"cycle": cycle, "perception": perception, "plan": plan, "command": command,
+                "other": cycle - perception - plan - command, "cycle CPU": np.array([c.cpu for c in done])}
 
 
 def _timed(timings: Timings, part: str, function):
