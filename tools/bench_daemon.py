@@ -263,7 +263,10 @@ async def hil_run(timeout: float) -> None:
                                             timeout)
         esc = car.pigpiod.history(cfg.drive.throttle.gpio)
         neutral = cfg.drive.throttle.neutral_us
-        pulses = [next(c.t for c in esc if c.t >= called and c.width > neutral) - end for end, called in commanded]
+        # The first pulse off neutral either way after the call (a reversing step's is below it), if any.
+        moved = [(end, next((c.t for c in esc if c.t >= called and c.width not in (0, neutral)), None))
+                 for end, called in commanded]
+        pulses = [t - end for end, t in moved if t is not None]
         latency = [latency for _, latency in controller.cycles]
         print(f"HIL: converged after {controller.steps} steps")
         for label, values in (("perceive + plan (Cycle.latency)", latency),
