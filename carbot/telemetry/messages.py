@@ -18,6 +18,12 @@ def scan_message(scan: Any) -> dict:
             "angle": scan.angle, "distance": scan.distance, "quality": scan.quality}
 
 
+def _fields(record: Any) -> dict:
+    """A flat dataclass (numbers and strings) as a dict: `dataclasses.asdict` without its deep copy,
+    which cost more than the rest of the message, every scan."""
+    return {field.name: getattr(record, field.name) for field in dataclasses.fields(record)}
+
+
 def perception_message(perception: Any) -> dict:
     """A Perception as the "perception" message (global frame, relative to the lidar, m and rad)."""
     return {
@@ -29,9 +35,3 @@ def perception_message(perception: Any) -> dict:
         "walls": [_fields(w) for w in perception.walls],
         "points": perception.points,
     }
-
-
-def _fields(record: Any) -> dict:
-    """A flat dataclass (numbers and strings) as a dict: `dataclasses.asdict` without its deep copy,
-    which cost more than the rest of the message, every scan."""
-    return {field.name: getattr(record, field.name) for field in dataclasses.fields(record)}
