@@ -18,20 +18,21 @@ sideways), that end on the goal.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from carbot.formation import Params, Targets, assign, plan_step, radial_speed
+from carbot.formation import Assignment, Params, Targets, assign, plan_step, radial_speed
 from carbot.formation.view import CollisionError, costs_of_configurations, view
-from carbot.kinematics.bicycle import Bicycle
+from carbot.kinematics.bicycle import Bicycle, BicycleConfig
 from carbot.perception import Perception
 from carbot.planner.config import ControllerConfig, SafetyConfig
 from carbot.planner.hidden import with_hidden
-from carbot.planner.motion import REVERSE_PENALTY, CarStep, Footprint, arcs, cornered, obstructions, paths, reach
+from carbot.planner.motion import REVERSE_PENALTY, Arcs, CarStep, Footprint, arcs, cornered, obstructions, paths, reach
 
 Kind = Literal["step", "give_way", "converged", "blocked"]
 
@@ -44,6 +45,7 @@ LANDING_FRACTIONS = (1.0, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 1 / 12)  # of it: 0
 # beats a shorter pair, and the first of a pair does most of the way.
 STEP_OVERHEAD = 0.3
 SETTLE_DISTANCE = 0.05  # m: a car in its place this far from its goal settles in (`_settling`)
+FIRST_CHECKED = 8  # steps whose clearance is checked first (best first); then four times as many, and so on
 
 
 @dataclass(frozen=True)
@@ -94,9 +96,21 @@ class _Plan:
     rel: np.ndarray  # the neighbours planned with, hidden ones included (global frame)
     heading: float
     clear: Clear
+    chosen: Assignment  # the place chosen for `rel`, and every target's D
 
-    def usable(self, steps: list[CarStep]) -> list[CarStep]:
-        return _away_from_cars(steps, self.rel, self.car.params)
+    def usable(self, steps: Arcs) -> Arcs:
+        return steps.where(_away_from_cars(steps.ends, self.rel, self.car.params))
+
+    def in_order(self, steps: Arcs, order) -> Iterator[tuple[CarStep, str | None]]:
+        """The steps `order` lists (indices, best first), each with what it would come too close to
+        (`clear`), checked a few at a time: a loop over them stops at the first clear one, mostly
+        among the first few, and the many behind it are never made nor checked. A step's verdict
+        does not depend on the others checked with it."""
+        start, size = 0, FIRST_CHECKED
+        while start < len(order):
+            few = [steps.step(k) for k in order[start:start + size]]
+            yield from zip(few, self.clear(few))
+            start, size = start + size, 4 * size
 
 
 def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanState) -> Decision:
@@ -119,7 +133,7 @@ def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanStat
             why = [w or ("a corner with no way on" if s else None) for w, s in zip(why, stuck)]
         return why
 
-    plan = _Plan(car, seen, rel, heading, clear)
+    plan = _Plan(car, seen, rel, heading, clear, chosen)
     decision = _decide(plan, chosen.target, float(chosen.costs[chosen.target]), state)
     if state.give_way and decision.kind == "blocked":
         decision = _give_way(plan, decision)
@@ -136,7 +150,7 @@ def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision
     if cost < params.delta:
         return Decision("converged", target, cost, cost, 0.0, None, f"D < {params.delta:g}", rel)
     holding = cost < threshold  # only a car in its place: otherwise the threshold is delta
-    goal = _goal(rel, car.targets, params)
+    goal = _goal(rel, car.targets, params, plan.chosen)
     radius = car.bicycle.tightest_circle()
     way = float(reach(np.array([[0.0, 0.0, heading]]), goal, radius, car.reverse)[0])  # left to the goal (m)
     if holding:
@@ -161,15 +175,14 @@ def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision
     if landing is not None:
         return decided(landing, f"landing on its goal {np.hypot(*goal):.2f} m away")
     candidates = plan.usable(arcs(car.bicycle, heading, length, car.reverse))
-    if not candidates:
+    if not len(candidates):
         return Decision("blocked", target, cost, cost, 0.0, None, "boxed in by cars", rel)
-    ends = np.array([c.end for c in candidates])
-    left = reach(ends, goal, radius, car.reverse)
+    left = reach(candidates.ends, goal, radius, car.reverse)
     blocked = "no step brings it nearer its goal"
     nearer = [k for k in np.argsort(left) if left[k] < way - controller.min_step / 2]
-    for k, why in zip(nearer, plan.clear([candidates[k] for k in nearer])):
+    for step, why in plan.in_order(candidates, nearer):
         if why is None:
-            return decided(candidates[k], f"towards its goal {way:.2f} m away")
+            return decided(step, f"towards its goal {way:.2f} m away")
         blocked = f"the steps towards its goal are blocked by {why}"
     return Decision("blocked", target, cost, cost, 0.0, None, blocked, rel)
 
@@ -193,11 +206,12 @@ def _settling(plan: _Plan, goal: np.ndarray, cost: float, threshold: float, targ
                     rel)
 
 
-def _away_from_cars(steps: list[CarStep], rel: np.ndarray, params: Params) -> list[CarStep]:
-    """The steps that end farther than r_d from every car (the view is not defined nearer)."""
+def _away_from_cars(ends: np.ndarray, rel: np.ndarray, params: Params) -> np.ndarray:
+    """Which steps, by where they end (K x 3), end farther than r_d from every car (the view is not
+    defined nearer)."""
     if not len(rel):
-        return steps
-    return [c for c in steps if np.hypot(rel[:, 0] - c.end.x, rel[:, 1] - c.end.y).min() > params.r_d * 1.01]
+        return np.ones(len(ends), dtype=bool)
+    return np.hypot(rel[:, 0] - ends[:, :1], rel[:, 1] - ends[:, 1:2]).min(axis=1) > params.r_d * 1.01
 
 
 def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
@@ -212,29 +226,46 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     if np.hypot(*goal) > 2 * farthest + GOAL_TOLERANCE:
         return None  # beyond two arcs' reach
     first = plan.usable(arcs(bicycle, plan.heading, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS))
-    if not first:
+    if not len(first):
         return None
-    ends = np.array([step.end for step in first])                                     # K x 3
-    cost = STEP_OVERHEAD + _driven(first)
-    second = arcs(bicycle, 0.0, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS)  # in the car's own frame
-    offsets = np.array([step.end for step in second])                                 # J x 3
-    c, s = np.cos(ends[:, 2:3]), np.sin(ends[:, 2:3])
-    x = ends[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]                           # K x J
-    y = ends[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
-    pair = cost[:, None] + STEP_OVERHEAD + _driven(second)
-    lands_now = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1]) <= GOAL_TOLERANCE
+    ends = first.ends                                                                 # K x 3
+    cost = STEP_OVERHEAD + _driven(first.distance)
+    offsets, second, span = _second_arcs(cfg, reverse)                                # J x 3, J
+    off = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
+    lands_now = off <= GOAL_TOLERANCE
+    # Only a first arc that ends within a second's span of the goal can land with two: the pairs
+    # of the others are not worked out (their ends would all miss it; 1e-9 m: rounding).
+    rows = np.flatnonzero(off <= span + GOAL_TOLERANCE + 1e-9)
+    near = ends[rows]
+    c, s = np.cos(near[:, 2:3]), np.sin(near[:, 2:3])
+    x = near[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]                           # rows x J
+    y = near[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
     lands_next = np.hypot(x - goal[0], y - goal[1]) <= GOAL_TOLERANCE
-    best = np.where(lands_now, cost, np.where(lands_next, pair, np.inf).min(axis=1))
+    shortest = np.full(len(first), np.inf)  # the shortest second arc that lands (a sum's order is its terms')
+    shortest[rows] = np.where(lands_next, second, np.inf).min(axis=1)
+    best = np.where(lands_now, cost, cost + STEP_OVERHEAD + shortest)
     order = [k for k in np.argsort(best, kind="stable") if best[k] < way + STEP_OVERHEAD]
-    for k, why in zip(order, plan.clear([first[k] for k in order])):
+    for step, why in plan.in_order(first, order):
         if why is None:
-            return first[k]
+            return step
     return None
 
 
-def _driven(steps: list[CarStep]) -> np.ndarray:
-    """Each step's length, reversing counted REVERSE_PENALTY longer (as `reach` counts it)."""
-    return np.array([step.length * (REVERSE_PENALTY if step.distance < 0 else 1.0) for step in steps])
+@functools.lru_cache(maxsize=8)
+def _second_arcs(config: BicycleConfig, reverse: bool) -> tuple[np.ndarray, np.ndarray, float]:
+    """A landing's second arcs, in the car's own frame: where each ends (J x 3), its length as
+    `_driven` counts it (J), and the farthest any ends from its start (m). The same for every plan
+    of a car: made once."""
+    second = arcs(Bicycle(config), 0.0, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS)
+    offsets, driven = second.ends, _driven(second.distance)
+    offsets.setflags(write=False)
+    driven.setflags(write=False)
+    return offsets, driven, float(np.hypot(offsets[:, 0], offsets[:, 1]).max())
+
+
+def _driven(distance: np.ndarray) -> np.ndarray:
+    """Each step's length (by its `distance`), reversing counted REVERSE_PENALTY longer (as `reach` counts it)."""
+    return np.abs(distance) * np.where(distance < 0, REVERSE_PENALTY, 1.0)
 
 
 def _give_way(plan: _Plan, blocked: Decision) -> Decision:
@@ -243,28 +274,27 @@ def _give_way(plan: _Plan, blocked: Decision) -> Decision:
     others' view of it changes, and so does theirs of the way."""
     car, seen = plan.car, plan.seen
     candidates = arcs(car.bicycle, plan.heading, car.controller.max_step / 2, car.reverse)
-    ends = np.array([c.end for c in candidates])
+    ends = candidates.ends
     if seen.neighbours:
         cars = np.array([(n.x, n.y, n.yaw) for n in seen.neighbours])
         room = car.footprint.gaps(ends, cars).min(axis=1)
     else:
         room = np.zeros(len(candidates))
-    order = np.argsort(-room)
-    for k, why in zip(order, plan.clear([candidates[k] for k in order])):
+    for step, why in plan.in_order(candidates, np.argsort(-room)):
         if why is None:
-            return dataclasses.replace(blocked, kind="give_way", step=candidates[k],
-                                       reason=f"giving way ({blocked.reason})")
+            return dataclasses.replace(blocked, kind="give_way", step=step, reason=f"giving way ({blocked.reason})")
     return blocked
 
 
-def _goal(rel: np.ndarray, targets: Targets, params: Params) -> np.ndarray:
+def _goal(rel: np.ndarray, targets: Targets, params: Params, chosen: Assignment) -> np.ndarray:
     """Where the paper's agent would go with the others still: its rule (10) and speed law (11)
     followed from here until it stops (a point agent moves in any direction; the car then drives
-    there as it can). Relative, global frame (m)."""
+    there as it can). Relative, global frame (m). `chosen`: `assign` of `rel`, the first step's."""
     goal = np.zeros(2)
-    for _ in range(GOAL_ITERATIONS):
+    for k in range(GOAL_ITERATIONS):
         try:
-            plan = plan_step(rel - goal, targets, params, "single", sensing_radius=targets.sensing_radius)
+            plan = plan_step(rel - goal, targets, params, "single", sensing_radius=targets.sensing_radius,
+                             chosen=chosen if k == 0 else None)
         except CollisionError:
             break
         if plan.mode != "move" or plan.speed * plan.step_time < GOAL_PRECISION:

@@ -50,18 +50,37 @@ class CarStep:
         return math.atan2(self.end.y, self.end.x)
 
 
+@dataclass(frozen=True)
+class Arcs:
+    """Steps to choose from, as arrays (a plan weighs a few hundred and drives one): each one's
+    steering (rad), distance (m, negative reversing) and where the body ends (x, y, yaw; relative
+    to where it starts, global frame)."""
+
+    steering: np.ndarray  # K
+    distance: np.ndarray  # K
+    ends: np.ndarray      # K x 3
+
+    def __len__(self) -> int:
+        return len(self.distance)
+
+    def step(self, k: int) -> CarStep:
+        x, y, yaw = self.ends[k].tolist()
+        return CarStep(float(self.steering[k]), float(self.distance[k]), Pose(x, y, yaw))
+
+    def where(self, keep: np.ndarray) -> Arcs:
+        """The arcs `keep` (a mask or indices) selects."""
+        return Arcs(self.steering[keep], self.distance[keep], self.ends[keep])
+
+
 def arcs(bicycle: Bicycle, heading: float, length: float, reverse: bool, steerings: int = 15,
-         fractions: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125)) -> list[CarStep]:
+         fractions: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125)) -> Arcs:
     """The steps to choose from: `steerings` angles across the lock, each driven for these
     fractions of `length`, forward and (if allowed) backwards."""
     limit = bicycle.config.max_steering
-    start = Pose(0.0, 0.0, heading)
-    distances = np.array([f * length for f in fractions] + ([-f * length for f in fractions] if reverse else []))
-    steps = []
-    for a in np.linspace(-limit, limit, steerings):
-        ends = bicycle.along(start, float(a), distances)
-        steps += [CarStep(float(a), float(d), Pose(*map(float, end))) for d, end in zip(distances, ends)]
-    return steps
+    distances = [f * length for f in fractions] + ([-f * length for f in fractions] if reverse else [])
+    angles = np.linspace(-limit, limit, steerings)
+    ends = bicycle.along_arcs(Pose(0.0, 0.0, heading), angles.tolist(), np.array(distances))  # S x D x 3
+    return Arcs(np.repeat(angles, len(distances)), np.tile(distances, steerings), ends.reshape(-1, 3))
 
 
 def reach(poses: np.ndarray, goal: np.ndarray, radius: float, reverse: bool) -> np.ndarray:
@@ -72,11 +91,14 @@ def reach(poses: np.ndarray, goal: np.ndarray, radius: float, reverse: bool) -> 
     dx, dy = goal[0] - poses[:, 0], goal[1] - poses[:, 1]
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     ahead, left = c * dx + s * dy, c * dy - s * dx  # the goal in each car's own frame
-    forward = np.minimum(_turn_then_straight(ahead, left, radius), _turn_then_straight(ahead, -left, radius))
+    # Turning left and right (and, reversing, backwards left and right) in one call: rows of one array.
+    ways = 4 if reverse else 2
+    length = _turn_then_straight(np.concatenate([ahead, ahead, -ahead, -ahead][:ways]),
+                                 np.concatenate([left, -left, left, -left][:ways]), radius).reshape(ways, -1)
+    forward = np.minimum(length[0], length[1])
     if not reverse:
         return forward
-    backward = np.minimum(_turn_then_straight(-ahead, left, radius), _turn_then_straight(-ahead, -left, radius))
-    return np.minimum(forward, REVERSE_PENALTY * backward)
+    return np.minimum(forward, REVERSE_PENALTY * np.minimum(length[2], length[3]))
 
 
 def _turn_then_straight(ahead: np.ndarray, left: np.ndarray, radius: float) -> np.ndarray:
@@ -96,14 +118,8 @@ def paths(bicycle: Bicycle, heading: float, steps: list[CarStep]) -> np.ndarray:
     that first, the end last."""
     start = Pose(0.0, 0.0, heading)
     fractions = np.linspace(0.0, 1.0, _PATH_SAMPLES + 1)
-    out = np.empty((len(steps), _PATH_SAMPLES + 1, 3))
-    by_steering: dict[float, list[int]] = {}
-    for k, step in enumerate(steps):
-        by_steering.setdefault(step.steering, []).append(k)
-    for steering, ks in by_steering.items():  # one call per steering angle: the candidates share a few
-        distances = np.array([steps[k].distance for k in ks])[:, None] * fractions
-        out[ks] = bicycle.along(start, steering, distances.ravel()).reshape(len(ks), _PATH_SAMPLES + 1, 3)
-    return out
+    distances = np.array([step.distance for step in steps]).reshape(-1, 1) * fractions
+    return bicycle.along_arcs(start, [step.steering for step in steps], distances)
 
 
 @dataclass(frozen=True)
