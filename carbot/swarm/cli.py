@@ -10,6 +10,7 @@ from pathlib import Path
 from carbot.errors import UserError
 
 REVERSE = ("disabled", "direct", "double_tap")
+MODES = ("stepwise", "continuous")  # controller.mode
 
 
 def register(sub) -> None:
@@ -24,7 +25,12 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the start poses and the lidar noise")
     p.add_argument("--reverse", choices=REVERSE, default="double_tap", help="the ESC's reverse mode (default: the "
                    "daemon's default)")
-    p.add_argument("--max-steps", type=int, default=200, help="give up once a car has driven this many steps")
+    p.add_argument("--mode", choices=MODES, default="stepwise",
+                   help="every car's controller.mode: stepwise (scan at rest, step, stop) or continuous (plan on "
+                        "every scan while moving)")
+    p.add_argument("--max-steps", type=int, default=200,
+                   help="give up once a car has driven this many steps, or after 3 simulated seconds a step (both "
+                        "modes)")
     p.add_argument("--hil", action="store_true", help="each daemon its own process against protocol fakes, "
                                                       "in real time")
     p.add_argument("--timeout", type=float, default=300.0, help="--hil: give up after this many seconds")
@@ -35,6 +41,7 @@ def register(sub) -> None:
     p.add_argument("--trials", type=int, metavar="N", help="Monte Carlo: N random starts per cell")
     p.add_argument("--formations", default="square4,wedge7,t5", help="trials: comma-separated formations")
     p.add_argument("--reverse-list", default="double_tap,disabled", help="trials: reverse modes to compare")
+    p.add_argument("--modes", help="trials: controller modes to compare, comma-separated (default: --mode)")
     p.add_argument("--jobs", type=int, default=None, help="trials: worker processes (default: all cores)")
     p.set_defaults(run=run)
 
@@ -53,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
 
     with tempfile.TemporaryDirectory(prefix="carbot-swarm-") as tmp:
         config = Path(tmp) / "car.yaml"
-        loaded = write_config(config, args.formation, args.reverse, args.arm_s if args.hil else None)
+        loaded = write_config(config, args.formation, args.reverse, args.arm_s if args.hil else None, args.mode)
         cars = check_cars(loaded, args.cars)
         scene = swarm_scene(args.scene or room_for(args.formation), cars, args.seed)
         if args.hil:
@@ -83,6 +90,10 @@ def _run_trials(args: argparse.Namespace) -> int:
     if bad or not reverses or not formations:
         raise UserError(f"--formations / --reverse-list: expected comma-separated lists (reverse modes: "
                         f"{', '.join(REVERSE)})")
-    rows = run_trials(args.trials, formations, reverses, args.max_steps, args.jobs, progress=True)
+    modes = [m.strip() for m in (args.modes or args.mode).split(",") if m.strip()]
+    if not modes or any(m not in MODES for m in modes):
+        raise UserError(f"--modes: expected a comma-separated list of {', '.join(MODES)}, got {args.modes!r}")
+    rows = run_trials(args.trials, formations, reverses, args.max_steps, args.jobs, progress=True,
+                      modes=tuple(dict.fromkeys(modes)))
     print(json.dumps(rows, indent=2) if args.json else format_table(rows, args.max_steps))
     return 0

@@ -10,13 +10,15 @@ from carbot.daemon.config import Loaded, load_config
 from carbot.errors import UserError
 
 
-def write_config(path: Path, formation: str, reverse: str = "double_tap", arm_s: float | None = None) -> Loaded:
-    """Write a daemon config to `path` for this formation and ESC reverse mode (arm_s: the ESC's
-    arming wait, shortened for real-time runs); load it, so that a bad formation fails here."""
+def write_config(path: Path, formation: str, reverse: str = "double_tap", arm_s: float | None = None,
+                 mode: str = "stepwise") -> Loaded:
+    """Write a daemon config to `path` for this formation, ESC reverse mode and controller mode (arm_s:
+    the ESC's arming wait, shortened for real-time runs); load it, so that a bad formation fails here."""
     throttle: dict = {"reverse": reverse}
     if arm_s is not None:
         throttle["arm_s"] = arm_s
-    settings = {"car": "swarm", "formation": {"file": formation}, "drive": {"throttle": throttle}}
+    settings = {"car": "swarm", "formation": {"file": formation}, "drive": {"throttle": throttle},
+                "controller": {"mode": mode}}
     path.write_text(yaml.safe_dump(settings), encoding="utf-8")
     return load_config(path)
 

@@ -23,7 +23,7 @@ import carbot
 from carbot.daemon.config import Loaded
 from carbot.fakes.hil import HilWorld
 from carbot.formation import shape_error
-from carbot.swarm.run import SwarmResult, Trajectories, truly_converged
+from carbot.swarm.run import SwarmResult, Trajectories, driven, truly_converged
 from carbot.world import Scene
 
 # where the carbot this process runs is (a checkout, an editable install or site-packages): the daemons run it
@@ -80,7 +80,8 @@ def run_hil_swarm(scene: Scene, config: Path, loaded: Loaded, seed: int,
         in_place = sum(_last_state(text) == "converged" for text in texts)
         result = SwarmResult(loaded.formation.name, len(names), seed, converged, ended, steps, elapsed,
                              world.min_car_distance(), collisions, len(contacts) - collisions,
-                             shape_error(truth, loaded.formation.positions), in_place)
+                             shape_error(truth, loaded.formation.positions), in_place,
+                             loaded.config.controller.mode, max(driven(car.trajectory) for car in cars))
         return result, {car.name: car.trajectory for car in cars}
 
 

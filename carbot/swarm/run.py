@@ -26,12 +26,14 @@ from carbot.telemetry import NullTelemetry
 from carbot.world import Scene
 
 SAMPLE_S = 0.05  # s between body-distance samples: 2.5 cm of travel at the default step speed
-# Simulated seconds a car may use per step before the run is given up (a step, settling and a few
-# scans take ~2 s): cars that hold for good would otherwise never reach max_steps.
+# Simulated seconds a run may last per step of max_steps (a step, settling and a few scans take
+# ~2 s): the budget of both modes, as a continuous car drives no steps, and cars that hold for good
+# would otherwise never reach max_steps.
 STEP_BUDGET_S = 3.0
-# With no car stepping for this long, the swarm is deadlocked: the world stands still, and so do the
+# With no car moving for this long, the swarm is deadlocked: the world stands still, and so do the
 # scans the cars decide on (but for the lidar's noise), so giving up early changes no verdict.
 STALL_S = 30.0
+MOVED = 0.01  # m on the ground truth: a car that drove farther than this has moved (perception's scatter ~1 cm)
 
 
 @dataclass(frozen=True)
@@ -40,24 +42,38 @@ class SwarmResult:
     cars: int
     seed: int
     converged: bool            # every controller in place at once, and the formation on the truth then
-    ended: str                 # why the run ended: converged, max_steps, stalled (no car stepped), timeout
-    steps: int                 # the most steps any car drove
+    ended: str                 # why the run ended: converged, max_steps, stalled (no car moved), timeout
+    steps: int                 # the most steps any car drove (stepwise; a continuous car drives none)
     sim_time: float            # s of simulated (or, with --hil, real) time
     min_body_distance: float   # m, the least distance between two car bodies during the run
     collisions: int            # times two car outlines began to overlap or touch
     fixed_contacts: int        # times a car touched a wall or the column
     shape_error: float         # m, at the end
     in_place: int              # cars whose controller was in place at the end
+    mode: str = "stepwise"     # the controllers' mode (controller.mode)
+    distance: float = 0.0      # m, the farthest any car drove (its body's centre, on the ground truth)
+
+    @property
+    def time_to_form(self) -> float | None:
+        """s until the formation formed (simulated, or real with --hil); None if it did not."""
+        return self.sim_time if self.converged else None
 
     def summary(self) -> str:
         verdict = "converged" if self.converged else f"did not converge ({self.ended})"
-        return (f"{self.formation}, {self.cars} cars, seed {self.seed}: {verdict} after {self.steps} steps, "
-                f"{self.sim_time:.1f} s; shape error {self.shape_error:.3f} m; closest bodies "
-                f"{self.min_body_distance:.3f} m; collisions {self.collisions}; {self.in_place}/{self.cars} "
-                f"cars in place")
+        steps = f"{self.steps} steps, " if self.mode == "stepwise" else ""
+        return (f"{self.formation}, {self.cars} cars, seed {self.seed}, {self.mode}: {verdict} after {steps}"
+                f"{self.sim_time:.1f} s, {self.distance:.2f} m driven at most; shape error {self.shape_error:.3f} m; "
+                f"closest bodies {self.min_body_distance:.3f} m; collisions {self.collisions}; "
+                f"{self.in_place}/{self.cars} cars in place")
 
     def to_json(self) -> dict:
-        return asdict(self)
+        return {**asdict(self), "time_to_form": self.time_to_form}
+
+
+def driven(trajectory: list[tuple[float, float, float, float]]) -> float:
+    """How far (m) the body's centre went along a trajectory of (t, x, y, yaw)."""
+    xy = np.array([(x, y) for _, x, y, _ in trajectory]).reshape(-1, 2)
+    return float(np.hypot(*np.diff(xy, axis=0).T).sum())
 
 
 def positions(scene: Scene) -> np.ndarray:
@@ -129,7 +145,7 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
     started = loop.time()
     tasks = [asyncio.ensure_future(s.run(signals=False)) for s in services] + [asyncio.ensure_future(sample())]
     try:
-        ended.append(await _watch(done, controllers, tasks, started, max_steps * STEP_BUDGET_S))
+        ended.append(await _watch(done, world, tasks, started, max_steps * STEP_BUDGET_S))
     finally:
         for task in tasks:
             task.cancel()
@@ -142,21 +158,27 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
                        max(c.steps for c in controllers), loop.time() - started, clearances.closest_cars(),
                        collisions, len(contacts) - collisions,
                        shape_error(positions(scene), cars[0].formation.positions),
-                       sum(c.in_place for c in controllers))
+                       sum(c.in_place for c in controllers), cars[0].config.controller.mode,
+                       max(driven(world.trajectory(name)) for name in names))
 
 
-async def _watch(done: asyncio.Event, controllers, tasks, started: float, limit: float) -> str:
-    """Wait for `done`; end the run as "stalled" when no car has stepped for STALL_S, or at `limit` s.
-    A car's service that fails raises its exception here: a crashed daemon is a bug, not a verdict."""
+async def _watch(done: asyncio.Event, world: SimWorld, tasks, started: float, limit: float) -> str:
+    """Wait for `done`; end the run as "stalled" when no car has moved MOVED (on the ground truth) for
+    STALL_S, or at `limit` s. A car's service that fails raises its exception here: a crashed daemon
+    is a bug, not a verdict."""
     loop = asyncio.get_running_loop()
-    steps, since = -1, started
+    since = started
+    world.advance()
+    anchors = positions(world.scene)  # where the cars were when one last moved
     while not done.is_set():
         for task in tasks:
             if task.done():
                 task.result()
         now = loop.time()
-        if sum(c.steps for c in controllers) != steps:
-            steps, since = sum(c.steps for c in controllers), now
+        world.advance()
+        here = positions(world.scene)
+        if np.hypot(*(here - anchors).T).max() > MOVED:
+            anchors, since = here, now
         if now - since > STALL_S:
             return "stalled"
         if now - started > limit:
