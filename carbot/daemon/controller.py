@@ -26,6 +26,7 @@ from carbot.kinematics.geometry import Pose
 from carbot.perception import HeadingTracker, Perception, perceive
 from carbot.perception.result import failed
 from carbot.planner import CarModel, Decision, Planner, PlanState, StepPlanner, own_view
+from carbot.planner.motion import Cruise, SpeedBound
 from carbot.planner.neighbours import NeighbourMemory, moving
 from carbot.sensors import Scan
 from carbot.telemetry import NullTelemetry, TelemetrySink
@@ -199,15 +200,31 @@ class Controller:
                 rest_since, at_rest = _now(), None
 
     async def _continuous(self) -> None:
-        """Plan on every scan while moving; the keepalive feeds the drive's deadman in between."""
-        cruise = 0.0
+        """Plan on every scan while moving. Each plan is driven until the next one is due at the
+        latest, at a speed from which the car can still stop on the path the plan checked clear
+        (`motion.Cruise`); the keepalive feeds the drive's deadman in between, and stops the car when a
+        plan runs out with no other after it."""
+        cruise = 0.0         # m/s commanded (negative: reversing)
         steering = 0.0
+        until = -math.inf    # when the plan being driven runs out
+        bound = SpeedBound(self.bicycle.config.time_constant)
+        horizon = self.config.safety.max_scan_age_s  # no new scan for this long stops a moving car anyway
+
+        async def stop() -> None:
+            nonlocal cruise, until
+            cruise, until = 0.0, -math.inf
+            bound.command(_now(), 0.0)
+            await self.drive.stop()
 
         async def keepalive() -> None:
             while True:
                 if cruise != 0.0 and not self._estop.is_set():  # an e-stop's neutral must not be undone
-                    await self.drive.set_speed(cruise)
-                await asyncio.sleep(self.config.drive.refresh_s)
+                    if _now() >= until:
+                        await stop()  # on the path the last plan checked, which its stop was part of
+                    else:
+                        await self.drive.set_speed(cruise)
+                refresh = self.config.drive.refresh_s
+                await asyncio.sleep(refresh if cruise == 0.0 else max(0.0, min(refresh, until - _now())))
 
         feeder = asyncio.create_task(keepalive())
         try:
@@ -222,25 +239,36 @@ class Controller:
                                      / self.bicycle.config.wheelbase)
                     if cruise != 0.0:
                         self._driven_blind += scan.end - scan.start
-                    cycle = self._plan(scan)
+                    ahead = Cruise.ahead(bound, _now(), scan.start, self.config.controller.step_speed, horizon)
+                    cycle = self._plan(scan, ahead.margin)
                     decision = cycle.decision
                     if decision is None:
                         raise _Fault(f"heading lost: {cycle.seen.status}")
-                    if decision.step is None:
-                        cruise = 0.0
-                        await self.drive.stop()
+                    step = decision.step
+                    speed, duration = (0.0, 0.0) if step is None else ahead.drive(step.length, bound, _now(),
+                                                                                    scan.start)
+                    if speed == 0.0:
+                        await stop()
+                        self.speed = 0.0
                         self.in_place = decision.kind == "converged"
-                        self._set_state("converged" if self.in_place else "holding", decision.reason)
+                        if step is not None:
+                            self._set_state("holding", "slowing down: it could not stop within its step")
+                        else:
+                            self._set_state("converged" if self.in_place else "holding", decision.reason)
                         continue
                     if self._estop.is_set():  # came while planning
                         raise _Fault("e-stop")
                     self.in_place = False
-                    steering = decision.step.steering
+                    steering = step.steering
                     await self.drive.steer(steering)
-                    cruise = math.copysign(self.config.controller.step_speed, decision.step.distance)  # reverse too
+                    cruise, until = math.copysign(speed, step.distance), _now() + duration  # reverse too
+                    bound.command(_now(), cruise)
+                    await self.drive.set_speed(cruise)
+                    self.speed = decision.speed
                     self._set_state("moving", decision.reason)
                 except (_Fault, DriveUnavailable) as fault:
-                    cruise = 0.0
+                    cruise, until = 0.0, -math.inf
+                    bound.command(_now(), 0.0)
                     if feeder.done():
                         retrieve(feeder)  # its DriveUnavailable is the fault held for here, or was
                         feeder = asyncio.create_task(keepalive())
@@ -251,7 +279,8 @@ class Controller:
 
     # ---- one cycle ----------------------------------------------------------------
 
-    def _plan(self, scan: Scan) -> Cycle:
+    def _plan(self, scan: Scan, margin: float = 0.0) -> Cycle:
+        """Perceive and plan; `margin`: what a car in motion keeps beyond body_gap / 2 (motion.Cruise)."""
         self._set_state("planning")
         # One perception, which goes on past a hidden column (another car in front of it) by the walls
         # and the heading tracked so far; with no heading to go on (never had one, or blind too long),
@@ -273,7 +302,8 @@ class Controller:
             global_angle = scan.angle + seen.heading
             returns = np.column_stack([scan.distance * np.cos(global_angle), scan.distance * np.sin(global_angle)])
             decision = self.planner.plan(seen, returns, PlanState(self.speed, self.in_place,
-                                                                  give_way=self._blocked >= self._patience))
+                                                                  give_way=self._blocked >= self._patience,
+                                                                  margin=margin))
             self._note_blocked(decision.kind == "blocked")
         cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end)
         self.cycles.append((cycle.t, cycle.latency))

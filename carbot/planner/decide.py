@@ -80,6 +80,7 @@ class PlanState:
     speed: float = 0.0       # the last step's speed (m/s): the double integrator's state
     converged: bool = False  # the car was holding in its place
     give_way: bool = False   # it has been blocked long enough to make room
+    margin: float = 0.0      # m kept beyond body_gap / 2 from the dividing lines: a car in motion (motion.Cruise)
 
 
 Clear = Callable[[list[CarStep]], list["str | None"]]  # what each step would come too close to (None: clear)
@@ -109,11 +110,14 @@ def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanStat
     except CollisionError:
         return Decision("blocked", None, None, None, 0.0, None, "a car within r_d: no view", rel)
     heading = float(seen.heading or 0.0)  # an ok perception has one
+    # A car in motion keeps its margin on its side of every dividing line: the buffer grows by two.
+    safety = car.safety if not state.margin else dataclasses.replace(car.safety,
+                                                                     body_gap=car.safety.body_gap + 2 * state.margin)
 
     def clear(steps: list[CarStep]) -> list[str | None]:
         if not steps:
             return []
-        why = obstructions(paths(car.bicycle, heading, steps), seen, returns, car.safety, car.footprint)
+        why = obstructions(paths(car.bicycle, heading, steps), seen, returns, safety, car.footprint)
         if not car.reverse:
             stuck = cornered(car.bicycle, np.array([step.end for step in steps]), seen, car.safety, car.footprint)
             why = [w or ("a corner with no way on" if s else None) for w, s in zip(why, stuck)]

@@ -262,3 +262,63 @@ def obstructions(paths: np.ndarray, seen: Perception, returns: np.ndarray, safet
         away = np.hypot(poses[:, 0] - seen.column[0], poses[:, 1] - seen.column[1]).reshape(count, samples)
         blame(away.min(axis=1) < min(safety.column_clearance, away[0, 0]), "the column")
     return why
+
+
+# ---- continuous motion ------------------------------------------------------------------------
+# In continuous mode (controller.mode) a car plans on every scan while it moves, and drives each plan
+# only until the next one. Its step was checked clear as a path from where its scan saw it, so
+# whatever comes next (a late scan, a stop, a lost lidar) it must be able to stop on that path: what
+# it drove since the scan began, what it drives until the plan runs out and its stopping distance
+# together stay within the step's length. A car that could not stop within it slows first.
+# The others' plans, meanwhile, saw it where it was up to a scan and a plan ago: each car keeps half
+# of what it drives in that time farther from the dividing lines (`Cruise.margin`), so that the two
+# lines of a pair, drawn at different instants, still leave body_gap between the cars.
+CRUISE_RISE = 1.0  # m/s^2: how fast the commanded speed may rise; what bounds a car's speed for the margin
+
+
+class SpeedBound:
+    """An upper bound of a car's speed (m/s) from the speeds commanded: the body follows its command
+    with the bicycle model's first-order lag (`time_constant`), never faster than it."""
+
+    def __init__(self, time_constant: float):
+        self.time_constant = time_constant
+        self._marks: list[tuple[float, float, float]] = [(-math.inf, 0.0, 0.0)]  # (t, |command|, bound at t)
+
+    def command(self, t: float, speed: float) -> None:
+        self._marks = [*self._marks[-15:], (t, abs(speed), self.at(t))]  # a few scans' worth is enough
+
+    def at(self, t: float) -> float:
+        t0, commanded, bound = next((m for m in reversed(self._marks) if m[0] <= t), self._marks[0])
+        return commanded + (bound - commanded) * math.exp(-max(0.0, t - t0) / self.time_constant)
+
+    def fastest(self, since: float, until: float) -> float:
+        """The bound's highest over [since, until]: at either end, or where a command changed it."""
+        return max([self.at(since), self.at(until)] + [b for t, _, b in self._marks if since < t <= until])
+
+
+@dataclass(frozen=True)
+class Cruise:
+    """How fast a car in continuous mode may go on its next plan, before the plan is made."""
+
+    speed: float    # m/s: the commanded speed's limit (its rise limited by CRUISE_RISE)
+    margin: float   # m this car keeps beyond body_gap / 2 from the dividing lines (half what it may drive
+                    # between another car's seeing it and this plan's end)
+    horizon: float  # s a plan is driven at most: the next plan is due by then
+
+    @classmethod
+    def ahead(cls, bound: SpeedBound, now: float, scan_start: float, wanted: float, horizon: float) -> Cruise:
+        period = now - scan_start  # the scan and the plan
+        speed = min(wanted, bound.at(now) + CRUISE_RISE * period)
+        fastest = max(speed, bound.fastest(now - period - horizon, now))
+        return cls(speed, fastest * (period + horizon) / 2, horizon)
+
+    def drive(self, length: float, bound: SpeedBound, now: float, scan_start: float) -> tuple[float, float]:
+        """The speed (m/s, >= 0) and for how long (s) the car drives a step whose path from where the scan
+        saw it is clear for `length` m; (0, 0): stop now, on the path the last plan checked (stopping
+        anywhere on it was part of that check)."""
+        tau = bound.time_constant
+        free = length - bound.fastest(scan_start, now) * (now - scan_start)  # what is left of the path
+        speed = min(self.speed, max(0.0, free / (self.horizon + tau)))
+        fastest = max(speed, bound.at(now))  # a car slowing down still goes faster than its command
+        duration = min(self.horizon, free / fastest - tau) if fastest > 0 else 0.0
+        return (speed, duration) if speed > 0 and duration > 0 else (0.0, 0.0)
