@@ -61,7 +61,9 @@ def test_json_output_has_every_field(capsys):
     out = json.loads(capsys.readouterr().out)
     assert code == (0 if out["converged"] else 1)
     assert set(out) == {"formation", "cars", "seed", "converged", "ended", "steps", "sim_time", "min_body_distance",
-                        "collisions", "fixed_contacts", "shape_error", "in_place"}
+                        "collisions", "fixed_contacts", "shape_error", "in_place", "mode", "distance",
+                        "time_to_form"}
+    assert out["mode"] == "stepwise" and out["distance"] > 0
     assert out["formation"] == "square4" and out["cars"] == 4 and out["seed"] == 2
     assert out["sim_time"] > 0
 
@@ -79,6 +81,7 @@ def test_plot_is_written(tmp_path):
     (["--max-steps", "0"], "--max-steps"),
     (["--trials", "0"], "--trials"),
     (["--trials", "1", "--reverse-list", "sideways"], "reverse modes"),
+    (["--trials", "1", "--modes", "stepwise,fast"], "--modes: expected a comma-separated list of stepwise"),
 ])
 def test_bad_requests_are_one_clear_line(capsys, argv, message):
     assert main(["swarm", *argv]) == 2
@@ -88,10 +91,12 @@ def test_bad_requests_are_one_clear_line(capsys, argv, message):
 
 def test_trials_print_a_table(capsys):
     assert main(["swarm", "--trials", "1", "--formations", "square4", "--reverse-list", "disabled",
-                 "--max-steps", "3", "--jobs", "1", "--json"]) == 0
-    (row,) = json.loads(capsys.readouterr().out)
-    assert row["formation"] == "square4" and row["cars"] == 4 and row["trials"] == 1
-    assert 0.0 <= row["success_rate"] <= 1.0
+                 "--modes", "stepwise,continuous", "--max-steps", "3", "--jobs", "1", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [row["mode"] for row in rows] == ["stepwise", "continuous"]
+    for row in rows:
+        assert row["formation"] == "square4" and row["cars"] == 4 and row["trials"] == 1
+        assert 0.0 <= row["success_rate"] <= 1.0
 
 
 def test_four_daemons_in_their_own_processes_form_the_square(capsys):

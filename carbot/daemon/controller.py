@@ -39,6 +39,7 @@ State = Literal["starting", "arming", "scanning", "planning", "moving", "settlin
 
 
 WAIT_SCANS = 10  # scans (~1.8 s) a car waits at most for the cars near it to stand still: one step of theirs
+AT_REST = 0.02  # m/s: continuous mode: a car this slow stands still for a step's start (stops within 5 mm)
 
 
 class _Fault(Exception):
@@ -245,6 +246,13 @@ class Controller:
                     if decision is None:
                         raise _Fault(f"heading lost: {cycle.seen.status}")
                     step = decision.step
+                    if decision.kind == "give_way":
+                        # Making room is a whole step, from rest, as stepwise drives it: a plan's worth of
+                        # it would be a few centimetres, and the car blocked again at once.
+                        await stop()
+                        if bound.at(_now()) < AT_REST:
+                            await self._step(decision, cycle.seen.heading)
+                        continue
                     speed, duration = (0.0, 0.0) if step is None else ahead.drive(step.length, bound, _now(),
                                                                                     scan.start)
                     if speed == 0.0:
