@@ -15,9 +15,9 @@ pytestmark = pytest.mark.slow  # real time, processes or the fakes' I/O
 SEED = 1  # a start from which the square forms (see test_a_square_of_four_forms)
 
 
-def _run(tmp_path, formation="square4", seed=SEED, max_steps=200, reverse="double_tap"):
+def _run(tmp_path, formation="square4", seed=SEED, max_steps=200, reverse="double_tap", mode="stepwise"):
     config = tmp_path / "car.yaml"
-    loaded = write_config(config, formation, reverse)
+    loaded = write_config(config, formation, reverse, mode=mode)
     scene = swarm_scene("lab6x5", check_cars(loaded, None), seed)
     return run_swarm(scene, config, max_steps, seed)
 
@@ -37,6 +37,18 @@ def test_a_square_of_four_forms(tmp_path):
     assert result.converged
     assert result.collisions == 0
     assert result.shape_error < 0.15
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_continuous_square_forms_without_contact_and_sooner(tmp_path, seed):
+    """Continuous mode: every car plans on every scan while it moves; the run is measured in time and
+    distance driven (no steps), and the square forms sooner than stepping does."""
+    result, _ = _run(tmp_path, seed=seed, mode="continuous")
+    assert result.converged and result.ended == "converged"
+    assert result.collisions == 0 and result.fixed_contacts == 0
+    assert result.mode == "continuous" and result.distance > 0.5
+    stepwise, _ = _run(tmp_path, seed=seed)
+    assert stepwise.converged and result.time_to_form < stepwise.time_to_form
 
 
 def test_no_car_bodies_touch_and_the_run_is_measured(tmp_path):

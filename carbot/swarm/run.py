@@ -43,7 +43,7 @@ class SwarmResult:
     seed: int
     converged: bool            # every controller in place at once, and the formation on the truth then
     ended: str                 # why the run ended: converged, max_steps, stalled (no car moved), timeout
-    steps: int                 # the most steps any car drove (stepwise; a continuous car drives none)
+    steps: int                 # the most steps any car drove (a continuous car steps only to give way)
     sim_time: float            # s of simulated (or, with --hil, real) time
     min_body_distance: float   # m, the least distance between two car bodies during the run
     collisions: int            # times two car outlines began to overlap or touch
