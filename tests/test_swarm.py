@@ -15,9 +15,9 @@ pytestmark = pytest.mark.slow  # real time, processes or the fakes' I/O
 SEED = 1  # a start from which the square forms (see test_a_square_of_four_forms)
 
 
-def _run(tmp_path, formation="square4", seed=SEED, max_steps=200, reverse="double_tap"):
+def _run(tmp_path, formation="square4", seed=SEED, max_steps=200, reverse="double_tap", mode="stepwise"):
     config = tmp_path / "car.yaml"
-    loaded = write_config(config, formation, reverse)
+    loaded = write_config(config, formation, reverse, mode=mode)
     scene = swarm_scene("lab6x5", check_cars(loaded, None), seed)
     return run_swarm(scene, config, max_steps, seed)
 
@@ -37,6 +37,18 @@ def test_a_square_of_four_forms(tmp_path):
     assert result.converged
     assert result.collisions == 0
     assert result.shape_error < 0.15
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_continuous_square_forms_without_contact_and_sooner(tmp_path, seed):
+    """Continuous mode: every car plans on every scan while it moves; the run is measured in time and
+    distance driven (no steps), and the square forms sooner than stepping does."""
+    result, _ = _run(tmp_path, seed=seed, mode="continuous")
+    assert result.converged and result.ended == "converged"
+    assert result.collisions == 0 and result.fixed_contacts == 0
+    assert result.mode == "continuous" and result.distance > 0.5
+    stepwise, _ = _run(tmp_path, seed=seed)
+    assert stepwise.converged and result.time_to_form < stepwise.time_to_form
 
 
 def test_no_car_bodies_touch_and_the_run_is_measured(tmp_path):
@@ -61,7 +73,9 @@ def test_json_output_has_every_field(capsys):
     out = json.loads(capsys.readouterr().out)
     assert code == (0 if out["converged"] else 1)
     assert set(out) == {"formation", "cars", "seed", "converged", "ended", "steps", "sim_time", "min_body_distance",
-                        "collisions", "fixed_contacts", "shape_error", "in_place"}
+                        "collisions", "fixed_contacts", "shape_error", "in_place", "mode", "distance",
+                        "time_to_form"}
+    assert out["mode"] == "stepwise" and out["distance"] > 0
     assert out["formation"] == "square4" and out["cars"] == 4 and out["seed"] == 2
     assert out["sim_time"] > 0
 
@@ -79,6 +93,7 @@ def test_plot_is_written(tmp_path):
     (["--max-steps", "0"], "--max-steps"),
     (["--trials", "0"], "--trials"),
     (["--trials", "1", "--reverse-list", "sideways"], "reverse modes"),
+    (["--trials", "1", "--modes", "stepwise,fast"], "--modes: expected a comma-separated list of stepwise"),
 ])
 def test_bad_requests_are_one_clear_line(capsys, argv, message):
     assert main(["swarm", *argv]) == 2
@@ -89,15 +104,19 @@ def test_bad_requests_are_one_clear_line(capsys, argv, message):
 def test_trials_print_a_table_and_stream_each_trial(capsys, tmp_path):
     out = tmp_path / "swarm.jsonl"
     assert main(["swarm", "--trials", "1", "--formations", "square4", "--reverse-list", "disabled",
-                 "--max-steps", "3", "--jobs", "1", "--json", "--json-out", str(out)]) == 0
-    (row,) = json.loads(capsys.readouterr().out)
-    assert row["formation"] == "square4" and row["cars"] == 4 and row["reverse"] == "disabled" and row["trials"] == 1
-    assert 0.0 <= row["success_rate"] <= 1.0
-    header, record = map(json.loads, out.read_text().splitlines())
+                 "--modes", "stepwise,continuous", "--max-steps", "3", "--jobs", "1", "--json",
+                 "--json-out", str(out)]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [row["mode"] for row in rows] == ["stepwise", "continuous"]
+    for row in rows:
+        assert row["formation"] == "square4" and row["cars"] == 4 and row["reverse"] == "disabled"
+        assert row["trials"] == 1 and 0.0 <= row["success_rate"] <= 1.0
+    header, *records = map(json.loads, out.read_text().splitlines())
     assert header == {"table": "carbot swarm", "settings": {"max_steps": 3}}
-    assert {k: v for k, v in record.items() if k != "result"} == {"formation": "square4", "seed": 0,
-                                                                 "reverse": "disabled"}
-    assert record["result"]["cars"] == 4 and record["result"]["steps"] <= 4
+    assert [{k: v for k, v in record.items() if k != "result"} for record in records] == [
+        {"formation": "square4", "seed": 0, "reverse": "disabled", "mode": mode} for mode in ("stepwise", "continuous")]
+    assert all(record["result"]["cars"] == 4 for record in records)
+    assert records[0]["result"]["steps"] <= 4
 
 
 def test_four_daemons_in_their_own_processes_form_the_square(capsys):

@@ -27,6 +27,7 @@ from carbot.perception import HeadingTracker, Perception, perceive
 from carbot.perception.result import failed
 from carbot.perception.room import locate
 from carbot.planner import CarModel, Decision, Planner, PlanState, StepPlanner, own_view
+from carbot.planner.motion import Cruise, SpeedBound
 from carbot.planner.neighbours import NeighbourMemory, moving
 from carbot.sensors import Scan
 from carbot.telemetry import NullTelemetry, TelemetrySink
@@ -39,6 +40,7 @@ State = Literal["starting", "arming", "scanning", "planning", "moving", "settlin
 
 
 WAIT_SCANS = 10  # scans (~1.8 s) a car waits at most for the cars near it to stand still: one step of theirs
+AT_REST = 0.02  # m/s: continuous mode: a car this slow stands still for a step's start (stops within 5 mm)
 
 
 class _Fault(Exception):
@@ -90,7 +92,6 @@ class Controller:
         self.ready = asyncio.Event()  # armed, and the lidar has given a complete scan
         self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
         self._driven_blind = math.inf  # s driven since a scan last showed the column (inf: lost)
-        self._cruise = 0.0  # continuous mode: the speed the keepalive holds (0: none); a hold ends it
         self._random = random.Random(seed)
         self._blocked = 0  # plans in a row that found no step
         self._patience = self._random.randint(*self.config.controller.give_way_after)
@@ -205,19 +206,34 @@ class Controller:
                 rest_since, at_rest = _now(), None
 
     async def _continuous(self) -> None:
-        """Plan on every scan while moving; the keepalive feeds the drive's deadman in between, as long
-        as nothing would stop a step: an e-stop, a lidar fault, a scan older than max_scan_age_s."""
+        """Plan on every scan while moving. Each plan is driven until the next one is due at the
+        latest, at a speed from which the car can still stop on the path the plan checked clear
+        (`motion.Cruise`); the keepalive feeds the drive's deadman in between, and stops the car when a
+        plan runs out with no other after it, or when anything that stops a step comes."""
+        cruise = 0.0         # m/s commanded (negative: reversing)
         steering = 0.0
+        until = -math.inf    # when the plan being driven runs out
+        bound = SpeedBound(self.bicycle.config.time_constant)
+        horizon = self.config.safety.max_scan_age_s  # no new scan for this long stops a moving car anyway
+
+        async def stop() -> None:
+            nonlocal cruise, until
+            cruise, until = 0.0, -math.inf
+            bound.command(_now(), 0.0)
+            await self.drive.stop()
 
         async def keepalive() -> None:
             while True:
-                if self._cruise != 0.0:
-                    if self._motion_fault() is None:
-                        await self.drive.set_speed(self._cruise)
-                    else:  # the loop holds (and says why) when it next looks; stop now
-                        self._cruise = 0.0
-                        await self.drive.stop()
-                await asyncio.sleep(self.config.drive.refresh_s)
+                if cruise != 0.0:
+                    # The plan ran out (stopping on the path it checked was part of that check), or what
+                    # stops a step came: an e-stop (its neutral must not be undone), a lidar fault, a
+                    # scan older than max_scan_age_s.
+                    if _now() >= until or self._motion_fault() is not None:
+                        await stop()
+                    else:
+                        await self.drive.set_speed(cruise)
+                refresh = self.config.drive.refresh_s
+                await asyncio.sleep(refresh if cruise == 0.0 else max(0.0, min(refresh, until - _now())))
 
         feeder = asyncio.create_task(keepalive())
         try:
@@ -228,29 +244,47 @@ class Controller:
                         feeder.result()  # the keepalive's DriveUnavailable
                     await self._check_faults()
                     scan = await self._scan(started_after=None)
-                    self._turned += (math.tan(steering) * self._cruise * (scan.end - scan.start)
+                    self._turned += (math.tan(steering) * cruise * (scan.end - scan.start)
                                      / self.bicycle.config.wheelbase)
-                    if self._cruise != 0.0:
+                    if cruise != 0.0:
                         self._driven_blind += scan.end - scan.start
-                    cycle = self._plan(scan)
+                    ahead = Cruise.ahead(bound, _now(), scan.start, self.config.controller.step_speed, horizon)
+                    cycle = self._plan(scan, ahead.margin)
                     decision = cycle.decision
                     if decision is None:
                         raise _Fault(f"heading lost: {cycle.seen.status}")
-                    if decision.step is None:
-                        self._cruise = 0.0
-                        await self.drive.stop()
+                    step = decision.step
+                    if decision.kind == "give_way":
+                        # Making room is a whole step, from rest, as stepwise drives it: a plan's worth of
+                        # it would be a few centimetres, and the car blocked again at once.
+                        await stop()
+                        if bound.at(_now()) < AT_REST:
+                            await self._step(decision, cycle.seen.heading)
+                        continue
+                    speed, duration = (0.0, 0.0) if step is None else ahead.drive(step.length, bound, _now(),
+                                                                                    scan.start)
+                    if speed == 0.0:
+                        await stop()
+                        self.speed = 0.0
                         self.in_place = decision.kind == "converged"
-                        self._set_state("converged" if self.in_place else "holding", decision.reason)
+                        if step is not None:
+                            self._set_state("holding", "slowing down: it could not stop within its step")
+                        else:
+                            self._set_state("converged" if self.in_place else "holding", decision.reason)
                         continue
                     if self._estop.is_set():  # came while planning
                         raise _Fault("e-stop")
                     self.in_place = False
-                    steering = decision.step.steering
+                    steering = step.steering
                     await self.drive.steer(steering)
-                    # reverse too
-                    self._cruise = math.copysign(self.config.controller.step_speed, decision.step.distance)
+                    cruise, until = math.copysign(speed, step.distance), _now() + duration  # reverse too
+                    bound.command(_now(), cruise)
+                    await self.drive.set_speed(cruise)
+                    self.speed = decision.speed
                     self._set_state("moving", decision.reason)
                 except (_Fault, DriveUnavailable) as fault:
+                    cruise, until = 0.0, -math.inf
+                    bound.command(_now(), 0.0)
                     if feeder.done():
                         retrieve(feeder)  # its DriveUnavailable is the fault held for here, or was
                         feeder = asyncio.create_task(keepalive())
@@ -261,7 +295,8 @@ class Controller:
 
     # ---- one cycle ----------------------------------------------------------------
 
-    def _plan(self, scan: Scan) -> Cycle:
+    def _plan(self, scan: Scan, margin: float = 0.0) -> Cycle:
+        """Perceive and plan; `margin`: what a car in motion keeps beyond body_gap / 2 (motion.Cruise)."""
         self._set_state("planning")
         # One perception, which goes on past a hidden column (another car in front of it) by the walls
         # and the heading tracked so far; with no heading to go on (never had one, or blind too long),
@@ -284,7 +319,8 @@ class Controller:
             global_angle = scan.angle + seen.heading
             returns = np.column_stack([scan.distance * np.cos(global_angle), scan.distance * np.sin(global_angle)])
             decision = self.planner.plan(seen, returns, PlanState(self.speed, self.in_place,
-                                                                  give_way=self._blocked >= self._patience))
+                                                                  give_way=self._blocked >= self._patience,
+                                                                  margin=margin))
             self._note_blocked(decision.kind == "blocked")
         cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end, fresh)
         self.cycles.append((cycle.t, cycle.latency))
@@ -398,7 +434,6 @@ class Controller:
                 continue
 
     async def _hold(self, reason: str) -> None:
-        self._cruise = 0.0
         await self._neutral()
         self.speed = 0.0
         self._set_state("holding", reason)
