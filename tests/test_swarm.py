@@ -61,7 +61,7 @@ def test_json_output_has_every_field(capsys):
     out = json.loads(capsys.readouterr().out)
     assert code == (0 if out["converged"] else 1)
     assert set(out) == {"formation", "cars", "seed", "converged", "ended", "steps", "sim_time", "min_body_distance",
-                        "collisions", "fixed_contacts", "shape_error", "in_place"}
+                        "collisions", "fixed_contacts", "shape_error", "in_place", "people_contacts"}
     assert out["formation"] == "square4" and out["cars"] == 4 and out["seed"] == 2
     assert out["sim_time"] > 0
 

@@ -265,7 +265,10 @@ class Controller:
         raw = seen if seen.column_seen or not seen.ok else failed("no_column", seen.points)
         if seen.ok and (seen.column_seen or hint is None):
             self._driven_blind = 0.0
+        had_heading = self.tracker.heading is not None
         seen = self.tracker.update(seen, self._turned)
+        if not had_heading and self.tracker.heading is not None:
+            self._driven_blind = 0.0  # believed from the column's fit over scans: the next ones' hint
         self._turned = 0.0
         decision = None
         if seen.ok:

@@ -21,6 +21,9 @@ def register(sub) -> None:
     p.add_argument("--cars", type=int, help="number of cars (default and only choice: one per place)")
     p.add_argument("--scene", help="the room (scene YAML or name; its cars and clutter are left out); "
                                    "default lab6x5 for square4, room10x8 otherwise")
+    p.add_argument("--furniture", default="none", help="none: the room empty (the default); keep: the scene "
+                   "file's clutter kept; random: furniture drawn from the seed (carbot/world/furniture.py); "
+                   "trials: a comma-separated list, one column each")
     p.add_argument("--seed", type=int, default=0, help="seed of the start poses and the lidar noise")
     p.add_argument("--reverse", choices=REVERSE, default="double_tap", help="the ESC's reverse mode (default: the "
                    "daemon's default)")
@@ -55,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         config = Path(tmp) / "car.yaml"
         loaded = write_config(config, args.formation, args.reverse, args.arm_s if args.hil else None)
         cars = check_cars(loaded, args.cars)
-        scene = swarm_scene(args.scene or room_for(args.formation), cars, args.seed)
+        scene = swarm_scene(args.scene or room_for(args.formation), cars, args.seed, args.furniture)
         if args.hil:
             from carbot.swarm.hil import run_hil_swarm
 
@@ -74,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_trials(args: argparse.Namespace) -> int:
     from carbot.swarm.trials import format_table, run_trials
+    from carbot.swarm.world import FURNITURE
 
     if args.trials < 1:
         raise UserError(f"--trials: expected a positive number, got {args.trials}")
@@ -83,6 +87,11 @@ def _run_trials(args: argparse.Namespace) -> int:
     if bad or not reverses or not formations:
         raise UserError(f"--formations / --reverse-list: expected comma-separated lists (reverse modes: "
                         f"{', '.join(REVERSE)})")
-    rows = run_trials(args.trials, formations, reverses, args.max_steps, args.jobs, progress=True)
+    furniture = [f.strip() for f in args.furniture.split(",") if f.strip()]
+    bad = [f for f in furniture if f not in FURNITURE]
+    if bad or not furniture:
+        raise UserError(f"--furniture: expected a comma-separated list of {', '.join(FURNITURE)}")
+    rows = run_trials(args.trials, formations, reverses, args.max_steps, args.jobs, progress=True,
+                      furniture=furniture)
     print(json.dumps(rows, indent=2) if args.json else format_table(rows, args.max_steps))
     return 0
