@@ -27,6 +27,7 @@ from carbot.perception import HeadingTracker, Perception, perceive
 from carbot.perception.result import failed
 from carbot.planner import CarModel, Decision, Planner, PlanState, StepPlanner, own_view
 from carbot.planner.neighbours import NeighbourMemory, moving
+from carbot.planner.roommap import RoomMap
 from carbot.sensors import Scan
 from carbot.telemetry import NullTelemetry, TelemetrySink
 from carbot.telemetry.messages import perception_message, scan_message
@@ -76,6 +77,7 @@ class Controller:
         self.tracker = HeadingTracker()
         self.memory = NeighbourMemory(len(loaded.formation) - 1, footprint=self.footprint,
                                       column_size=self.config.perception.column_size)
+        self.room_map = RoomMap(len(loaded.formation) - 1, self.footprint.length, self.footprint.width)
         self.state: State = "starting"
         self.reason = ""
         self.steps = 0
@@ -272,6 +274,9 @@ class Controller:
         self._turned = 0.0
         decision = None
         if seen.ok:
+            # Furniture out first (it stands where no ray has passed, cars move in), then the cars
+            # the scan shows hidden back in.
+            seen = self.room_map.update(seen, scan.angle, scan.distance, _now())
             seen = self.memory.update(seen, scan.angle, scan.distance, _now())
             global_angle = scan.angle + seen.heading
             returns = np.column_stack([scan.distance * np.cos(global_angle), scan.distance * np.sin(global_angle)])
@@ -429,7 +434,8 @@ class Controller:
             publish("health", {"lidar": self.lidar.state, "drive": self.drive.state.value,
                                "cycle_ms": 0.0 if previous is None else (cycle.t - previous) * 1000.0,
                                "latency_ms": cycle.latency * 1000.0, "cpu_temp_c": cpu_temperature(),
-                               "lidar_discarded": dict(self.lidar.discarded)})
+                               "lidar_discarded": dict(self.lidar.discarded),
+                               "belief": None if self.room_map.belief is None else self.room_map.belief.to_json()})
         self._previous_cycle_t = cycle.t
 
 
