@@ -40,9 +40,13 @@ SURFACE_MARGIN = 0.15  # m short of a return that a ray still counts as passing 
 NOISE_MARGIN = 0.06    # of the distance, if more: 6 sigma of the A1M8 far away (a return 3 sigma behind a
 #                        surface, its ray cut 3 sigma short, still ends before another return 3 sigma in front)
 SAME_PLACE = 0.15     # m: an unconfirmed thing seen again this close is the same thing
-RAY_STEP = CELL / 2   # m between the points marked along a ray
+RAY_STEP = CELL       # m between the points marked along a ray
 MOVED_IN = 0.8        # the least share of a thing's returns on cells once seen empty that makes it a car
 SURFACE_REACH = 0.04  # m beyond the fitted outline a return may lie and still be the thing's (noise, fit)
+
+
+_OFFSETS = np.arange(-BODY_RADIUS, BODY_RADIUS + 1e-9, CELL / 2)
+_DISK = np.array([(u, v) for u in _OFFSETS for v in _OFFSETS if np.hypot(u, v) <= BODY_RADIUS])
 
 
 @dataclass(frozen=True)
@@ -67,9 +71,12 @@ class RoomMap:
         self.length, self.width = length, width
         cells = int(round(2 * EXTENT / CELL))
         self._seen_empty = np.full((cells, cells), -np.inf)  # when a ray last passed through each cell
+        self._scratch = np.zeros(cells * cells, dtype=bool)
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
         self.belief: Belief | None = None
-        self.kinds: list[tuple[Neighbour, str]] = []  # the last scan's candidates: car, unconfirmed, static, see_through
+        # The last scan's things fitted as cars, each with what it is believed to be: "car",
+        # "unconfirmed" (kept), "static" (left out) or "see_through" (left out).
+        self.kinds: list[tuple[Neighbour, str]] = []
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
         """`seen` (ok, with the column's place) with its neighbours sorted out; the scan (body frame)
@@ -81,42 +88,40 @@ class RoomMap:
         distance = np.asarray(scan_distance, dtype=float)
         valid = np.isfinite(distance) & (distance > 0)
         returns = np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])[valid]  # relative
-        now_empty = np.zeros(self._seen_empty.shape, dtype=bool)
-        now_empty[self._cells(self._ray_points(here, angle[valid], distance[valid]))] = True
+        empty = self._cells(self._ray_points(here, angle[valid], distance[valid]))
         # A cell that holds a return, or is next to one, is not empty, whatever ray grazed it: the
         # surface of a bin or a box seen from one side and then another is never marked empty.
-        hit = np.zeros_like(now_empty)
-        hit[self._cells(here + returns)] = True
-        near_hit = hit.copy()
-        near_hit[1:] |= hit[:-1]
-        near_hit[:-1] |= hit[1:]
-        near_hit[:, 1:] |= near_hit[:, :-1].copy()
-        near_hit[:, :-1] |= near_hit[:, 1:].copy()
-        now_empty &= ~near_hit
-
-        cars, unconfirmed, see_through = [], [], 0
+        size = self._seen_empty.shape[0]
+        near_hit = (self._cells(here + returns)[:, None] + (np.arange(-1, 2)[:, None] * size
+                                                           + np.arange(-1, 2)).ravel()).ravel()
+        scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
+        scratch[empty] = True
+        scratch[near_hit] = False
+        cars, unconfirmed, kinds = [], [], []
         for n in seen.neighbours:
             place = here + (n.x, n.y)
-            if now_empty[self._cells(self._disk(place))].any():
-                see_through += 1
+            if scratch[self._cells(self._disk(place))].any():
+                kinds.append((n, "see_through"))
                 continue
-            surface = self._cells(here + self._surface(n, returns))
-            moved_in = np.isfinite(self._seen_empty[surface]) if len(surface[0]) else np.zeros(0, dtype=bool)
+            moved_in = np.isfinite(self._seen_empty.ravel()[self._cells(here + self._surface(n, returns))])
             if len(moved_in) and moved_in.mean() >= MOVED_IN:
                 cars.append(n)
+                kinds.append((n, "car"))
             else:
                 unconfirmed.append((n, place))
-        self._seen_empty[now_empty] = now
+        self._seen_empty.ravel()[empty[scratch[empty]]] = now
+        scratch[empty] = False
         counted = self._count(unconfirmed)
         room = max(self.others - len(cars), 0)
         # The ones seen in the most scans first; ties by distance, so that the order of the neighbours
         # does not matter.
-        ranked = sorted(zip(unconfirmed, counted), key=lambda x: (-x[1], x[0][0].range, x[0][0].bearing))
-        kept = [n for (n, _), _ in ranked[:room]]
-        self.kinds = ([(n, "car") for n in cars] + [(n, "unconfirmed") for n in kept]
-                      + [(n, "static") for (n, _), _ in ranked[room:]]
-                      + [(n, "see_through") for n in seen.neighbours if n not in cars and all(n is not u for u, _ in unconfirmed)])
-        self.belief = Belief(len(cars), len(kept), len(unconfirmed) - len(kept), see_through)
+        ranked = [n for (n, _), _ in sorted(zip(unconfirmed, counted),
+                                            key=lambda x: (-x[1], x[0][0].range, x[0][0].bearing))]
+        kept = ranked[:room]
+        kinds += [(n, "unconfirmed") for n in kept] + [(n, "static") for n in ranked[room:]]
+        self.kinds = kinds
+        self.belief = Belief(len(cars), len(kept), len(ranked) - len(kept),
+                             sum(kind == "see_through" for _, kind in kinds))
         return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
 
     def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
@@ -149,14 +154,12 @@ class RoomMap:
 
     @staticmethod
     def _disk(place: np.ndarray) -> np.ndarray:
-        offsets = np.arange(-BODY_RADIUS, BODY_RADIUS + 1e-9, CELL / 2)
-        u, v = np.meshgrid(offsets, offsets)
-        inside = np.hypot(u, v) <= BODY_RADIUS
-        return np.column_stack([place[0] + u[inside], place[1] + v[inside]])
+        return place + _DISK
 
-    def _cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Grid indices of points (room frame) inside the map; the others left out."""
+
+    def _cells(self, points: np.ndarray) -> np.ndarray:
+        """Flat grid indices of points (room frame) inside the map (repeated where points share a cell)."""
         index = np.floor((points + EXTENT) / CELL).astype(int)
         size = self._seen_empty.shape[0]
-        inside = np.all((index >= 0) & (index < size), axis=1)
-        return index[inside, 0], index[inside, 1]
+        inside = np.all((index >= 1) & (index < size - 1), axis=1)  # a cell's neighbours are in the map too
+        return index[inside, 0] * size + index[inside, 1]
