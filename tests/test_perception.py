@@ -21,6 +21,14 @@ def scan_of(scene, car="a", seed=0, sensor=None):
     return angle, distance, raw.quality
 
 
+def near_the_column(scene, car="a"):
+    """The scene with `car` 1.3 m from the column, where one scan measures it exactly enough to tell
+    it from any look-alike (further off, a scan alone tells north only where the other corners
+    show empty: `column.choose`)."""
+    scene.set_pose(car, (4.5, 3.6, scene.pose(car).yaw))
+    return scene
+
+
 def matched(result, truth, car_names, tolerance):
     found = np.array([[n.x, n.y] for n in result.neighbours]).reshape(-1, 2)
     for name in car_names:
@@ -33,7 +41,12 @@ def test_the_lab_scenes_give_heading_column_and_the_visible_cars(name):
     scene = load_scene(name)
     truth = ground_truth(scene, "a")
     for seed in range(3):
-        result = perceive(*scan_of(scene, seed=seed))
+        # Cars hide corners here: alone a scan may not tell north (never wrongly); with the heading
+        # tracked so far (2° off, as odometry leaves it) it does.
+        alone = perceive(*scan_of(scene, seed=seed))
+        assert alone.status in ("ok", "walls_ambiguous")
+        assert not alone.ok or abs(math.degrees(wrap(alone.heading - truth.heading))) < 1.0
+        result = perceive(*scan_of(scene, seed=seed), heading_hint=truth.heading + math.radians(2.0))
         assert result.status == "ok"
         assert abs(math.degrees(wrap(result.heading - truth.heading))) < 1.0
         # The column stands up to 5.7 m away here: a few returns with 1 % distance noise each.
@@ -44,15 +57,15 @@ def test_the_lab_scenes_give_heading_column_and_the_visible_cars(name):
 
 
 def test_a_car_facing_anywhere_gets_its_heading():
-    scene = load_scene("lab6x5")
+    scene = near_the_column(load_scene("lab6x5"))
     for yaw in np.linspace(-math.pi, math.pi, 13)[:-1]:
-        scene.set_pose("a", (3.0, 2.4, yaw))
+        scene.set_pose("a", (4.5, 3.6, yaw))
         result = perceive(*scan_of(scene))
         assert result.ok and abs(math.degrees(wrap(result.heading - yaw))) < 1.0
 
 
 def test_a_mounting_yaw_is_taken_out_at_the_edge():
-    scene = load_scene("lab6x5")
+    scene = near_the_column(load_scene("lab6x5"))
     sensor = A1M8(A1M8Config(mount_yaw=math.pi / 2))
     result = perceive(*scan_of(scene, sensor=sensor))
     assert result.ok and abs(math.degrees(wrap(result.heading - 0.0))) < 1.0
@@ -118,10 +131,17 @@ def test_a_car_side_on_where_the_column_would_be_in_another_corner_is_not_the_co
     scene = Scene.from_dict({"room": {"size": [6.0, 5.0]},
                              "cars": [{"name": "a", "pose": [5.5, 2.5, 0.3]}, {"name": "b", "pose": [5.5, 0.5, 0.0]}]})
     truth = ground_truth(scene, "a")
-    results = [perceive(*scan_of(scene, seed=seed)) for seed in range(20)]
-    # Never the car for the column; the column itself found in most scans (a noisy draw of its few
-    # returns at the real A1's 1.15° can leave it unfound, which is safe: no heading).
-    assert all(abs(math.degrees(wrap(result.heading - truth.heading))) < 1.0 for result in results if result.ok)
+    alone = [perceive(*scan_of(scene, seed=seed)) for seed in range(20)]
+    results = [perceive(*scan_of(scene, seed=seed), heading_hint=truth.heading + math.radians(2.0))
+               for seed in range(20)]
+    # Never the car for the column: alone (its corner could hold the column hidden behind it: no
+    # heading), nor with a heading tracked a quarter turn off, which points to its corner; the column
+    # itself found in most scans with the heading tracked so far (a noisy draw of its few returns at
+    # the real A1's 1.15° can leave it unfound, which is safe: no heading).
+    wrong = [perceive(*scan_of(scene, seed=seed), heading_hint=truth.heading - math.pi / 2) for seed in range(20)]
+    for result in alone + results:
+        assert not result.ok or abs(math.degrees(wrap(result.heading - truth.heading))) < 1.0
+    assert not any(result.ok for result in wrong)
     assert sum(result.ok for result in results) >= 17
 
 
@@ -147,14 +167,14 @@ def test_a_scan_of_noise_gives_no_heading():
 
 
 def test_noise_samples_do_not_break_a_scan():
-    angle, distance, quality = scan_of(load_scene("lab6x5"))
+    angle, distance, quality = scan_of(near_the_column(load_scene("lab6x5")))
     distance = distance.copy()
     distance[::7] = np.nan
     distance[3::11] = -1.0
     assert perceive(angle, distance, quality).ok
 
 
-LAB = load_scene("lab6x5")
+LAB = near_the_column(load_scene("lab6x5"))
 LAB_SCAN = scan_of(LAB)
 LAB_RESULT = perceive(*LAB_SCAN)
 
@@ -220,8 +240,9 @@ def test_a_car_a_few_decimetres_before_a_far_wall_is_found(seed, car):
     scene = random_scene(seed)
     sensor = A1M8()
     scan = sensor.revolution(scene, SENSING_CAR, np.random.default_rng(seed))
-    result = perceive(*sensor.config.body_frame(scan.angle_deg, scan.distance_mm), scan.quality)
     truth = ground_truth(scene, SENSING_CAR)
+    result = perceive(*sensor.config.body_frame(scan.angle_deg, scan.distance_mm), scan.quality,
+                      heading_hint=truth.heading)
     assert result.ok
     assert min(math.hypot(n.x - truth.neighbours[car][0], n.y - truth.neighbours[car][1])
                for n in result.neighbours) <= MATCH_DISTANCE
