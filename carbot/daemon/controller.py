@@ -280,6 +280,8 @@ class Controller:
             seen = self.memory.update(seen, scan.angle, scan.distance, _now())
             global_angle = scan.angle + seen.heading
             returns = np.column_stack([scan.distance * np.cos(global_angle), scan.distance * np.sin(global_angle)])
+            # And what stood still in earlier scans: a thin leg this scan missed is still there.
+            returns = np.vstack([returns, self.room_map.solid()])
             decision = self.planner.plan(seen, returns, PlanState(self.speed, self.in_place,
                                                                   give_way=self._blocked >= self._patience))
             self._note_blocked(decision.kind == "blocked")

@@ -97,13 +97,13 @@ def column_candidates(segs: Segments, room: Room, config: PerceptionConfig) -> l
     return found
 
 
-def is_exact(offset: np.ndarray, weight: np.ndarray) -> bool:
+def is_exact(offset: np.ndarray, weight: np.ndarray, limit: float = EXACT_LIMIT) -> bool:
     """Whether a fit `offset` (m, per axis) from where the walls put the column, measured with `weight`
-    (1/variance per axis), is exact: both faces measured, within the bound, the bound tight."""
+    (1/variance per axis), is exact: both faces measured, within the bound, the bound within `limit`."""
     if np.any(weight <= 0):
         return False
     bound = EXACT_SIGMAS / np.sqrt(weight) + WALLS_BIAS
-    return bool(np.all(np.abs(offset) <= bound) and np.all(bound <= EXACT_LIMIT))
+    return bool(np.all(np.abs(offset) <= bound) and np.all(bound <= limit))
 
 
 def choose(found: list[Column], segs: Segments, room: Room, config: PerceptionConfig,
@@ -144,6 +144,11 @@ def _could_hold(segs: Segments, room: Room, north: int, config: PerceptionConfig
     north: the walls do not say where that is (a wall not seen), or no return shows its place empty."""
     centre = _predicted(room, north, config)
     return centre is None or not _seen_inside(segs, room, centre, config)
+
+
+def open_corners(segs: Segments, room: Room, config: PerceptionConfig) -> list[bool]:
+    """For each room direction taken as north (0..3): whether the column could stand there unseen."""
+    return [_could_hold(segs, room, north, config) for north in range(4)]
 
 
 def _seen_inside(segs: Segments, room: Room, centre: tuple[float, float], config: PerceptionConfig) -> bool:

@@ -19,7 +19,7 @@ import numpy as np
 from carbot.angles import wrap
 from carbot.kinematics.geometry import outlines
 from carbot.perception.cars import find_cars
-from carbot.perception.column import choose, column_by_corners, column_candidates, column_from_heading
+from carbot.perception.column import choose, column_by_corners, column_candidates, column_from_heading, open_corners
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.result import ColumnCandidate, Neighbour, Perception, Wall, failed
 from carbot.perception.scan import prepare
@@ -53,10 +53,12 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
     elif column == "no_column" and by_corners:
         column = column_by_corners(segs, room, config)
     if isinstance(column, str):
-        result = failed(column, n)
-        if column == "walls_ambiguous":  # for the tracker, which can tell them apart over scans
-            result = replace(result, candidates=tuple(_candidate(c, room) for c in found))
-        return result
+        # For the tracker, which can tell north over scans: the corners that look like the column,
+        # and which of the four ways north can be the scan cannot rule out.
+        corners = open_corners(segs, room, config)
+        headings = [wrap(np.pi / 2 - room.orientation - north * np.pi / 2) for north in range(4)]
+        return replace(failed(column, n), candidates=tuple(_candidate(c, room) for c in found),
+                       quarters=tuple((float(h), bool(o)) for h, o in zip(headings, corners)))
 
     # North is room direction `column.north`: body angle orientation + north * 90°.
     north = room.orientation + column.north * np.pi / 2

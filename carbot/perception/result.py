@@ -58,7 +58,10 @@ class Perception:
     points: int = 0                             # valid returns used
     reason: str = field(default="", compare=False)
     column_seen: bool = True                    # False: heading from the walls and a hint (`perceive`)
-    candidates: tuple[ColumnCandidate, ...] = field(default=(), compare=False)  # walls_ambiguous: the corners
+    # Not ok, walls seen: the corners that look like the column, and (heading, could the column be
+    # there unseen) for each of the four ways the walls allow (HeadingTracker decides over scans).
+    candidates: tuple[ColumnCandidate, ...] = field(default=(), compare=False)
+    quarters: tuple[tuple[float, bool], ...] = field(default=(), compare=False)
 
     @property
     def ok(self) -> bool:

@@ -22,7 +22,7 @@ candidate is measured to be off. The next scans then pass that heading to
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,34 +30,46 @@ from carbot.angles import wrap
 from carbot.perception.column import EXACT_SIGMAS, WALLS_BIAS, is_exact
 from carbot.perception.result import ColumnCandidate, Perception, failed
 
+# The bound an exact fit over many scans must be within: looser than one scan's (column.EXACT_LIMIT),
+# since it also needs no other corner's object to fit at all; a far car gets there in a few seconds.
+TRACKED_LIMIT = 0.025
+
 
 @dataclass
 class _Evidence:
-    """One candidate corner's measurements over the scans so far (global frame its heading gives)."""
+    """One way north could be (a quarter the walls allow) over the scans so far: how often the scan
+    could not rule it out, and its corner's object measured (global frame its heading gives)."""
 
     heading: float
-    weight: np.ndarray       # summed 1/variance per axis
-    weighted: np.ndarray     # summed offset x weight
-    scans: int = 0
+    weight: np.ndarray = field(default_factory=lambda: np.zeros(2))    # summed 1/variance per axis
+    weighted: np.ndarray = field(default_factory=lambda: np.zeros(2))  # summed offset x weight
+    measured: int = 0   # scans in which its corner held a look-alike of the column (or the column)
+    open: int = 0       # scans that could not rule it out
+    closed: int = 0     # scans that saw its corner's place empty
 
     def add(self, candidate: ColumnCandidate) -> None:
         weight = np.array(candidate.weight)
-        self.heading = candidate.heading
         self.weight += weight
         self.weighted += weight * np.array(candidate.offset)
-        self.scans += 1
+        self.measured += 1
 
     @property
     def offset(self) -> np.ndarray:
         return self.weighted / np.maximum(self.weight, 1e-12)
 
     def exact(self) -> bool:
-        return is_exact(self.offset, self.weight)
+        return self.measured > 0 and is_exact(self.offset, self.weight, TRACKED_LIMIT)
+
+    def consistent(self) -> bool:
+        """Measured, and within the bound of where the column stands on both axes."""
+        bound = EXACT_SIGMAS / np.sqrt(np.maximum(self.weight, 1e-12)) + WALLS_BIAS
+        return self.measured > 0 and bool(np.all(np.abs(self.offset) <= bound))
 
     def ruled_out(self) -> bool:
-        """Measured off where the column stands: on some axis by more than the bound allows."""
-        bound = EXACT_SIGMAS / np.sqrt(np.maximum(self.weight, 1e-12)) + WALLS_BIAS
-        return bool(np.any((self.weight > 0) & (np.abs(self.offset) > bound)))
+        """Its corner seen empty in most scans, or its object measured off where the column stands."""
+        if self.closed >= 2 and self.closed > self.open:
+            return True
+        return self.measured > 0 and not self.consistent()
 
 
 class HeadingTracker:
@@ -78,8 +90,8 @@ class HeadingTracker:
                 setattr(self, attribute, float(wrap(getattr(self, attribute) + turned)))
         if turned:  # measured from elsewhere: start the evidence again
             self._evidence = []
-        if result.status == "walls_ambiguous" and self.heading is None:
-            self._weigh(result.candidates)
+        if result.status in ("walls_ambiguous", "no_column") and self.heading is None:
+            self._weigh(result)
             return result
         if not result.ok or result.heading is None:  # ok means a heading
             return result
@@ -98,18 +110,32 @@ class HeadingTracker:
             return result
         return failed("heading_jump", result.points)
 
-    def _weigh(self, candidates: tuple[ColumnCandidate, ...]) -> None:
-        """Add an ambiguous scan's candidates to the evidence; believe the one exact candidate once
-        every other is ruled out (a corner not seen this time keeps what earlier scans measured)."""
-        for candidate in candidates:
-            match = [e for e in self._evidence if abs(wrap(candidate.heading - e.heading)) <= self.max_jump]
-            if match:
-                match[0].add(candidate)
-            else:
-                evidence = _Evidence(candidate.heading, np.zeros(2), np.zeros(2))
-                evidence.add(candidate)
-                self._evidence.append(evidence)
-        exact = [e for e in self._evidence if e.scans >= self.confirm and e.exact()]
-        if len(exact) == 1 and all(e is exact[0] or e.ruled_out() for e in self._evidence):
-            self.heading = exact[0].heading
-            self._evidence = []
+    def _weigh(self, result: Perception) -> None:
+        """Add a scan that did not tell north to the evidence; believe a heading once it is the one
+        way left (every other ruled out) and its corner's object, if measured, fits the column; or
+        once its fit over the scans is exact and no other fits at all."""
+        for heading, could_hold in result.quarters:
+            evidence = self._find(heading)
+            evidence.heading = heading
+            evidence.open += could_hold
+            evidence.closed += not could_hold
+        for candidate in result.candidates:
+            self._find(candidate.heading).add(candidate)
+        left = [e for e in self._evidence if not e.ruled_out()]
+        exact = [e for e in left if e.exact() and e.measured >= self.confirm]
+        if len(exact) == 1 and not any(e.consistent() for e in left if e is not exact[0]):
+            self._believe(exact[0])
+        elif (len(left) == 1 and left[0].open >= self.confirm and left[0].consistent()
+              and sum(e.closed >= 2 for e in self._evidence) == 3):
+            self._believe(left[0])
+
+    def _find(self, heading: float) -> _Evidence:
+        for evidence in self._evidence:
+            if abs(wrap(heading - evidence.heading)) <= self.max_jump:
+                return evidence
+        self._evidence.append(_Evidence(heading))
+        return self._evidence[-1]
+
+    def _believe(self, evidence: _Evidence) -> None:
+        self.heading = evidence.heading
+        self._evidence = []

@@ -13,6 +13,8 @@ perception fits a car's outline to apart:
   surface no ray has ever passed through;
 - a ray through the fitted centre now (between a chair's legs, a person's)
   says no car's body is there;
+- a thing that moved in but does not stand still (a person walking) is
+  not planned with; a car is, from the second scan it stands still in;
 - where no ray has ever passed, a car that has not moved yet and a piece of
   furniture (a box, a bin: its fit's centre is inside it) look alike. Those
   are "unconfirmed": kept while the cars that moved in are fewer than the
@@ -27,6 +29,7 @@ neighbours.
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -40,6 +43,9 @@ SURFACE_MARGIN = 0.15  # m short of a return that a ray still counts as passing 
 NOISE_MARGIN = 0.06    # of the distance, if more: 6 sigma of the A1M8 far away (a return 3 sigma behind a
 #                        surface, its ray cut 3 sigma short, still ends before another return 3 sigma in front)
 SAME_PLACE = 0.15     # m: an unconfirmed thing seen again this close is the same thing
+SOLID_SCANS = 2       # scans a cell must have held a return in to be solid for the planner
+SOLID_RADIUS = 2.0    # m around the car that solid cells are given to the planner within
+AT_REST = 0.05        # m: a car is planned with once it stands still, seen this close in the scan before
 RAY_STEP = CELL       # m between the points marked along a ray
 MOVED_IN = 0.8        # the least share of a thing's returns on cells once seen empty that makes it a car
 SURFACE_REACH = 0.04  # m beyond the fitted outline a return may lie and still be the thing's (noise, fit)
@@ -57,10 +63,11 @@ class Belief:
     unconfirmed: int   # never seen through, kept (fewer cars confirmed than the formation's others)
     static: int        # never seen through, left out: N - 1 cars are confirmed, these are furniture
     see_through: int   # a ray through the fitted centre now: no car's body there (legs, a chair)
+    moving: int        # moved in, but not where the scan before saw it: a person walking, a car mid-step
 
     def to_json(self) -> dict:
         return {"cars": self.cars, "unconfirmed": self.unconfirmed, "static": self.static,
-                "see_through": self.see_through}
+                "see_through": self.see_through, "moving": self.moving}
 
 
 class RoomMap:
@@ -72,10 +79,14 @@ class RoomMap:
         cells = int(round(2 * EXTENT / CELL))
         self._seen_empty = np.full((cells, cells), -np.inf)  # when a ray last passed through each cell
         self._scratch = np.zeros(cells * cells, dtype=bool)
+        self._last_hit = np.full(cells * cells, -np.inf)  # when a return last landed in each cell
+        self._hits = np.zeros(cells * cells, dtype=np.int32)  # in how many scans
+        self._here: np.ndarray | None = None
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
+        self._moved_in: list[np.ndarray] = []  # where the last scan saw things that moved in (room frame)
         self.belief: Belief | None = None
         # The last scan's things fitted as cars, each with what it is believed to be: "car",
-        # "unconfirmed" (kept), "static" (left out) or "see_through" (left out).
+        # "unconfirmed" (kept), "static", "moving" or "see_through" (left out).
         self.kinds: list[tuple[Neighbour, str]] = []
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
@@ -97,7 +108,7 @@ class RoomMap:
         scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
         scratch[empty] = True
         scratch[near_hit] = False
-        cars, unconfirmed, kinds = [], [], []
+        cars, unconfirmed, kinds, moved = [], [], [], []
         for n in seen.neighbours:
             place = here + (n.x, n.y)
             if scratch[self._cells(self._disk(place))].any():
@@ -105,11 +116,21 @@ class RoomMap:
                 continue
             moved_in = np.isfinite(self._seen_empty.ravel()[self._cells(here + self._surface(n, returns))])
             if len(moved_in) and moved_in.mean() >= MOVED_IN:
-                cars.append(n)
-                kinds.append((n, "car"))
+                # A person walking moves in too, and never stands still: a car is planned with once it
+                # stands where the scan before saw it (one scan later than it stopped).
+                resting = any(np.hypot(*(p - place)) <= AT_REST for p in self._moved_in)
+                moved.append(place)
+                if resting:
+                    cars.append(n)
+                kinds.append((n, "car" if resting else "moving"))
             else:
                 unconfirmed.append((n, place))
+        self._moved_in = moved
         self._seen_empty.ravel()[empty[scratch[empty]]] = now
+        hits = self._cells(here + returns)
+        self._hits[hits] += 1  # once a scan however many returns share the cell
+        self._last_hit[hits] = now
+        self._here = here
         scratch[empty] = False
         counted = self._count(unconfirmed)
         room = max(self.others - len(cars), 0)
@@ -120,9 +141,26 @@ class RoomMap:
         kept = ranked[:room]
         kinds += [(n, "unconfirmed") for n in kept] + [(n, "static") for n in ranked[room:]]
         self.kinds = kinds
-        self.belief = Belief(len(cars), len(kept), len(ranked) - len(kept),
-                             sum(kind == "see_through" for _, kind in kinds))
+        counts = Counter(kind for _, kind in kinds)
+        self.belief = Belief(counts["car"], counts["unconfirmed"], counts["static"], counts["see_through"],
+                             counts["moving"])
         return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
+
+    def solid(self, radius: float = SOLID_RADIUS) -> np.ndarray:
+        """Where something has stood in SOLID_SCANS scans or more and no ray has passed since, within
+        `radius` (m) of the car: cell centres, relative to the car (global frame), as of the last
+        update. A chair's leg or a post 3 cm thick gets a return in some scans only; the planner
+        keeps clear of it in every one."""
+        if self._here is None:
+            return np.empty((0, 2))
+        size = self._seen_empty.shape[0]
+        lo = np.floor((self._here - radius + EXTENT) / CELL).astype(int).clip(0, size - 1)
+        hi = np.floor((self._here + radius + EXTENT) / CELL).astype(int).clip(0, size - 1) + 1
+        rows, cols = np.meshgrid(np.arange(lo[0], hi[0]), np.arange(lo[1], hi[1]), indexing="ij")
+        flat = (rows * size + cols).ravel()
+        keep = (self._hits[flat] >= SOLID_SCANS) & (self._last_hit[flat] > self._seen_empty.ravel()[flat])
+        centres = np.column_stack([rows.ravel()[keep], cols.ravel()[keep]]) * CELL + CELL / 2 - EXTENT
+        return centres - self._here
 
     def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
         """How many scans each unconfirmed thing has been seen in, at about its place (this one too)."""
