@@ -333,3 +333,28 @@ def test_a_car_fitted_into_the_column_is_none(orientation):
     assert not _on_the_column(car((0.15 + 0.02 + 0.225, 0.0), 0.0), room, column, config)
     assert not _on_the_column(car((0.0, 0.15 + 0.02 + 0.15), 0.0), room, column, config)
     assert not _on_the_column(car((0.0, 0.15 + 0.02 + 0.225), math.pi / 2), room, column, config)
+
+
+def test_a_bin_where_the_column_would_be_in_another_corner_never_gives_a_wrong_heading():
+    # The column hidden behind a crate; a round bin 0.30 m across 0.5 m from the south and west walls,
+    # where the column would stand if south were north. One scan cannot tell them apart at 3 m: it
+    # must not claim the bin's heading (it did, before issue 25: the bin alone in view passed).
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [2.6, 2.2, 0.3]}],
+                             "boxes": [{"centre": [4.6, 3.8], "size": [0.8, 0.2], "yaw": -0.8}],
+                             "posts": [{"centre": [0.5, 0.5], "radius": 0.15}]})
+    assert ground_truth(scene, "a").column_visible == 0.0
+    for seed in range(10):
+        result = perceive(*scan_of(scene, seed=seed))
+        assert not result.ok or abs(math.degrees(wrap(result.heading - 0.3))) < 1.0
+        result = perceive(*scan_of(scene, seed=seed), by_corners=True)  # the daemon's fallback, no heading yet
+        assert not result.ok or abs(math.degrees(wrap(result.heading - 0.3))) < 1.0
+
+
+def test_a_box_of_the_column_s_size_a_little_off_its_place_is_told_apart_near_by():
+    # A 0.30 m box 0.58 m from the south and 0.5 m from the west wall; the car 1 m from it, the column
+    # 5 m away and seen. Near by, one scan measures the box 8 cm off the column's place.
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [1.4, 1.5, 0.0]}],
+                             "boxes": [{"centre": [0.5, 0.58], "size": [0.3, 0.3]}]})
+    for seed in range(5):
+        result = perceive(*scan_of(scene, seed=seed))
+        assert not result.ok or abs(math.degrees(wrap(result.heading))) < 1.0

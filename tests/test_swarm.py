@@ -94,6 +94,23 @@ def test_trials_print_a_table(capsys):
     assert 0.0 <= row["success_rate"] <= 1.0
 
 
+def test_trials_have_a_furniture_column(capsys):
+    assert main(["swarm", "--trials", "1", "--formations", "square4", "--reverse-list", "disabled",
+                 "--furniture", "none,random", "--max-steps", "2", "--jobs", "1", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [row["furniture"] for row in rows] == ["none", "random"]
+    assert all(row["trials_with_contact"] >= row["trials_with_collision"] for row in rows)
+
+
+def test_a_furnished_room_is_driven_in_without_touching_anything(tmp_path):
+    config = tmp_path / "car.yaml"
+    loaded = write_config(config, "square4")
+    scene = swarm_scene("lab6x5", check_cars(loaded, None), 2, "random")
+    assert scene.config.boxes  # furniture there
+    result, _ = run_swarm(scene, config, 30, 2)
+    assert result.collisions == 0 and result.fixed_contacts == 0 and result.people_contacts == 0
+
+
 def test_four_daemons_in_their_own_processes_form_the_square(capsys):
     """--hil: each daemon its own process, telemetry off, its own fake lidar and pigpiod: they share
     nothing but the room, and still converge."""

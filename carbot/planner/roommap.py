@@ -13,8 +13,6 @@ perception fits a car's outline to apart:
   surface no ray has ever passed through;
 - a ray through the fitted centre now (between a chair's legs, a person's)
   says no car's body is there;
-- a thing that moved in but does not stand still (a person walking) is
-  not planned with; a car is, from the second scan it stands still in;
 - where no ray has ever passed, a car that has not moved yet and a piece of
   furniture (a box, a bin: its fit's centre is inside it) look alike. Those
   are "unconfirmed": kept while the cars that moved in are fewer than the
@@ -45,7 +43,6 @@ NOISE_MARGIN = 0.06    # of the distance, if more: 6 sigma of the A1M8 far away 
 SAME_PLACE = 0.15     # m: an unconfirmed thing seen again this close is the same thing
 SOLID_SCANS = 2       # scans a cell must have held a return in to be solid for the planner
 SOLID_RADIUS = 2.0    # m around the car that solid cells are given to the planner within
-AT_REST = 0.05        # m: a car is planned with once it stands still, seen this close in the scan before
 RAY_STEP = CELL       # m between the points marked along a ray
 MOVED_IN = 0.8        # the least share of a thing's returns on cells once seen empty that makes it a car
 SURFACE_REACH = 0.04  # m beyond the fitted outline a return may lie and still be the thing's (noise, fit)
@@ -63,11 +60,10 @@ class Belief:
     unconfirmed: int   # never seen through, kept (fewer cars confirmed than the formation's others)
     static: int        # never seen through, left out: N - 1 cars are confirmed, these are furniture
     see_through: int   # a ray through the fitted centre now: no car's body there (legs, a chair)
-    moving: int        # moved in, but not where the scan before saw it: a person walking, a car mid-step
 
     def to_json(self) -> dict:
         return {"cars": self.cars, "unconfirmed": self.unconfirmed, "static": self.static,
-                "see_through": self.see_through, "moving": self.moving}
+                "see_through": self.see_through}
 
 
 class RoomMap:
@@ -83,10 +79,9 @@ class RoomMap:
         self._hits = np.zeros(cells * cells, dtype=np.int32)  # in how many scans
         self._here: np.ndarray | None = None
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
-        self._moved_in: list[np.ndarray] = []  # where the last scan saw things that moved in (room frame)
         self.belief: Belief | None = None
         # The last scan's things fitted as cars, each with what it is believed to be: "car",
-        # "unconfirmed" (kept), "static", "moving" or "see_through" (left out).
+        # "unconfirmed" (kept), "static" or "see_through" (left out).
         self.kinds: list[tuple[Neighbour, str]] = []
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
@@ -108,7 +103,7 @@ class RoomMap:
         scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
         scratch[empty] = True
         scratch[near_hit] = False
-        cars, unconfirmed, kinds, moved = [], [], [], []
+        cars, unconfirmed, kinds = [], [], []
         for n in seen.neighbours:
             place = here + (n.x, n.y)
             if scratch[self._cells(self._disk(place))].any():
@@ -116,16 +111,10 @@ class RoomMap:
                 continue
             moved_in = np.isfinite(self._seen_empty.ravel()[self._cells(here + self._surface(n, returns))])
             if len(moved_in) and moved_in.mean() >= MOVED_IN:
-                # A person walking moves in too, and never stands still: a car is planned with once it
-                # stands where the scan before saw it (one scan later than it stopped).
-                resting = any(np.hypot(*(p - place)) <= AT_REST for p in self._moved_in)
-                moved.append(place)
-                if resting:
-                    cars.append(n)
-                kinds.append((n, "car" if resting else "moving"))
+                cars.append(n)
+                kinds.append((n, "car"))
             else:
                 unconfirmed.append((n, place))
-        self._moved_in = moved
         self._seen_empty.ravel()[empty[scratch[empty]]] = now
         hits = self._cells(here + returns)
         self._hits[hits] += 1  # once a scan however many returns share the cell
@@ -142,8 +131,7 @@ class RoomMap:
         kinds += [(n, "unconfirmed") for n in kept] + [(n, "static") for n in ranked[room:]]
         self.kinds = kinds
         counts = Counter(kind for _, kind in kinds)
-        self.belief = Belief(counts["car"], counts["unconfirmed"], counts["static"], counts["see_through"],
-                             counts["moving"])
+        self.belief = Belief(counts["car"], counts["unconfirmed"], counts["static"], counts["see_through"])
         return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
 
     def solid(self, radius: float = SOLID_RADIUS) -> np.ndarray:
