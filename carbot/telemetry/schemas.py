@@ -89,6 +89,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     }),
 }
 
+# Added after version 1 was fixed: optional, so that every earlier health message stays valid.
+SCHEMAS["health"]["required"].remove("belief")
+
 # Foxglove's own LaserScan, JSON encoding (docs.foxglove.dev, "LaserScan"); `carbot record` adds one per scan.
 _XYZ = {c: _NUMBER for c in "xyz"}
 LASER_SCAN: dict[str, Any] = {
