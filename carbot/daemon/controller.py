@@ -24,7 +24,7 @@ from carbot.daemon.ports import DrivePort, ScanPort
 from carbot.drivers.drive import DriveError, DriveState, DriveUnavailable
 from carbot.kinematics.geometry import Pose
 from carbot.perception import HeadingTracker, Perception, perceive
-from carbot.perception.result import failed
+from carbot.perception.result import as_published
 from carbot.perception.room import locate
 from carbot.planner import CarModel, Decision, Planner, PlanState, StepPlanner, own_view
 from carbot.planner.motion import Cruise, SpeedBound
@@ -308,8 +308,7 @@ class Controller:
             hint = wrap(self.tracker.heading + self._turned)
         seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception,
                         heading_hint=hint, by_corners=hint is None)
-        # What the scan alone says (published): the column not seen is no_column, whatever the hint gave.
-        raw = seen if seen.column_seen or not seen.ok else failed("no_column", seen.points)
+        raw = as_published(seen)
         if seen.ok and (seen.column_seen or hint is None):
             self._driven_blind = 0.0
         had_heading = self.tracker.heading is not None

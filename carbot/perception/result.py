@@ -79,3 +79,9 @@ class Perception:
 
 def failed(status: str, points: int = 0) -> Perception:
     return Perception(status=status, points=points, reason=STATUSES[status])
+
+
+def as_published(seen: Perception) -> Perception:
+    """What a car publishes of a perception (and `carbot replay` perceives again): the column placed
+    by the heading hint without being seen is `no_column`, whatever the hint gave."""
+    return seen if seen.column_seen or not seen.ok else failed("no_column", seen.points)

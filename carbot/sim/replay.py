@@ -90,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
     from carbot import extras
     from carbot.daemon.config import car_model, load_config
     from carbot.perception import perceive
+    from carbot.perception.result import as_published
     from carbot.planner import PlanState, StepPlanner
     from carbot.telemetry.messages import perception_message
 
@@ -109,7 +110,10 @@ def run(args: argparse.Namespace) -> int:
                 unplanned += 1
                 continue
             angle, distance = np.array(scan["angle"], dtype=float), np.array(scan["distance"], dtype=float)
-            seen = perceive(angle, distance, np.array(scan["quality"]), cfg.perception)
+            # The heading the car had picks among the corners the scan sees, as its tracked heading did.
+            hint = live["heading"] if live["status"] == "ok" else None
+            seen = as_published(perceive(angle, distance, np.array(scan["quality"]), cfg.perception,
+                                         heading_hint=hint))
             again = json.loads(json.dumps(perception_message(seen)))
             match = same_perception(again, live)
             total, same = total + 1, same + match
