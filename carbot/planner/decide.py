@@ -26,7 +26,7 @@ from typing import Literal
 
 import numpy as np
 
-from carbot.formation import Assignment, Params, Targets, assign, plan_step, radial_speed
+from carbot.formation import Assignment, Params, Plan, Targets, assign, plan_step, radial_speed
 from carbot.formation.view import CollisionError, costs_of_configurations, view
 from carbot.kinematics.bicycle import Bicycle, BicycleConfig
 from carbot.perception import Perception
@@ -59,6 +59,7 @@ class Decision:
     reason: str                 # why, in words
     relative: np.ndarray        # the neighbours planned with (M x 2, global frame)
     costs: np.ndarray | None = None  # D to every target
+    goal: np.ndarray | None = None   # where the paper's agent stops (`_goal`; relative, global frame), if sought
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,7 @@ class _Plan:
     heading: float
     clear: Clear
     chosen: Assignment  # the place chosen for `rel`, and every target's D
+    warm: np.ndarray | None = None  # where the search for the goal may start (`_warm_goal`)
 
     def usable(self, steps: Arcs) -> Arcs:
         return steps.where(_away_from_cars(steps.ends, self.rel, self.car.params))
@@ -113,9 +115,11 @@ class _Plan:
             start, size = start + size, 4 * size
 
 
-def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanState) -> Decision:
+def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanState,
+           last: Decision | None = None) -> Decision:
     """The step for this perception (which must be ok). `returns`: the scan's points (relative,
-    global frame)."""
+    global frame). `last`: this car's previous decision, whose goal the search for the goal may
+    start from (`_warm_goal`)."""
     rel = np.array([(n.x, n.y) for n in seen.neighbours], dtype=float).reshape(-1, 2)
     rel = with_hidden(rel, seen, car.targets, car.params, car.footprint, car.column_size)
     try:
@@ -133,7 +137,7 @@ def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanStat
             why = [w or ("a corner with no way on" if s else None) for w, s in zip(why, stuck)]
         return why
 
-    plan = _Plan(car, seen, rel, heading, clear, chosen)
+    plan = _Plan(car, seen, rel, heading, clear, chosen, _warm_goal(last, rel))
     decision = _decide(plan, chosen.target, float(chosen.costs[chosen.target]), state)
     if state.give_way and decision.kind == "blocked":
         decision = _give_way(plan, decision)
@@ -142,15 +146,24 @@ def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanStat
 
 def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision:
     """The decision once the place is chosen (`decide` adds every target's D to it)."""
-    car, rel, heading = plan.car, plan.rel, plan.heading
+    car, rel = plan.car, plan.rel
     params, controller = car.params, car.controller
     # Hysteresis: a car in its place stays there until its cost clearly rises again, or only
     # settles into it (below).
     threshold = params.delta * (controller.resume_factor if state.converged else 1.0)
     if cost < params.delta:
         return Decision("converged", target, cost, cost, 0.0, None, f"D < {params.delta:g}", rel)
+    goal = _goal(rel, car.targets, params, plan.chosen, plan.warm)
+    # The goal goes with the decision: the next plan's search for it may start there.
+    return dataclasses.replace(_towards(plan, goal, target, cost, state, threshold), goal=goal)
+
+
+def _towards(plan: _Plan, goal: np.ndarray, target: int, cost: float, state: PlanState,
+             threshold: float) -> Decision:
+    """The decision once the goal is found: hold or settle in, or the step towards it."""
+    car, rel, heading = plan.car, plan.rel, plan.heading
+    params, controller = car.params, car.controller
     holding = cost < threshold  # only a car in its place: otherwise the threshold is delta
-    goal = _goal(rel, car.targets, params, plan.chosen)
     radius = car.bicycle.tightest_circle()
     way = float(reach(np.array([[0.0, 0.0, heading]]), goal, radius, car.reverse)[0])  # left to the goal (m)
     if holding:
@@ -286,21 +299,54 @@ def _give_way(plan: _Plan, blocked: Decision) -> Decision:
     return blocked
 
 
-def _goal(rel: np.ndarray, targets: Targets, params: Params, chosen: Assignment) -> np.ndarray:
+def _goal(rel: np.ndarray, targets: Targets, params: Params, chosen: Assignment,
+          warm: np.ndarray | None = None) -> np.ndarray:
     """Where the paper's agent would go with the others still: its rule (10) and speed law (11)
     followed from here until it stops (a point agent moves in any direction; the car then drives
-    there as it can). Relative, global frame (m). `chosen`: `assign` of `rel`, the first step's."""
-    goal = np.zeros(2)
-    for k in range(GOAL_ITERATIONS):
-        try:
-            plan = plan_step(rel - goal, targets, params, "single", sensing_radius=targets.sensing_radius,
-                             chosen=chosen if k == 0 else None)
-        except CollisionError:
-            break
+    there as it can). Relative, global frame (m). `chosen`: `assign` of `rel`, the first step's.
+
+    `warm`: where the last plan's agent stopped (`_warm_goal`). The search starts there instead
+    when that place has the same target and a D no higher than here: a descent from here would
+    end at such a place, and mostly at that very one, a few steps on (its first step there is
+    then mostly the last). Otherwise it starts here."""
+    if warm is not None:
+        first = _agent_step(rel, warm, targets, params)
+        if (first is not None and first.target == chosen.target and first.cost is not None
+                and first.cost <= chosen.costs[chosen.target]):
+            return _descend(rel, warm, first, targets, params)
+    first = _agent_step(rel, np.zeros(2), targets, params, chosen)
+    return np.zeros(2) if first is None else _descend(rel, np.zeros(2), first, targets, params)
+
+
+def _agent_step(rel: np.ndarray, at: np.ndarray, targets: Targets, params: Params,
+                chosen: Assignment | None = None) -> Plan | None:
+    """The paper's agent's step from `at` (relative to this car); None where it has no view."""
+    try:
+        return plan_step(rel - at, targets, params, "single", sensing_radius=targets.sensing_radius, chosen=chosen)
+    except CollisionError:
+        return None
+
+
+def _descend(rel: np.ndarray, goal: np.ndarray, plan: Plan, targets: Targets, params: Params) -> np.ndarray:
+    """From `goal`, whose step is `plan`, the agent's steps until one is shorter than GOAL_PRECISION."""
+    for _ in range(GOAL_ITERATIONS):
         if plan.mode != "move" or plan.speed * plan.step_time < GOAL_PRECISION:
             break
         goal = goal + plan.displacement
+        next_plan = _agent_step(rel, goal, targets, params)
+        if next_plan is None:
+            break
+        plan = next_plan
     return goal
+
+
+def _warm_goal(last: Decision | None, rel: np.ndarray) -> np.ndarray | None:
+    """The last decision's goal where it is now: it is a place among the cars, so it moves with
+    their centroid (this car's own motion since then drops out); None if there was no goal or the
+    cars seen are not as many."""
+    if last is None or last.goal is None or last.relative.shape != rel.shape or not len(rel):
+        return None
+    return last.goal + rel.mean(axis=0) - last.relative.mean(axis=0)
 
 
 def own_view(decision: Decision, params: Params) -> np.ndarray | None:
