@@ -1,14 +1,17 @@
 """The car's planner: it goes for the place the paper's agent would, as a car can, and gives way when stuck."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from carbot.daemon.config import load_config
+from carbot.formation import plan_step
 from carbot.kinematics.bicycle import Bicycle
 from carbot.perception import Neighbour, Perception, Wall
 from carbot.planner import CarModel, PlanState, StepPlanner
+from carbot.planner.decide import GOAL_PRECISION, GOAL_TOLERANCE, decide
 from carbot.planner.motion import Footprint, reach
 
 LOADED = load_config(None)  # the defaults: square4, 1.5 m side
@@ -144,3 +147,71 @@ def test_a_car_holding_off_its_place_with_no_way_to_settle_in_holds_rather_than_
     assert _decide(PLACE + (0.12, 0.0), math.pi / 2, reverse=True).kind == "step"
     out = _planner(True).plan(_seen(PLACE + (0.12, 0.0), math.pi / 2), returns, PlanState())
     assert out.kind == "blocked"
+
+
+# The search for the goal started at the last plan's goal ends where the search from the car does.
+# Two searches stop where the agent's next step would be shorter than GOAL_PRECISION, but not at one point:
+# near the minimum D is flat, and where each stops depends on the way it came. The car cannot tell goals
+# within GOAL_TOLERANCE apart (it has landed); twice that is allowed here.
+TOLERANCE = 2 * GOAL_TOLERANCE
+
+
+def _stops_there(goal, others=OTHERS) -> bool:
+    """The paper's agent at `goal` (absolute) takes no step of GOAL_PRECISION or more: the search may end there."""
+    step = plan_step(np.asarray(others) - goal, TARGETS, CONFIG.params, "single")
+    return step.mode != "move" or step.speed * step.step_time < GOAL_PRECISION
+
+
+def _goal_at(me, heading=0.0, others=OTHERS, last=None):
+    """The absolute goal of the decision at `me`, started warm from `last` if given."""
+    decision = decide(_seen(me, heading, others), np.empty((0, 2)), _planner(False).car, PlanState(), last)
+    assert decision.goal is not None
+    return decision, me + decision.goal
+
+
+@pytest.mark.parametrize("start", [(4.2, 3.6), (1.0, 4.2), (4.5, 0.8), (2.4, 2.2)])
+def test_a_car_on_its_way_ends_its_search_where_it_would_from_scratch(start):
+    """Along the way a car drives, each plan started warm from the last finds the goal the cold search does."""
+    planner = _planner(False)
+    me = np.array(start)
+    for _ in range(6):
+        warm = planner.plan(_seen(me, 0.3), np.empty((0, 2)), PlanState())
+        if warm.goal is None:  # converged
+            break
+        _, cold_goal = _goal_at(me, 0.3)
+        assert np.hypot(*(me + warm.goal - cold_goal)) <= TOLERANCE
+        assert _stops_there(me + warm.goal)
+        me = me + 0.25 * (cold_goal - me) / max(1.0, float(np.hypot(*(cold_goal - me))))
+
+
+def test_the_last_goal_moves_with_the_cars():
+    """The others all moved 20 cm: the warm start is carried with them and the goal is found beside them again."""
+    me = np.array([4.2, 3.6])
+    last, _ = _goal_at(me)
+    shift = np.array([0.2, -0.1])
+    _, cold = _goal_at(me, others=OTHERS + shift)
+    _, warm = _goal_at(me, others=OTHERS + shift, last=last)
+    assert np.hypot(*(warm - cold)) <= TOLERANCE
+    assert _stops_there(warm, OTHERS + shift)
+    assert np.hypot(*(warm - (PLACE + shift))) < 0.1
+
+
+def test_a_last_goal_no_better_than_here_is_not_used():
+    """A last goal where D is higher than at the car (here: the car's own place of a moment ago, far off its
+    target) is dropped, and the search starts from the car, to the last bit."""
+    me = np.array([2.4, 2.2])
+    far, _ = _goal_at(np.array([4.2, 3.6]))
+    stale = dataclasses.replace(far, goal=np.array([-1.2, 1.5]))  # among the others: worse than here
+    cold, cold_goal = _goal_at(me)
+    warm, warm_goal = _goal_at(me, last=stale)
+    assert np.array_equal(warm_goal, cold_goal)
+    assert warm.step == cold.step
+
+
+def test_a_last_plan_with_other_cars_seen_is_not_used():
+    me = np.array([4.2, 3.6])
+    last, _ = _goal_at(me, others=OTHERS[:2])
+    cold, cold_goal = _goal_at(me)
+    _, warm_goal = _goal_at(me, last=last)
+    assert np.array_equal(warm_goal, cold_goal)
+    assert math.isfinite(cold.cost)

@@ -36,6 +36,8 @@ class StepPlanner:
 
     def __init__(self, car: CarModel):
         self.car = car
+        self.last: Decision | None = None  # the last plan's: its goal is where the next search for one starts
 
     def plan(self, seen: Perception, returns: np.ndarray, state: PlanState) -> Decision:
-        return decide(seen, returns, self.car, state)
+        self.last = decide(seen, returns, self.car, state, self.last)
+        return self.last
