@@ -81,7 +81,7 @@ def radial_speed(cost: float, params: Params) -> float:
 
 def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dynamics = "single",
               motion: Motion = Motion(), sensing_radius: float | None = None, *,
-              chosen: Assignment | None = None) -> Plan:
+              chosen: Assignment | None = None, shortest: float = 0.0) -> Plan:
     """Choose this step's target, direction and speed.
 
     `relative_positions`: the neighbours seen (M x 2, global frame, metres).
@@ -89,7 +89,8 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     velocity, which limits the double integrator's turn and acceleration.
     `sensing_radius`: how far the agent sees, if limited (unseen agents are at
     least that far away, which bounds the safe step). `chosen`: `assign` of these very positions,
-    if the caller has it already.
+    if the caller has it already. `shortest` (m): a caller that takes a step shorter than this
+    for none gets "hold" when every step allowed is that short, before any direction is sought.
     """
     rel = np.asarray(relative_positions, dtype=float).reshape(-1, 2)
     if not np.isfinite(rel).all():
@@ -107,8 +108,8 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     # D here and around here, by the same formula as every candidate, so comparisons are exact;
     # the stencil shrinks so that it never reaches a neighbour's r_d.
     spacing = min(_STENCIL, (nearest - params.r_d) / 4.0)
-    stencil = costs_of_configurations(rel[None] - spacing * _STENCIL_OFFSETS[:, None, :], target, params)
-    now = float(stencil[0])
+    here = costs_of_configurations(rel[None], target, params)  # the stencil's centre: the rest only if it moves
+    now = float(here[0])
     safe = (nearest - params.r_d) / 2.0 * _SAFETY_MARGIN / params.step_time
     wanted = radial_speed(now, params)
     lo = 0.0
@@ -125,7 +126,7 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
             directions = np.append(directions[near_heading], motion.direction % TWO_PI)
             unit = _unit(directions)
     hi = min(wanted, safe)
-    if not hi > 0.0:
+    if not hi > 0.0 or hi * params.step_time < shortest:
         return Plan(chosen.target, now, now, 0.0, motion.direction, "hold", params.step_time)
 
     farthest = None
@@ -134,7 +135,8 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
         if farthest_now + hi * params.step_time <= farthest:
             farthest = None  # no step this short can break cohesion
     if params.line_search:
-        probed = _modelled_costs(stencil, spacing, unit, min(hi, _PROBE / params.step_time))
+        around = costs_of_configurations(rel[None] - spacing * _STENCIL_OFFSETS[1:, None, :], target, params)
+        probed = _modelled_costs(np.concatenate([here, around]), spacing, unit, min(hi, _PROBE / params.step_time))
     else:  # the paper's rule: every candidate direction evaluated for the full step
         probed = _costs_after(rel, directions, np.full(len(directions), hi), target, params)
     if farthest is not None:

@@ -322,7 +322,8 @@ def _agent_step(rel: np.ndarray, at: np.ndarray, targets: Targets, params: Param
                 chosen: Assignment | None = None) -> Plan | None:
     """The paper's agent's step from `at` (relative to this car); None where it has no view."""
     try:
-        return plan_step(rel - at, targets, params, "single", sensing_radius=targets.sensing_radius, chosen=chosen)
+        return plan_step(rel - at, targets, params, "single", sensing_radius=targets.sensing_radius, chosen=chosen,
+                         shortest=GOAL_PRECISION)  # a step that short ends the search (`_descend`)
     except CollisionError:
         return None
 
