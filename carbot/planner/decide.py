@@ -151,8 +151,8 @@ def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision
     # Hysteresis: a car in its place stays there until its cost clearly rises again, or only
     # settles into it (below).
     threshold = params.delta * (controller.resume_factor if state.converged else 1.0)
-    if cost < params.delta:
-        return Decision("converged", target, cost, cost, 0.0, None, f"D < {params.delta:g}", rel)
+    if cost < params.delta:  # in its place: its goal is where it stands, and the next search may start there
+        return Decision("converged", target, cost, cost, 0.0, None, f"D < {params.delta:g}", rel, goal=np.zeros(2))
     goal = _goal(rel, car.targets, params, plan.chosen, plan.warm)
     # The goal goes with the decision: the next plan's search for it may start there.
     return dataclasses.replace(_towards(plan, goal, target, cost, state, threshold), goal=goal)
