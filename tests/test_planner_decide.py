@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from carbot.daemon.config import load_config
 from carbot.formation import plan_step
@@ -215,3 +217,20 @@ def test_a_last_plan_with_other_cars_seen_is_not_used():
     _, warm_goal = _goal_at(me, last=last)
     assert np.array_equal(warm_goal, cold_goal)
     assert math.isfinite(cold.cost)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.6, 5.4), st.floats(0.6, 4.4), st.floats(-1.5, 1.5), st.floats(-1.5, 1.5))
+def test_a_last_goal_anywhere_is_used_only_where_the_search_may_start(x, y, dx, dy):
+    """Wherever the last goal lies, the search either ignores it, and ends where the search from the car
+    does to the last bit, or starts there, a place of the same target and no higher D, and ends where the
+    agent stops."""
+    me = np.array([x, y])
+    assume(np.hypot(*(OTHERS - me).T).min() > CONFIG.params.r_s)  # nearer, other tests cover it
+    cold, cold_goal = _goal_at(me)
+    stale = dataclasses.replace(cold, goal=np.array([dx, dy]))  # the same cars seen: it starts right there
+    _, warm_goal = _goal_at(me, last=stale)
+    if not np.array_equal(warm_goal, cold_goal):
+        start = plan_step(OTHERS - (me + stale.goal), TARGETS, CONFIG.params, "single")
+        assert start.target == cold.target and start.cost <= cold.cost
+        assert _stops_there(warm_goal)
