@@ -35,8 +35,9 @@ def _seen(me, heading: float, others=OTHERS) -> Perception:
     return Perception("ok", heading, None, neighbours, walls, 300)
 
 
-def _planner(reverse):
-    return StepPlanner(CarModel(TARGETS, CONFIG.params, CONFIG.controller, CONFIG.safety, CAR, Bicycle(CONFIG.vehicle),
+def _planner(reverse, warm_goal=False):
+    controller = dataclasses.replace(CONFIG.controller, warm_goal=warm_goal)
+    return StepPlanner(CarModel(TARGETS, CONFIG.params, controller, CONFIG.safety, CAR, Bicycle(CONFIG.vehicle),
                                 reverse, CONFIG.perception.column_size))
 
 
@@ -174,7 +175,7 @@ def _goal_at(me, heading=0.0, others=OTHERS, last=None):
 @pytest.mark.parametrize("start", [(4.2, 3.6), (1.0, 4.2), (4.5, 0.8), (2.4, 2.2)])
 def test_a_car_on_its_way_ends_its_search_where_it_would_from_scratch(start):
     """Along the way a car drives, each plan started warm from the last finds the goal the cold search does."""
-    planner = _planner(False)
+    planner = _planner(False, warm_goal=True)
     me = np.array(start)
     for _ in range(6):
         warm = planner.plan(_seen(me, 0.3), np.empty((0, 2)), PlanState())

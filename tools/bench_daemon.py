@@ -1,7 +1,7 @@
 """What one control cycle of the daemon costs: perception + plan + the step commanded, per mode.
 
     .venv/bin/python tools/bench_daemon.py [--modes stepwise,continuous] [--runs 3] [--scans 200]
-        [--telemetry null|zenoh] [--clock virtual|real] [--cpu-limit 0.2] [--decisions FILE]
+        [--telemetry null|zenoh] [--clock virtual|real] [--cpu-limit 0.2] [--decisions FILE] [--warm-goal]
     .venv/bin/python tools/bench_daemon.py --hil    # scan end -> ESC pulse through the real clients
 
 The real service of `carbot run --dry-run` (Service, Controller, the StepPlanner, the simulated
@@ -171,10 +171,10 @@ def endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-async def one_run(mode: str, run: int, scans: int, telemetry: str, timings: Timings) -> None:
+async def one_run(mode: str, run: int, scans: int, telemetry: str, timings: Timings, warm_goal: bool = False) -> None:
     loaded = load_config(None)
-    overrides = {"car": f"bench{run}", "drive": {"throttle": {"arm_s": ARM_S}}, "controller": {"mode": mode},
-                 "dry_run": {"seed": run}}
+    overrides = {"car": f"bench{run}", "drive": {"throttle": {"arm_s": ARM_S}},
+                 "controller": {"mode": mode, "warm_goal": warm_goal}, "dry_run": {"seed": run}}
     if telemetry == "zenoh":  # a real publisher, listening on loopback; nobody subscribes
         overrides["telemetry"] = {"enabled": True, "multicast": False, "listen": [endpoint()], "connect": []}
     loaded = dataclasses.replace(loaded, config=load(DaemonConfig, overrides, source="<bench>"))
@@ -190,14 +190,14 @@ async def one_run(mode: str, run: int, scans: int, telemetry: str, timings: Timi
     await service.run(until=lambda c: len(timings.cycles) >= scans, signals=False)
 
 
-def measure(mode: str, runs: int, scans: int, telemetry: str, clock: str) -> Timings:
+def measure(mode: str, runs: int, scans: int, telemetry: str, clock: str, warm_goal: bool = False) -> Timings:
     """Every run's cycles of one mode, in one Timings."""
     everything = Timings()
     current = [everything]
     controller_module.perceive = _perceive_timer(lambda: current[0])
     for run in range(runs):
         timings = current[0] = Timings()
-        main = one_run(mode, run, scans, telemetry, timings)
+        main = one_run(mode, run, scans, telemetry, timings, warm_goal)
         virtual_time.run(main) if clock == "virtual" else asyncio.run(main)
         everything.cycles += timings.cycles[:scans]
         everything.decisions += timings.decisions[:scans]
@@ -305,6 +305,7 @@ def main() -> None:
                         help="emulate a slower core: run on one CPU for FRACTION of every 10 ms (0.2: 5x slower)")
     parser.add_argument("--decisions", type=Path, help="write every cycle's decision here, one a line")
     parser.add_argument("--json", type=Path, help="write the figures (ms) here")
+    parser.add_argument("--warm-goal", action="store_true", help="controller.warm_goal on (docs/daemon.md)")
     parser.add_argument("--label", default="", help=argparse.SUPPRESS)  # --cpu-limit's child says so
     parser.add_argument("--hil", action="store_true",
                         help="instead: one run to its place through the real clients against the fakes")
@@ -321,7 +322,7 @@ def main() -> None:
     label = f"{args.clock} clock, telemetry {args.telemetry}" + (f", {args.label}" if args.label else "")
     figures, decisions = {}, []
     for mode in args.modes.split(","):
-        timings = measure(mode, args.runs, args.scans, args.telemetry, args.clock)
+        timings = measure(mode, args.runs, args.scans, args.telemetry, args.clock, args.warm_goal)
         figures[mode] = report(mode, timings, label)
         decisions += [f"{mode} {line}" for line in timings.decisions]
     if args.decisions:

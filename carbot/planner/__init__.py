@@ -36,8 +36,8 @@ class StepPlanner:
 
     def __init__(self, car: CarModel):
         self.car = car
-        self.last: Decision | None = None  # the last plan's: its goal is where the next search for one starts
+        self.last: Decision | None = None  # the last plan's: with controller.warm_goal, where the next search starts
 
     def plan(self, seen: Perception, returns: np.ndarray, state: PlanState) -> Decision:
-        self.last = decide(seen, returns, self.car, state, self.last)
+        self.last = decide(seen, returns, self.car, state, self.last if self.car.controller.warm_goal else None)
         return self.last

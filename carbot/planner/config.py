@@ -26,6 +26,9 @@ class ControllerConfig:
     step_speed: float = setting(0.5, above=0.0, maximum=1.5,
                                 doc="speed (m/s) a step is driven at; its length sets its time (at most 1.5, "
                                     "and at most what drive.throttle.speed_table reaches)")
+    warm_goal: bool = setting(
+        False, doc="start the search for the goal at the last plan's goal (a plan ~2x cheaper; the swarm's wedge7 "
+                   "formed slower in the trials: docs/daemon.md)")
 
     def __post_init__(self) -> None:
         low, high = self.give_way_after
