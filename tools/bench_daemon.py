@@ -173,8 +173,10 @@ def endpoint() -> str:
 
 async def one_run(mode: str, run: int, scans: int, telemetry: str, timings: Timings, warm_goal: bool = False) -> None:
     loaded = load_config(None)
-    overrides = {"car": f"bench{run}", "drive": {"throttle": {"arm_s": ARM_S}},
-                 "controller": {"mode": mode, "warm_goal": warm_goal}, "dry_run": {"seed": run}}
+    overrides = {"car": f"bench{run}", "drive": {"throttle": {"arm_s": ARM_S}}, "controller": {"mode": mode},
+                 "dry_run": {"seed": run}}
+    if warm_goal:  # only then: so that a tree from before the setting runs too (PYTHONPATH, below)
+        overrides["controller"]["warm_goal"] = True
     if telemetry == "zenoh":  # a real publisher, listening on loopback; nobody subscribes
         overrides["telemetry"] = {"enabled": True, "multicast": False, "listen": [endpoint()], "connect": []}
     loaded = dataclasses.replace(loaded, config=load(DaemonConfig, overrides, source="<bench>"))
