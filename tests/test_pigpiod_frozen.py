@@ -57,6 +57,11 @@ class FakeProcess:
         self._reader.join(5)
 
 
+def systemd_stop(pid: int) -> list[str]:
+    """The command carbot is given to restart pigpiod, as what `systemctl restart` does first: SIGTERM, SIGCONT."""
+    return [sys.executable, "-c", f"import os, signal; os.kill({pid}, signal.SIGTERM); os.kill({pid}, signal.SIGCONT)"]
+
+
 def keep_driving(drive: PigpioDrive, until, timeout: float) -> None:
     """What continuous mode's keepalive does: set the speed every refresh_s, whatever it raises."""
     deadline = time.monotonic() + timeout
@@ -71,9 +76,7 @@ def keep_driving(drive: PigpioDrive, until, timeout: float) -> None:
 def test_a_frozen_pigpiod_is_restarted_and_its_exit_stops_the_pulses():
     fake = FakeProcess()
     try:
-        systemd_stop = [sys.executable, "-c", f"import os, signal; os.kill({fake.proc.pid}, signal.SIGTERM); "
-                                              f"os.kill({fake.proc.pid}, signal.SIGCONT)"]
-        with PigpioDrive(drive_config(fake.port, restart_frozen=systemd_stop)) as drive:
+        with PigpioDrive(drive_config(fake.port, restart_frozen=systemd_stop(fake.proc.pid))) as drive:
             drive.set_speed(1.0)
             assert wait_until(lambda: fake.esc and fake.esc[-1][1] > NEUTRAL, 5.0), "the car never drove"
             fake.proc.send_signal(signal.SIGSTOP)

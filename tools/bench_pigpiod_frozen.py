@@ -14,11 +14,10 @@ from __future__ import annotations
 import argparse
 import signal
 import statistics
-import sys
 import time
 
 from pigpio_helpers import drive_config
-from test_pigpiod_frozen import NEUTRAL, FakeProcess, keep_driving
+from test_pigpiod_frozen import NEUTRAL, FakeProcess, keep_driving, systemd_stop
 
 from carbot.drivers.servos import PigpioDrive
 from carbot.fakes.pigpiod import wait_until
@@ -27,9 +26,7 @@ from carbot.fakes.pigpiod import wait_until
 def one_run() -> float:
     fake = FakeProcess()
     try:
-        stop = [sys.executable, "-c", f"import os, signal; os.kill({fake.proc.pid}, signal.SIGTERM); "
-                                      f"os.kill({fake.proc.pid}, signal.SIGCONT)"]
-        with PigpioDrive(drive_config(fake.port, restart_frozen=stop)) as drive:
+        with PigpioDrive(drive_config(fake.port, restart_frozen=systemd_stop(fake.proc.pid))) as drive:
             drive.set_speed(1.0)
             if not wait_until(lambda: fake.esc and fake.esc[-1][1] > NEUTRAL, 5.0):
                 raise SystemExit("the car never drove")
