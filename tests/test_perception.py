@@ -89,7 +89,7 @@ def test_a_heading_hint_that_puts_the_column_where_the_scan_sees_the_corner_empt
     assert perceive(*scan_of(scene), heading_hint=0.3).ok
     # A quarter turn off either way: the walls would put the column in a corner that shows empty.
     for wrong in (0.3 + math.pi / 2, 0.3 - math.pi / 2):
-        assert perceive(*scan_of(scene), heading_hint=wrong).status == "no_column"
+        assert perceive(*scan_of(scene), heading_hint=wrong).status == "hint_off"
 
 
 def test_with_the_column_hidden_and_no_heading_yet_the_three_corners_seen_empty_tell_north():
