@@ -73,11 +73,41 @@ def test_the_speed_bound_is_never_below_the_cars_speed():
         state, t = BICYCLE.drive(state, 0.0, speed / BICYCLE.config.max_speed, seconds), t + seconds
 
 
+def _position(commands: list[tuple[float, float]], at: float) -> float:
+    """Where the bicycle model is `at` s into (speed, seconds) commands, from rest."""
+    state, t = CarState(0.0, 0.0, 0.0, 0.0), 0.0
+    for speed, seconds in commands:
+        part = min(seconds, at - t)
+        if part <= 0:
+            break
+        state, t = BICYCLE.drive(state, 0.0, speed / BICYCLE.config.max_speed, part), t + part
+    return state.x
+
+
+@pytest.mark.parametrize("since, until", [(0.0, 3.0), (0.2, 0.7), (0.55, 0.56), (0.9, 1.5)])
+def test_the_speed_bound_drives_as_far_as_the_car(since, until):
+    """The way the bound's speed drives over a span (what the heading tracker's turn is counted
+    on) is the bicycle model's, whatever the commands."""
+    commands = [(0.5, 0.1), (0.5, 0.4), (0.1, 0.05), (0.3, 0.3), (0.0, 0.2), (0.4, 0.16), (0.0, 10 * TAU)]
+    bound, t = SpeedBound(TAU), 0.0
+    for speed, seconds in commands:
+        bound.command(t, speed)
+        t += seconds
+    assert bound.distance(since, until) == pytest.approx(_position(commands, until) - _position(commands, since),
+                                                         abs=1e-4)
+
+
 def test_a_car_in_motion_keeps_farther_from_the_dividing_lines():
-    """The margin: half what a car may drive between another car's seeing it and its plan's end."""
+    """The margin: half what a car may drive between another car's seeing it and its plan's end. A
+    car at rest may drive a whole step instead (a landing, giving way) at the step speed: its margin
+    is that one's."""
     bound = SpeedBound(TAU)
-    assert Cruise.ahead(bound, 0.16, 0.0, wanted=0.5, horizon=0.25).margin < 0.05  # setting off
-    bound.command(-10.0, 0.5)
+    at_rest = Cruise.ahead(bound, 0.16, 0.0, wanted=0.5, horizon=0.25)
+    assert at_rest.speed < 0.2 and at_rest.margin == pytest.approx(0.5 * (0.16 + 0.25) / 2)
+    bound.command(-10.0, 0.3)
+    rising = Cruise.ahead(bound, 0.16, 0.0, wanted=0.5, horizon=0.25)
+    assert rising.margin == pytest.approx((0.3 + 0.16) * (0.16 + 0.25) / 2)
+    bound.command(-5.0, 0.5)
     moving = Cruise.ahead(bound, 0.16, 0.0, wanted=0.5, horizon=0.25)
     assert moving.margin == pytest.approx(0.5 * (0.16 + 0.25) / 2)
 

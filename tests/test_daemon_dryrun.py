@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from daemon_helpers import SilentNotifier, loaded_with, sim_service
 
+from carbot.angles import wrap
 from carbot.perception import Perception
 from carbot.sim import virtual_time
 from carbot.sim.dryrun import dry_run, load_world, measure
@@ -213,6 +214,32 @@ def test_a_car_in_its_place_keeps_its_heading_however_long_the_column_stays_hidd
     assert not cycle.perceived.ok and cycle.seen.ok, "the column was not hidden, or the heading was lost"
     assert all(state != "holding" for state, _ in states), states
     assert service.controller.in_place
+
+
+def test_a_car_turned_by_hand_with_the_column_hidden_finds_its_heading_again():
+    """A tracked heading that is off (the car turned by hand, a turn misjudged while driving) puts the
+    column where the scan sees none. Standing still, the car would never correct it: it is dropped
+    for the corners the scan sees empty, and the car goes on, not held for good."""
+    service, world, _, _ = sim_service(loaded_with())
+    hide = _hide_the_column_after_a_step(service, world)
+    turned = {}
+
+    def watch() -> bool:
+        now = asyncio.get_running_loop().time()
+        if service.controller.in_place and "at" not in turned:
+            hide()
+            x, y, yaw = world.scene.pose("a")
+            world.place("a", (x, y, yaw + 0.25))  # beyond what the walls let a hint be off
+            world.place("b", (1.5, 2.2, 0.0))  # out of the way to the south-west corner: three corners seen empty
+            turned["at"] = now
+        cycle = service.controller.last_cycle
+        return "at" in turned and now > turned["at"] + 1.0 and cycle.seen.ok
+
+    _run_until(service, watch, limit=60.0)
+    assert "at" in turned, "the car never reached its place"
+    cycle = service.controller.last_cycle
+    assert cycle.seen.ok and not cycle.seen.column_seen, "the column was not hidden, or the heading not found"
+    assert abs(wrap(cycle.seen.heading - world.scene.pose("a")[2])) < 0.05
 
 
 def test_pigpio_lost_holds_then_recovers():

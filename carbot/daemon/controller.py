@@ -27,7 +27,7 @@ from carbot.perception import HeadingTracker, Perception, perceive
 from carbot.perception.result import as_published
 from carbot.perception.room import locate
 from carbot.planner import CarModel, Decision, Planner, PlanState, StepPlanner, own_view
-from carbot.planner.motion import Cruise, SpeedBound
+from carbot.planner.motion import AT_REST, Cruise, SpeedBound
 from carbot.planner.neighbours import NeighbourMemory, moving
 from carbot.sensors import Scan
 from carbot.telemetry import NullTelemetry, TelemetrySink
@@ -40,7 +40,6 @@ State = Literal["starting", "arming", "scanning", "planning", "moving", "settlin
 
 
 WAIT_SCANS = 10  # scans (~1.8 s) a car waits at most for the cars near it to stand still: one step of theirs
-AT_REST = 0.02  # m/s: continuous mode: a car this slow stands still for a step's start (stops within 5 mm)
 
 
 class _Fault(Exception):
@@ -165,9 +164,7 @@ class Controller:
         at_rest: Perception | None = None  # the last plan's perception since the car came to rest
         waited = 0
         doubted = False  # a car in its place leaves it only when two scans in a row say so
-        # Before a step the car looks twice, to see whether the cars near it stand still; a car
-        # near enough to meet it within a step each is waited for, a few scans at most.
-        near = 2 * self.config.controller.max_step + self.config.safety.body_gap + self.config.perception.car_length
+        near = self._meeting_range()
         while True:
             self._beat()
             try:
@@ -205,6 +202,11 @@ class Controller:
                 await self._hold(str(fault))
                 rest_since, at_rest = _now(), None
 
+    def _meeting_range(self) -> float:
+        """Before a step from rest the car looks twice, to see whether the cars near it stand still; a
+        car this near (m), near enough to meet it within a step each, is waited for, a few scans at most."""
+        return 2 * self.config.controller.max_step + self.config.safety.body_gap + self.config.perception.car_length
+
     async def _continuous(self) -> None:
         """Plan on every scan while moving. Each plan is driven until the next one is due at the
         latest, at a speed from which the car can still stop on the path the plan checked clear
@@ -215,6 +217,13 @@ class Controller:
         until = -math.inf    # when the plan being driven runs out
         bound = SpeedBound(self.bicycle.config.time_constant)
         horizon = self.config.safety.max_scan_age_s  # no new scan for this long stops a moving car anyway
+        rest_since: float | None = None  # after a whole step: the next scan starts once the car is at rest
+        last_start: float | None = None  # the last scan's start, from which the turn since is counted
+        steered = 0.0  # the steering held since then (the plan on that scan changes it only from its end)
+        forward = 1.0  # the way the car last drove (1.0 forward, -1.0 back)
+        at_rest: Perception | None = None  # the last plan's perception since the car came to rest (`_stepwise`)
+        waited = 0
+        near = self._meeting_range()
 
         async def stop() -> None:
             nonlocal cruise, until
@@ -243,9 +252,14 @@ class Controller:
                     if feeder.done():
                         feeder.result()  # the keepalive's DriveUnavailable
                     await self._check_faults()
-                    scan = await self._scan(started_after=None)
-                    self._turned += (math.tan(steering) * cruise * (scan.end - scan.start)
-                                     / self.bicycle.config.wheelbase)
+                    scan = await self._scan(started_after=rest_since)
+                    rest_since = None
+                    # The turn since the last scan, for the heading tracker: the steering held over the
+                    # way the speed's lag drove (the commanded speed leads it).
+                    if last_start is not None:
+                        self._turned += (forward * math.tan(steered) * bound.distance(last_start, scan.start)
+                                         / self.bicycle.config.wheelbase)
+                    last_start, steered = scan.start, steering
                     if cruise != 0.0:
                         self._driven_blind += scan.end - scan.start
                     ahead = Cruise.ahead(bound, _now(), scan.start, self.config.controller.step_speed, horizon)
@@ -254,12 +268,24 @@ class Controller:
                     if decision is None:
                         raise _Fault(f"heading lost: {cycle.seen.status}")
                     step = decision.step
-                    if decision.kind == "give_way":
-                        # Making room is a whole step, from rest, as stepwise drives it: a plan's worth of
-                        # it would be a few centimetres, and the car blocked again at once.
+                    if decision.kind == "give_way" or decision.manoeuvre:
+                        # Making room and a landing of two arcs are whole steps from rest, as stepwise drives
+                        # them. A plan's worth of making room would be a few centimetres, and the car blocked
+                        # again at once; a landing's two short arcs (forward, back: a shuffle sideways)
+                        # planned anew on every scan would change from one to the next, and the car dither.
                         await stop()
-                        if bound.at(_now()) < AT_REST:
-                            await self._step(decision, cycle.seen.heading)
+                        if bound.at(_now()) >= AT_REST:
+                            self._set_state("holding", f"stopping to drive a whole step: {decision.reason}")
+                            continue
+                        before, at_rest = at_rest, cycle.seen
+                        if waited < WAIT_SCANS and (before is None or moving(before, cycle.seen, near)):
+                            waited += 1
+                            self._set_state("holding", "a car near it may be moving: looking again")
+                            continue
+                        await self._step(decision, cycle.seen.heading)  # counts its own turn
+                        self._set_state("settling")
+                        await asyncio.sleep(self.config.controller.settle_s)
+                        rest_since, at_rest, waited, last_start = _now(), None, 0, None
                         continue
                     speed, duration = (0.0, 0.0) if step is None else ahead.drive(step.length, bound, _now(),
                                                                                     scan.start)
@@ -274,7 +300,14 @@ class Controller:
                         continue
                     if self._estop.is_set():  # came while planning
                         raise _Fault("e-stop")
-                    self.in_place = False
+                    if math.copysign(1.0, step.distance) != forward and bound.at(_now()) >= AT_REST:
+                        # Its path was checked from where the scan saw it; a car still rolling the other
+                        # way is not on it, so it stops first.
+                        await stop()
+                        self._set_state("holding", "stopping to change direction")
+                        continue
+                    forward = math.copysign(1.0, step.distance)
+                    self.in_place, at_rest = False, None
                     steering = step.steering
                     await self.drive.steer(steering)
                     cruise, until = math.copysign(speed, step.distance), _now() + duration  # reverse too
@@ -283,7 +316,7 @@ class Controller:
                     self.speed = decision.speed
                     self._set_state("moving", decision.reason)
                 except (_Fault, DriveUnavailable) as fault:
-                    cruise, until = 0.0, -math.inf
+                    cruise, until, rest_since = 0.0, -math.inf, None
                     bound.command(_now(), 0.0)
                     if feeder.done():
                         retrieve(feeder)  # its DriveUnavailable is the fault held for here, or was
@@ -309,6 +342,10 @@ class Controller:
         raw = as_published(seen)
         if seen.ok and (seen.column_seen or hint is None):
             self._driven_blind = 0.0
+        elif seen.status == "hint_off":
+            # The scan contradicts the tracked heading: it is off (a car standing still would never
+            # correct it), so the next scans go by the corners until the column shows.
+            self._driven_blind = math.inf
         seen = self.tracker.update(seen, self._turned)
         self._turned = 0.0
         decision = None

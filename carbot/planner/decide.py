@@ -41,6 +41,9 @@ GOAL_PRECISION = 0.005  # m: a step of the paper's agent shorter than this ends 
 GOAL_TOLERANCE = 0.03   # m: a car this near its goal has landed (D grows as the square: ~0.02 here)
 LANDING_LONGEST = 0.3   # m: the longest arc of a landing; a car farther off drives towards its goal first
 LANDING_FRACTIONS = (1.0, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 1 / 12)  # of it: 0.3 m down to 2.5 cm
+# In continuous mode a landing's single arc is driven as planned, replanned every scan on the way, so
+# its length should end on the goal, not on one of a step's few lengths: 1.25 cm apart.
+LANDING_FRACTIONS_CONTINUOUS = tuple(k / 24 for k in range(24, 0, -1))
 # m: what a step costs beyond its length (settling, a scan: about a second); a landing in one step
 # beats a shorter pair, and the first of a pair does most of the way.
 STEP_OVERHEAD = 0.3
@@ -60,6 +63,7 @@ class Decision:
     relative: np.ndarray        # the neighbours planned with (M x 2, global frame)
     costs: np.ndarray | None = None  # D to every target
     goal: np.ndarray | None = None   # where the paper's agent stops (`_goal`; relative, global frame), if sought
+    manoeuvre: bool = False          # the step is the first of a landing's two arcs: driven whole, from rest
 
 
 @dataclass(frozen=True)
@@ -182,15 +186,15 @@ def _towards(plan: _Plan, goal: np.ndarray, target: int, cost: float, state: Pla
     if length < controller.min_step:
         return Decision("blocked", target, cost, cost, wanted, None, "the speed law asks for no step", rel)
 
-    def decided(step: CarStep, reason: str) -> Decision:
+    def decided(step: CarStep, reason: str, manoeuvre: bool = False) -> Decision:
         end = np.array([step.end.x, step.end.y])
         predicted = costs_of_configurations(rel[None] - end, car.targets.views[target], params)
         return Decision("step", target, cost, float(predicted[0]), wanted * min(1.0, step.length / length),
-                        step, reason, rel)
+                        step, reason, rel, manoeuvre=manoeuvre)
 
     landing = _landing(plan, goal, way)
     if landing is not None:
-        return decided(landing, f"landing on its goal {np.hypot(*goal):.2f} m away")
+        return decided(landing, f"landing on its goal {np.hypot(*goal):.2f} m away", _manoeuvre(landing, goal))
     candidates = plan.usable(arcs(car.bicycle, heading, length, car.reverse))
     if not len(candidates):
         return Decision("blocked", target, cost, cost, 0.0, None, "boxed in by cars", rel)
@@ -220,7 +224,14 @@ def _settling(plan: _Plan, goal: np.ndarray, cost: float, threshold: float, targ
     if landing is None:
         return held
     return Decision("step", target, cost, there, 0.0, landing, f"settling into its place {np.hypot(*goal):.2f} m off",
-                    rel)
+                    rel, manoeuvre=_manoeuvre(landing, goal))
+
+
+def _manoeuvre(landing: CarStep, goal: np.ndarray) -> bool:
+    """Whether a landing's first arc is the first of a shuffle: it neither ends on the goal nor halves
+    the distance to it."""
+    off = np.hypot(landing.end.x - goal[0], landing.end.y - goal[1])
+    return bool(off > GOAL_TOLERANCE and off >= np.hypot(*goal) / 2)
 
 
 def _away_from_cars(ends: np.ndarray, rel: np.ndarray, params: Params) -> np.ndarray:
@@ -242,7 +253,9 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     farthest = LANDING_LONGEST * (1.0 + cfg.rear_axle * math.tan(cfg.max_steering) / cfg.wheelbase)
     if np.hypot(*goal) > 2 * farthest + GOAL_TOLERANCE:
         return None  # beyond two arcs' reach
-    first = plan.usable(arcs(bicycle, plan.heading, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS))
+    continuous = plan.car.controller.mode == "continuous"
+    fractions = LANDING_FRACTIONS_CONTINUOUS if continuous else LANDING_FRACTIONS
+    first = plan.usable(arcs(bicycle, plan.heading, LANDING_LONGEST, reverse, fractions=fractions))
     if not len(first):
         return None
     ends = first.ends                                                                 # K x 3
@@ -261,6 +274,11 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     shortest = np.full(len(first), np.inf)  # the shortest second arc that lands (a sum's order is its terms')
     shortest[rows] = np.where(lands_next, second, np.inf).min(axis=1)
     best = np.where(lands_now, cost, cost + STEP_OVERHEAD + shortest)
+    if continuous:
+        # A car in motion need not stop between two arcs: one that halves the distance to the goal is
+        # driven, and the next plan goes on from there; a shuffle (two arcs) only where none does.
+        closer = off < np.hypot(*goal) / 2
+        best = np.where(closer & ~lands_now, np.minimum(best, cost + off), best)
     order = [k for k in np.argsort(best, kind="stable") if best[k] < way + STEP_OVERHEAD]
     for step, why in plan.in_order(first, order):
         if why is None:

@@ -290,6 +290,7 @@ def obstructions(paths: np.ndarray, seen: Perception, returns: np.ndarray, safet
 # of what it drives in that time farther from the dividing lines (`Cruise.margin`), so that the two
 # lines of a pair, drawn at different instants, still leave body_gap between the cars.
 CRUISE_RISE = 1.0  # m/s^2: how fast the commanded speed may rise; what bounds a car's speed for the margin
+AT_REST = 0.02  # m/s: a car this slow stands still for a whole step's start (stops within 5 mm)
 
 
 class SpeedBound:
@@ -306,6 +307,18 @@ class SpeedBound:
     def at(self, t: float) -> float:
         t0, commanded, bound = next((m for m in reversed(self._marks) if m[0] <= t), self._marks[0])
         return commanded + (bound - commanded) * math.exp(-max(0.0, t - t0) / self.time_constant)
+
+    def distance(self, since: float, until: float) -> float:
+        """How far (m) the car drives over [since, until] at the bound's speed: the first-order lag's
+        exponentials integrated between the commands."""
+        times = [since] + [t for t, _, _ in self._marks if since < t < until] + [until]
+        total = 0.0
+        for a, b in zip(times, times[1:]):
+            t0, commanded, bound = next((m for m in reversed(self._marks) if m[0] <= a), self._marks[0])
+            start = commanded + (bound - commanded) * math.exp(-max(0.0, a - t0) / self.time_constant)
+            total += commanded * (b - a) + (start - commanded) * self.time_constant * (
+                1.0 - math.exp(-(b - a) / self.time_constant))
+        return total
 
     def fastest(self, since: float, until: float) -> float:
         """The bound's highest over [since, until]: at either end, or where a command changed it."""
@@ -325,7 +338,10 @@ class Cruise:
     def ahead(cls, bound: SpeedBound, now: float, scan_start: float, wanted: float, horizon: float) -> Cruise:
         period = now - scan_start  # the scan and the plan
         speed = min(wanted, bound.at(now) + CRUISE_RISE * period)
-        fastest = max(speed, bound.fastest(now - period - horizon, now))
+        # A car at rest may drive a whole step at `wanted` instead (a landing, giving way): the others
+        # go on planning every scan meanwhile, so the same window counts, at that speed.
+        setting_off = wanted if bound.at(now) < AT_REST else speed
+        fastest = max(setting_off, bound.fastest(now - period - horizon, now))
         return cls(speed, fastest * (period + horizon) / 2, horizon)
 
     def drive(self, length: float, bound: SpeedBound, now: float, scan_start: float) -> tuple[float, float]:
