@@ -115,9 +115,9 @@ def instrument(service: Service, timings: Timings) -> None:
     controller = service.controller
     plan_cycle = controller._plan
 
-    def _plan(scan):
+    def _plan(scan, *args):
         timings.cycles.append(_Cycle(time.perf_counter(), time.thread_time()))
-        cycle = plan_cycle(scan)
+        cycle = plan_cycle(scan, *args)
         timings.cycles[-1].planned = time.perf_counter()
         timings.cycles[-1].cpu = time.thread_time() - timings.cycles[-1].cpu_start
         timings.decisions.append(_decision(cycle))
