@@ -211,6 +211,28 @@ def test_a_last_goal_no_better_than_here_is_not_used():
     assert warm.step == cold.step
 
 
+def test_a_last_goal_among_cars_that_have_moved_since_is_not_used():
+    """One of the others has moved 10 cm (7 cm from the centroid): where the last goal lies may no longer be where the search from the
+    car ends, so it starts from the car, to the last bit. Creeping a centimetre a plan counts up to that too:
+    the cars are compared with where they were when the search last started from the car (about their
+    centroid: one car moved by c moves 2c/3 from it)."""
+    me = np.array([4.2, 3.6])
+    last, _ = _goal_at(me)
+    moved = OTHERS + [[0.1, 0.0], [0.0, 0.0], [0.0, 0.0]]
+    _, cold_goal = _goal_at(me, others=moved)
+    _, warm_goal = _goal_at(me, others=moved, last=last)
+    assert np.array_equal(warm_goal, cold_goal)
+    planner = _planner(False, warm_goal=True)
+    planner.plan(_seen(me, 0.3), np.empty((0, 2)), PlanState())
+    searched = OTHERS - me
+    for creep in (0.03, 0.06, 0.09, 0.12):
+        others = OTHERS + [[creep, 0.0], [0.0, 0.0], [0.0, 0.0]]
+        decision = planner.plan(_seen(me, 0.3, others), np.empty((0, 2)), PlanState())
+        if creep == 0.09:  # 6 cm off where it was: beyond STILL, the search starts from the car again
+            searched = others - me
+        assert np.array_equal(decision.goal_cars, searched)
+
+
 def test_a_last_plan_with_other_cars_seen_is_not_used():
     me = np.array([4.2, 3.6])
     last, _ = _goal_at(me, others=OTHERS[:2])

@@ -27,8 +27,8 @@ class ControllerConfig:
                                 doc="speed (m/s) a step is driven at; its length sets its time (at most 1.5, "
                                     "and at most what drive.throttle.speed_table reaches)")
     warm_goal: bool = setting(
-        False, doc="start the search for the goal at the last plan's goal (a plan ~2x cheaper; the swarm's wedge7 "
-                   "formed slower in the trials: docs/daemon.md)")
+        True, doc="start the search for the goal at the last plan's goal while the cars seen stand still among "
+                  "themselves (a plan ~2x cheaper: docs/daemon.md)")
 
     def __post_init__(self) -> None:
         low, high = self.give_way_after

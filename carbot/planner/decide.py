@@ -46,6 +46,10 @@ LANDING_FRACTIONS = (1.0, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 1 / 12)  # of it: 0
 STEP_OVERHEAD = 0.3
 SETTLE_DISTANCE = 0.05  # m: a car in its place this far from its goal settles in (`_settling`)
 FIRST_CHECKED = 8  # steps whose clearance is checked first (best first); then four times as many, and so on
+# m: the cars seen, about their centroid, each at most this far from where they were when the search for the
+# goal last started from the car, for the next to start at the last goal. The fits of cars standing still
+# scatter so by 2 cm (median) to 5 cm (p99) as seen from a car driving round them (tools/bench_daemon.py).
+STILL = 0.05
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,7 @@ class Decision:
     relative: np.ndarray        # the neighbours planned with (M x 2, global frame)
     costs: np.ndarray | None = None  # D to every target
     goal: np.ndarray | None = None   # where the paper's agent stops (`_goal`; relative, global frame), if sought
+    goal_cars: np.ndarray | None = None  # the cars seen (relative) when the search for `goal` last started from the car
 
 
 @dataclass(frozen=True)
@@ -99,7 +104,7 @@ class _Plan:
     heading: float
     clear: Clear
     chosen: Assignment  # the place chosen for `rel`, and every target's D
-    warm: np.ndarray | None = None  # where the search for the goal may start (`_warm_goal`)
+    warm: tuple[np.ndarray, np.ndarray] | None = None  # where the search for the goal may start, its goal_cars
 
     def usable(self, steps: Arcs) -> Arcs:
         return steps.where(_away_from_cars(steps.ends, self.rel, self.car.params))
@@ -156,10 +161,13 @@ def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision
     # settles into it (below).
     threshold = params.delta * (controller.resume_factor if state.converged else 1.0)
     if cost < params.delta:  # in its place: its goal is where it stands, and the next search may start there
-        return Decision("converged", target, cost, cost, 0.0, None, f"D < {params.delta:g}", rel, goal=np.zeros(2))
-    goal = _goal(rel, car.targets, params, plan.chosen, plan.warm)
+        return Decision("converged", target, cost, cost, 0.0, None, f"D < {params.delta:g}", rel, goal=np.zeros(2),
+                        goal_cars=rel)
+    start = plan.warm[0] if plan.warm is not None else None
+    goal, warm = _goal(rel, car.targets, params, plan.chosen, start)
     # The goal goes with the decision: the next plan's search for it may start there.
-    return dataclasses.replace(_towards(plan, goal, target, cost, state, threshold), goal=goal)
+    return dataclasses.replace(_towards(plan, goal, target, cost, state, threshold), goal=goal,
+                               goal_cars=plan.warm[1] if warm and plan.warm is not None else rel)
 
 
 def _towards(plan: _Plan, goal: np.ndarray, target: int, cost: float, state: PlanState,
@@ -304,7 +312,7 @@ def _give_way(plan: _Plan, blocked: Decision) -> Decision:
 
 
 def _goal(rel: np.ndarray, targets: Targets, params: Params, chosen: Assignment,
-          warm: np.ndarray | None = None) -> np.ndarray:
+          warm: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
     """Where the paper's agent would go with the others still: its rule (10) and speed law (11)
     followed from here until it stops (a point agent moves in any direction; the car then drives
     there as it can). Relative, global frame (m). `chosen`: `assign` of `rel`, the first step's.
@@ -312,14 +320,14 @@ def _goal(rel: np.ndarray, targets: Targets, params: Params, chosen: Assignment,
     `warm`: where the last plan's agent stopped (`_warm_goal`). The search starts there instead
     when that place has the same target and a D no higher than here: a descent from here would
     end at such a place, and mostly at that very one, a few steps on (its first step there is
-    then mostly the last). Otherwise it starts here."""
+    then mostly the last). Otherwise it starts here. Also: whether it started at `warm`."""
     if warm is not None:
         first = _agent_step(rel, warm, targets, params)
         if (first is not None and first.target == chosen.target and first.cost is not None
                 and first.cost <= chosen.costs[chosen.target]):
-            return _descend(rel, warm, first, targets, params)
+            return _descend(rel, warm, first, targets, params), True
     first = _agent_step(rel, np.zeros(2), targets, params, chosen)
-    return np.zeros(2) if first is None else _descend(rel, np.zeros(2), first, targets, params)
+    return (np.zeros(2) if first is None else _descend(rel, np.zeros(2), first, targets, params)), False
 
 
 def _agent_step(rel: np.ndarray, at: np.ndarray, targets: Targets, params: Params,
@@ -345,13 +353,22 @@ def _descend(rel: np.ndarray, goal: np.ndarray, plan: Plan, targets: Targets, pa
     return goal
 
 
-def _warm_goal(last: Decision | None, rel: np.ndarray) -> np.ndarray | None:
-    """The last decision's goal where it is now: it is a place among the cars, so it moves with
-    their centroid (this car's own motion since then drops out); None if there was no goal or the
-    cars seen are not as many."""
-    if last is None or last.goal is None or last.relative.shape != rel.shape or not len(rel):
+def _warm_goal(last: Decision | None, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The last decision's goal where it is now, and its goal_cars: it is a place among the cars, so it
+    moves with their centroid (this car's own motion since then drops out). None if there was no goal,
+    the cars seen are not as many, or they have moved among themselves (more than STILL) since the
+    search last started from the car: where the others move, the basin the last goal lies in may have
+    gone, and the search from the car follows them (starting warm there, a swarm of seven formed
+    ~1.7x slower in the trials: docs/daemon.md)."""
+    if last is None or last.goal is None or last.goal_cars is None or not len(rel):
         return None
-    return last.goal + rel.mean(axis=0) - last.relative.mean(axis=0)
+    if last.relative.shape != rel.shape or last.goal_cars.shape != rel.shape:
+        return None
+    now, then = rel - rel.mean(axis=0), last.goal_cars - last.goal_cars.mean(axis=0)
+    moved = np.hypot(now[:, None, 0] - then[:, 0], now[:, None, 1] - then[:, 1]).min(axis=1)  # to the nearest then
+    if moved.max() > STILL:
+        return None
+    return last.goal + rel.mean(axis=0) - last.relative.mean(axis=0), last.goal_cars
 
 
 def own_view(decision: Decision, params: Params) -> np.ndarray | None:
