@@ -212,10 +212,10 @@ def test_a_last_goal_no_better_than_here_is_not_used():
 
 
 def test_a_last_goal_among_cars_that_have_moved_since_is_not_used():
-    """One of the others has moved 10 cm (7 cm from the centroid): where the last goal lies may no longer be where the search from the
-    car ends, so it starts from the car, to the last bit. Creeping a centimetre a plan counts up to that too:
-    the cars are compared with where they were when the search last started from the car (about their
-    centroid: one car moved by c moves 2c/3 from it)."""
+    """One of the others has moved 10 cm (7 cm about the centroid): the last goal may no longer lie where the
+    search from the car ends, so it starts from the car, to the last bit. Creeping 3 cm a plan counts up to
+    that too: the cars are compared with where they were when the search last started from the car (about
+    their centroid: one car moved by c moves 2c/3 from it)."""
     me = np.array([4.2, 3.6])
     last, _ = _goal_at(me)
     moved = OTHERS + [[0.1, 0.0], [0.0, 0.0], [0.0, 0.0]]

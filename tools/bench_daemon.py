@@ -1,7 +1,7 @@
 """What one control cycle of the daemon costs: perception + plan + the step commanded, per mode.
 
     .venv/bin/python tools/bench_daemon.py [--modes stepwise,continuous] [--runs 3] [--scans 200]
-        [--telemetry null|zenoh] [--clock virtual|real] [--cpu-limit 0.2] [--decisions FILE] [--warm-goal]
+        [--telemetry null|zenoh] [--clock virtual|real] [--cpu-limit 0.2] [--decisions FILE] [--warm-goal on|off]
     .venv/bin/python tools/bench_daemon.py --hil    # scan end -> ESC pulse through the real clients
 
 The real service of `carbot run --dry-run` (Service, Controller, the StepPlanner, the simulated
@@ -171,12 +171,13 @@ def endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-async def one_run(mode: str, run: int, scans: int, telemetry: str, timings: Timings, warm_goal: bool = False) -> None:
+async def one_run(mode: str, run: int, scans: int, telemetry: str, timings: Timings,
+                  warm_goal: str | None = None) -> None:
     loaded = load_config(None)
     overrides = {"car": f"bench{run}", "drive": {"throttle": {"arm_s": ARM_S}}, "controller": {"mode": mode},
                  "dry_run": {"seed": run}}
     if warm_goal:  # only then: so that a tree from before the setting runs too (PYTHONPATH, below)
-        overrides["controller"]["warm_goal"] = True
+        overrides["controller"]["warm_goal"] = warm_goal == "on"
     if telemetry == "zenoh":  # a real publisher, listening on loopback; nobody subscribes
         overrides["telemetry"] = {"enabled": True, "multicast": False, "listen": [endpoint()], "connect": []}
     loaded = dataclasses.replace(loaded, config=load(DaemonConfig, overrides, source="<bench>"))
@@ -192,7 +193,7 @@ async def one_run(mode: str, run: int, scans: int, telemetry: str, timings: Timi
     await service.run(until=lambda c: len(timings.cycles) >= scans, signals=False)
 
 
-def measure(mode: str, runs: int, scans: int, telemetry: str, clock: str, warm_goal: bool = False) -> Timings:
+def measure(mode: str, runs: int, scans: int, telemetry: str, clock: str, warm_goal: str | None = None) -> Timings:
     """Every run's cycles of one mode, in one Timings."""
     everything = Timings()
     current = [everything]
@@ -307,7 +308,8 @@ def main() -> None:
                         help="emulate a slower core: run on one CPU for FRACTION of every 10 ms (0.2: 5x slower)")
     parser.add_argument("--decisions", type=Path, help="write every cycle's decision here, one a line")
     parser.add_argument("--json", type=Path, help="write the figures (ms) here")
-    parser.add_argument("--warm-goal", action="store_true", help="controller.warm_goal on (docs/daemon.md)")
+    parser.add_argument("--warm-goal", choices=("on", "off"),
+                        help="controller.warm_goal (default: the config's, on; off: the search from the car always)")
     parser.add_argument("--label", default="", help=argparse.SUPPRESS)  # --cpu-limit's child says so
     parser.add_argument("--hil", action="store_true",
                         help="instead: one run to its place through the real clients against the fakes")

@@ -204,7 +204,8 @@ def _towards(plan: _Plan, goal: np.ndarray, target: int, cost: float, state: Pla
         return Decision("blocked", target, cost, cost, 0.0, None, "boxed in by cars", rel)
     left = reach(candidates.ends, goal, radius, car.reverse)
     blocked = "no step brings it nearer its goal"
-    nearer = [k for k in np.argsort(left) if left[k] < way - controller.min_step / 2]
+    nearer = np.argsort(left)
+    nearer = nearer[left[nearer] < way - controller.min_step / 2]
     for step, why in plan.in_order(candidates, nearer):
         if why is None:
             return decided(step, f"towards its goal {way:.2f} m away")
@@ -269,7 +270,8 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     shortest = np.full(len(first), np.inf)  # the shortest second arc that lands (a sum's order is its terms')
     shortest[rows] = np.where(lands_next, second, np.inf).min(axis=1)
     best = np.where(lands_now, cost, cost + STEP_OVERHEAD + shortest)
-    order = [k for k in np.argsort(best, kind="stable") if best[k] < way + STEP_OVERHEAD]
+    order = np.argsort(best, kind="stable")
+    order = order[best[order] < way + STEP_OVERHEAD]
     for step, why in plan.in_order(first, order):
         if why is None:
             return step
