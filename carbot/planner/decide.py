@@ -263,12 +263,20 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     # of the others are not worked out (their ends would all miss it; 1e-9 m: rounding).
     rows = np.flatnonzero(off <= span + GOAL_TOLERANCE + 1e-9)
     near = ends[rows]
-    c, s = np.cos(near[:, 2:3]), np.sin(near[:, 2:3])
-    x = near[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]                           # rows x J
-    y = near[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
-    lands_next = np.hypot(x - goal[0], y - goal[1]) <= GOAL_TOLERANCE
+    c, s = np.cos(near[:, 2:3])[:, 0], np.sin(near[:, 2:3])[:, 0]
+    # Nor are all the pairs of these: in a first arc's end frame, where the second arcs end at `offsets`
+    # (sorted by x), the goal lies at x = u, and only the second arcs that end within GOAL_TOLERANCE of
+    # that (1e-9 m: rounding) can land. Those pairs are tested as the rest would have been, one by one.
+    u = c * (goal[0] - near[:, 0]) + s * (goal[1] - near[:, 1])
+    lo = np.searchsorted(offsets[:, 0], u - GOAL_TOLERANCE - 1e-9)
+    count = np.searchsorted(offsets[:, 0], u + GOAL_TOLERANCE + 1e-9, side="right") - lo
+    pair = np.repeat(np.arange(len(rows)), count)                                     # a pair's row in `near`
+    j = np.arange(len(pair)) - np.repeat(np.cumsum(count) - count - lo, count)       # and its second arc
+    x = near[pair, 0] + c[pair] * offsets[j, 0] - s[pair] * offsets[j, 1]
+    y = near[pair, 1] + s[pair] * offsets[j, 0] + c[pair] * offsets[j, 1]
+    lands = np.hypot(x - goal[0], y - goal[1]) <= GOAL_TOLERANCE
     shortest = np.full(len(first), np.inf)  # the shortest second arc that lands (a sum's order is its terms')
-    shortest[rows] = np.where(lands_next, second, np.inf).min(axis=1)
+    np.minimum.at(shortest, rows[pair[lands]], second[j[lands]])
     best = np.where(lands_now, cost, cost + STEP_OVERHEAD + shortest)
     order = np.argsort(best, kind="stable")
     order = order[best[order] < way + STEP_OVERHEAD]
@@ -280,11 +288,12 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
 
 @functools.lru_cache(maxsize=8)
 def _second_arcs(config: BicycleConfig, reverse: bool) -> tuple[np.ndarray, np.ndarray, float]:
-    """A landing's second arcs, in the car's own frame: where each ends (J x 3), its length as
-    `_driven` counts it (J), and the farthest any ends from its start (m). The same for every plan
-    of a car: made once."""
+    """A landing's second arcs, in the car's own frame: where each ends (J x 3, sorted by x), its
+    length as `_driven` counts it (J), and the farthest any ends from its start (m). The same for
+    every plan of a car: made once."""
     second = arcs(Bicycle(config), 0.0, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS)
-    offsets, driven = second.ends, _driven(second.distance)
+    by_x = np.argsort(second.ends[:, 0], kind="stable")
+    offsets, driven = second.ends[by_x], _driven(second.distance)[by_x]
     offsets.setflags(write=False)
     driven.setflags(write=False)
     return offsets, driven, float(np.hypot(offsets[:, 0], offsets[:, 1]).max())
