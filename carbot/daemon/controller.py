@@ -102,7 +102,8 @@ class Controller:
         self._stopping: asyncio.Task | None = None  # estop()'s immediate neutral
         # Every revolution goes out as it comes, not only those planned with: a watcher sees the car
         # drive, not blind between two plans (the outbox thins them out if the link cannot keep up).
-        lidar.listeners.append(lambda scan: self.telemetry.publish("scan", scan_message(scan)))
+        if self.telemetry.enabled:
+            lidar.listeners.append(lambda scan: self.telemetry.publish("scan", scan_message(scan)))
 
     # ---- commands ---------------------------------------------------------------
 
@@ -495,6 +496,8 @@ class Controller:
             listener(self)
 
     def _publish(self, cycle: Cycle) -> None:
+        if not self.telemetry.enabled:  # the messages (a view, the room frame) are ~5 % of a cycle
+            return
         publish = self.telemetry.publish
         publish("perception", perception_message(cycle.perceived))
         decision = cycle.decision

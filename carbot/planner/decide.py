@@ -42,7 +42,7 @@ GOAL_TOLERANCE = 0.03   # m: a car this near its goal has landed (D grows as the
 LANDING_LONGEST = 0.3   # m: the longest arc of a landing; a car farther off drives towards its goal first
 LANDING_FRACTIONS = (1.0, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 1 / 12)  # of it: 0.3 m down to 2.5 cm
 # In continuous mode a landing's single arc is driven as planned, replanned every scan on the way, so
-# its length should end on the goal, not on one of a step's few lengths: 1.25 cm apart.
+# its length should end on the goal, not on one of a step's few lengths: 1.25 cm apart (`_approach`).
 LANDING_FRACTIONS_CONTINUOUS = tuple(k / 24 for k in range(24, 0, -1))
 # m: what a step costs beyond its length (settling, a scan: about a second); a landing in one step
 # beats a shorter pair, and the first of a pair does most of the way.
@@ -262,9 +262,11 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     farthest = LANDING_LONGEST * (1.0 + cfg.rear_axle * math.tan(cfg.max_steering) / cfg.wheelbase)
     if np.hypot(*goal) > 2 * farthest + GOAL_TOLERANCE:
         return None  # beyond two arcs' reach
-    continuous = plan.car.controller.mode == "continuous"
-    fractions = LANDING_FRACTIONS_CONTINUOUS if continuous else LANDING_FRACTIONS
-    first = plan.usable(arcs(bicycle, plan.heading, LANDING_LONGEST, reverse, fractions=fractions))
+    if plan.car.controller.mode == "continuous":
+        step = _approach(plan, goal, way)
+        if step is not None:
+            return step
+    first = plan.usable(arcs(bicycle, plan.heading, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS))
     if not len(first):
         return None
     ends = first.ends                                                                 # K x 3
@@ -291,14 +293,27 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     shortest = np.full(len(first), np.inf)  # the shortest second arc that lands (a sum's order is its terms')
     np.minimum.at(shortest, rows[pair[lands]], second[j[lands]])
     best = np.where(lands_now, cost, cost + STEP_OVERHEAD + shortest)
-    if continuous:
-        # A car in motion need not stop between two arcs: one that halves the distance to the goal is
-        # driven, and the next plan goes on from there; a shuffle (two arcs) only where none does.
-        closer = off < np.hypot(*goal) / 2
-        best = np.where(closer & ~lands_now, np.minimum(best, cost + off), best)
     order = np.argsort(best, kind="stable")
     order = order[best[order] < way + STEP_OVERHEAD]
     for step, why in plan.in_order(first, order):
+        if why is None:
+            return step
+    return None
+
+
+def _approach(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
+    """Continuous mode: a car in motion need not stop between two arcs. The clear arc that ends on
+    the goal or halves the distance to it, the shortest way (its length, reversing counted longer,
+    and what is left after it); the next plan goes on from where it ends. None: only a shuffle lands."""
+    candidates = plan.usable(arcs(plan.car.bicycle, plan.heading, LANDING_LONGEST, plan.car.reverse,
+                                  fractions=LANDING_FRACTIONS_CONTINUOUS))
+    off = np.hypot(candidates.ends[:, 0] - goal[0], candidates.ends[:, 1] - goal[1])
+    lands = off <= GOAL_TOLERANCE
+    best = STEP_OVERHEAD + _driven(candidates.distance) + np.where(lands, 0.0, off)
+    order = np.flatnonzero(lands | (off < np.hypot(*goal) / 2))
+    order = order[np.argsort(best[order], kind="stable")]
+    order = order[best[order] < way + STEP_OVERHEAD]
+    for step, why in plan.in_order(candidates, order):
         if why is None:
             return step
     return None

@@ -17,6 +17,8 @@ log = logging.getLogger(__name__)
 class ZenohTelemetry:
     """TelemetrySink on zenoh: publish() queues, a worker puts with congestion control DROP."""
 
+    enabled = True
+
     def __init__(self, config: TelemetryConfig, car: str, on_command: Callable[[Command], None] | None,
                  source: str = "<config>"):
         self._session = open_session(config, source)  # a missing zenoh is a UserError there

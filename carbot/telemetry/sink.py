@@ -21,6 +21,8 @@ from carbot.telemetry.config import TelemetryConfig
 
 
 class TelemetrySink(Protocol):
+    enabled: bool  # False: publish drops everything, so callers need not build their messages
+
     # called from the asyncio loop thread; must never block, never raise
     def publish(self, topic: str, message: dict) -> None: ...
     def close(self) -> None: ...
@@ -28,6 +30,8 @@ class TelemetrySink(Protocol):
 
 class NullTelemetry:
     """Telemetry off."""
+
+    enabled = False
 
     def publish(self, topic: str, message: dict) -> None:
         pass
