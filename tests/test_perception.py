@@ -89,7 +89,15 @@ def test_a_heading_hint_that_puts_the_column_where_the_scan_sees_the_corner_empt
     assert perceive(*scan_of(scene), heading_hint=0.3).ok
     # A quarter turn off either way: the walls would put the column in a corner that shows empty.
     for wrong in (0.3 + math.pi / 2, 0.3 - math.pi / 2):
-        assert perceive(*scan_of(scene), heading_hint=wrong).status == "hint_off"
+        assert perceive(*scan_of(scene), heading_hint=wrong).status == "no_column"
+
+
+def test_a_heading_hint_off_the_walls_is_told_apart_from_a_column_not_seen():
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [2.0, 2.0, 0.3]}],
+                             "boxes": [{"centre": [4.6, 3.8], "size": [0.8, 0.2], "yaw": -0.8}]})  # hides it
+    for off in (0.15, -0.2, 0.5):  # beyond the 0.1 rad a tracked heading may be off the walls
+        assert perceive(*scan_of(scene), heading_hint=0.3 + off).status == "hint_off"
+    assert perceive(*scan_of(scene), heading_hint=0.3 + 0.05).ok
 
 
 def test_with_the_column_hidden_and_no_heading_yet_the_three_corners_seen_empty_tell_north():

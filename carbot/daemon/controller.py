@@ -344,7 +344,7 @@ class Controller:
         if seen.ok and (seen.column_seen or hint is None):
             self._driven_blind = 0.0
         elif seen.status == "hint_off":
-            # The scan contradicts the tracked heading: it is off (a car standing still would never
+            # The walls contradict the tracked heading: it is off (a car standing still would never
             # correct it), so the next scans go by the corners until the column shows.
             self._driven_blind = math.inf
         seen = self.tracker.update(seen, self._turned)

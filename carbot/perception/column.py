@@ -86,9 +86,10 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
 def column_from_heading(segs: Segments, room: Room, heading: float, config: PerceptionConfig) -> Column | str:
     """North without the column, for a car whose heading is known from the last scans: the walls fix
     the heading up to a quarter turn and `heading` picks the quarter. 'hint_off' if it lies off all
-    four by more than HINT_TOLERANCE, or if the scan sees past the column's place (it is not there,
-    so the walls or the heading are wrong; part of it may show); 'no_column' if the scan does not
-    see that place at all. The column's returns (if any) are kept out of the cars."""
+    four by more than HINT_TOLERANCE (the walls are fitted far closer than that: the heading is
+    off); 'no_column' if the scan does not see the column's place, or sees past it (it is not there,
+    or one ray slipped past its edge; part of it may show). The column's returns (if any) are kept
+    out of the cars."""
     quarters = (np.pi / 2 - heading - room.orientation) / (np.pi / 2)
     north = round(quarters)
     if abs(quarters - north) * np.pi / 2 > HINT_TOLERANCE:
@@ -97,9 +98,8 @@ def column_from_heading(segs: Segments, room: Room, heading: float, config: Perc
     centre = _predicted(room, north, config)
     if centre is None:
         return Column(north, None, np.empty(0, dtype=int), seen=False)
-    seen_past = _seen_past(segs, room, centre, config)
-    if seen_past is not False:
-        return "no_column" if seen_past is None else "hint_off"
+    if _seen_past(segs, room, centre, config) is not False:
+        return "no_column"
     return _placed(segs, room, north, centre, config)
 
 

@@ -15,8 +15,7 @@ STATUSES = {
     "no_column": "the walls are seen, but the reference column is in none of the room's corners",
     "walls_ambiguous": "the column would fit in more than one corner: north cannot be told",
     "heading_jump": "the heading jumped away from the last scans' (HeadingTracker): an outlier, rejected",
-    "hint_off": "the column is hidden, and the heading tracked so far does not fit the walls, or puts the column "
-                "where the scan sees past",
+    "hint_off": "the column is hidden, and the heading tracked so far does not fit the walls",
 }
 
 
