@@ -360,3 +360,31 @@ def test_a_box_of_the_column_s_size_a_little_off_its_place_is_told_apart_near_by
     for seed in range(5):
         result = perceive(*scan_of(scene, seed=seed))
         assert not result.ok or abs(math.degrees(wrap(result.heading))) < 1.0
+
+
+def test_the_column_just_beyond_1_5_m_with_its_faces_nearer_tells_north_alone():
+    # Car a after its first step in the e-stop tests' scene (tests/test_daemon_estop.py): the column's
+    # centre 1.55 m away, its faces within 1.5 m, where the A1's noise is 0.5 mm, not 1 %; car b hides
+    # the south-west corner. An e-stop in the next step leaves the car here with no heading to go on;
+    # the faces' own noise tells the column exactly (the noise at its centre never did: 0 of 20).
+    scene = load_scene("lab6x5_square")
+    scene.set_pose("a", (4.18, 3.68, 0.69))
+    results = [perceive(*scan_of(scene, seed=seed)) for seed in range(20)]
+    assert all(abs(math.degrees(wrap(result.heading - 0.69))) < 1.0 for result in results if result.ok)
+    assert sum(result.ok for result in results) >= 10
+
+
+@pytest.mark.parametrize("distance", [1.2, 1.55])
+@pytest.mark.parametrize("radius", [0.15, 0.17])
+def test_a_bin_near_by_where_the_column_would_be_is_never_exact(distance, radius):
+    # The column hidden behind a crate; a round bin 0.5 m from the south and east walls, where the
+    # column would stand if east were north, seen from near by: its returns' medians can lie where
+    # the column's faces would, but they spread about them by centimetres (a round side), and one
+    # scan must not claim its heading (within 1.5 m it did, before the faces' spread was asked).
+    pose = [5.5 + distance * math.cos(2.3), 0.5 + distance * math.sin(2.3), -0.69]
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": pose}],
+                             "boxes": [{"centre": [4.9, 3.0], "size": [0.9, 0.2], "yaw": -0.9}],
+                             "posts": [{"centre": [5.5, 0.5], "radius": radius}]})
+    assert ground_truth(scene, "a").column_visible == 0.0
+    for seed in range(10):
+        assert not perceive(*scan_of(scene, seed=seed)).ok

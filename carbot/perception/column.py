@@ -42,6 +42,7 @@ HINT_TOLERANCE = 0.1   # rad: the most a known heading may be off the nearest of
 EXACT_SIGMAS = 2.5
 WALLS_BIAS = 0.008
 EXACT_LIMIT = 0.015
+EXACT_SPREAD = 3.0  # the most the returns of an exact fit may scatter about its faces: mean square, in sigma^2
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,16 +85,18 @@ def column_candidates(segs: Segments, room: Room, config: PerceptionConfig) -> l
     for j in np.flatnonzero(within.sum(axis=1) >= config.column_min_points):
         north, centre, sigma = norths[j], place[j], sigmas[j]
         inside = within[j].nonzero()[0]
-        fitted, on_face = _fit(uv[inside], centre, half)
+        fitted, weight, spread = _fit(uv[inside], segs.sigma[inside], centre, half)
         # The column stands exactly where the walls put it: its faces within the noise of there (a pair
         # of posts or a box near a corner sits elsewhere in the square searched).
         off = fitted - centre
         if np.abs(off).max() > MAX_OFFSET_SIGMAS * sigma + 0.02:
             continue
         if _looks_like_the_column(segs, uv, inside, fitted, half, sigma, config):
-            weight = on_face / sigma ** 2  # of each axis' face median: returns / noise variance
+            # Exact only if its returns lie on the two flat faces as closely as their noise allows: a bin's
+            # round side spreads them by centimetres about the faces' medians (mean square 6-12 sigma^2
+            # within 1.6 m; the column's below 1), while its medians can lie where the column's faces do.
             found.append(Column(north, fitted, inside, offset=off, weight=weight,
-                                exact=is_exact(off, weight)))
+                                exact=spread <= EXACT_SPREAD and is_exact(off, weight)))
     return found
 
 
@@ -319,19 +322,29 @@ def _looks_like_the_column(segs: Segments, uv: np.ndarray, inside: np.ndarray, c
     return seen >= MIN_COVERAGE * width
 
 
-def _fit(points: np.ndarray, predicted: np.ndarray, half: float) -> tuple[np.ndarray, np.ndarray]:
-    """The centre from the visible faces: each face's median position, half a side further away; and
-    how many returns each axis' face has."""
+def _fit(points: np.ndarray, sigma: np.ndarray, predicted: np.ndarray,
+         half: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The centre from the visible faces: each face's median position, half a side further away;
+    each axis' face's weight, 1/variance (m^-2): the sum of its returns' 1/sigma^2; and the returns'
+    mean squared distance to their face's median, in their sigma^2 (the fitted faces' returns).
+
+    Each return's own noise (`sigma`), not the noise at the column's centre: the A1's noise steps
+    from 0.5 mm to 1 % at 1.5 m, and a column whose centre is just beyond that has its faces, the
+    returns, within it (a car 1.55 m from the centre saw faces 3 times as precise as the centre's
+    noise said, and took the true column for a possible look-alike)."""
     centre = predicted.copy()
     side = np.sign(predicted)  # the visible face on each axis is the one nearer the lidar
     # Each return belongs to the face it is nearer to (distance to the face's line).
     gaps = np.abs(points - (predicted - side * half))
     on_face = [gaps[:, 0] <= gaps[:, 1], gaps[:, 1] < gaps[:, 0]]
+    squares, fitted = 0.0, 0
     for axis in range(2):
         if on_face[axis].any() and abs(predicted[axis]) > half:
             face = np.sort(points[on_face[axis], axis])  # its median: np.median's overhead is most of the cost
             middle = len(face) // 2
             median = face[middle] if len(face) % 2 else (face[middle - 1] + face[middle]) / 2
             centre[axis] = median + side[axis] * half
-    counts = np.array([np.count_nonzero(on_face[0]), np.count_nonzero(on_face[1])])
-    return centre, counts
+            squares += float(np.sum(((points[on_face[axis], axis] - median) / sigma[on_face[axis]]) ** 2))
+            fitted += int(np.count_nonzero(on_face[axis]))
+    precision = 1 / sigma ** 2
+    return centre, np.array([precision[on_face[0]].sum(), precision[on_face[1]].sum()]), squares / max(fitted, 1)
