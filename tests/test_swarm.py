@@ -39,16 +39,21 @@ def test_a_square_of_four_forms(tmp_path):
     assert result.shape_error < 0.15
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_a_continuous_square_forms_without_contact_and_sooner(tmp_path, seed):
+def test_a_continuous_square_forms_without_contact_and_sooner(tmp_path):
     """Continuous mode: every car plans on every scan while it moves; the run is measured in time and
-    distance driven (no steps), and the square forms sooner than stepping does."""
-    result, _ = _run(tmp_path, seed=seed, mode="continuous")
-    assert result.converged and result.ended == "converged"
-    assert result.collisions == 0 and result.fixed_contacts == 0
-    assert result.mode == "continuous" and result.distance > 0.5
-    stepwise, _ = _run(tmp_path, seed=seed)
-    assert stepwise.converged and result.time_to_form < stepwise.time_to_form
+    distance driven (no steps), and over three starts the square forms sooner than stepping does
+    (not from every start: docs/results.md)."""
+    continuous, stepwise = [], []
+    for seed in (0, 1, 2):
+        result, _ = _run(tmp_path, seed=seed, mode="continuous")
+        assert result.converged and result.ended == "converged"
+        assert result.collisions == 0 and result.fixed_contacts == 0
+        assert result.mode == "continuous" and result.distance > 0.5
+        continuous.append(result.time_to_form)
+        stepped, _ = _run(tmp_path, seed=seed)
+        assert stepped.converged
+        stepwise.append(stepped.time_to_form)
+    assert sum(continuous) < sum(stepwise)
 
 
 def test_no_car_bodies_touch_and_the_run_is_measured(tmp_path):

@@ -107,7 +107,7 @@ controller:
   min_step: 0.02  # steps shorter than this (m) are not driven
   give_way_after: [3, 15]  # a car blocked for a random number of plans in this range (min, max) gives way: it steps to where it leaves the nearest car most room
   step_speed: 0.5  # speed (m/s) a step is driven at; its length sets its time (at most 1.5, and at most what drive.throttle.speed_table reaches)
-  warm_goal: true  # start the search for the goal at the last plan's goal while the cars seen stand still among themselves (a plan ~2x cheaper: docs/daemon.md)
+  warm_goal: false  # start the search for the goal at the last plan's goal while the cars seen stand still among themselves (a plan ~2x cheaper: docs/daemon.md)
 # limits that outrank the algorithm
 safety:
   body_gap: 0.25  # closest this car's body may come to another car's (m, outline to outline, the outline perception fits); each stays on its side of the line halfway across the gap

@@ -27,7 +27,7 @@ class ControllerConfig:
                                 doc="speed (m/s) a step is driven at; its length sets its time (at most 1.5, "
                                     "and at most what drive.throttle.speed_table reaches)")
     warm_goal: bool = setting(
-        True, doc="start the search for the goal at the last plan's goal while the cars seen stand still among "
+        False, doc="start the search for the goal at the last plan's goal while the cars seen stand still among "
                   "themselves (a plan ~2x cheaper: docs/daemon.md)")
 
     def __post_init__(self) -> None:
