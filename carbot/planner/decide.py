@@ -237,10 +237,13 @@ def _settling(plan: _Plan, goal: np.ndarray, cost: float, threshold: float, targ
 
 
 def _manoeuvre(landing: CarStep, goal: np.ndarray) -> bool:
-    """Whether a landing's first arc is the first of a shuffle: it neither ends on the goal nor halves
-    the distance to it."""
-    off = np.hypot(landing.end.x - goal[0], landing.end.y - goal[1])
-    return bool(off > GOAL_TOLERANCE and off >= np.hypot(*goal) / 2)
+    """Whether a landing's first arc is the first of a shuffle, not an arc `_approach` would drive."""
+    return not _on_the_way(np.hypot(landing.end.x - goal[0], landing.end.y - goal[1]), goal)
+
+
+def _on_the_way(off, goal: np.ndarray):
+    """Whether arcs that end `off` (m) from the goal end on it or halve the distance to it."""
+    return (off <= GOAL_TOLERANCE) | (off < np.hypot(*goal) / 2)
 
 
 def _away_from_cars(ends: np.ndarray, rel: np.ndarray, params: Params) -> np.ndarray:
@@ -310,7 +313,7 @@ def _approach(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     off = np.hypot(candidates.ends[:, 0] - goal[0], candidates.ends[:, 1] - goal[1])
     lands = off <= GOAL_TOLERANCE
     best = STEP_OVERHEAD + _driven(candidates.distance) + np.where(lands, 0.0, off)
-    order = np.flatnonzero(lands | (off < np.hypot(*goal) / 2))
+    order = np.flatnonzero(_on_the_way(off, goal))
     order = order[np.argsort(best[order], kind="stable")]
     order = order[best[order] < way + STEP_OVERHEAD]
     for step, why in plan.in_order(candidates, order):
