@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from carbot.daemon.config import load_config
 from carbot.formation import plan_step
 from carbot.kinematics.bicycle import Bicycle
+from carbot.kinematics.geometry import Pose
 from carbot.perception import Neighbour, Perception, Wall
 from carbot.planner import CarModel, PlanState, StepPlanner
 from carbot.planner.decide import GOAL_PRECISION, GOAL_TOLERANCE, decide
@@ -257,3 +258,29 @@ def test_a_last_goal_anywhere_is_used_only_where_the_search_may_start(x, y, dx, 
         start = plan_step(OTHERS - (me + stale.goal), TARGETS, CONFIG.params, "single")
         assert start.target == cold.target and start.cost <= cold.cost
         assert _stops_there(warm_goal)
+
+
+@pytest.mark.xfail(strict=True, reason="continuous mode's known livelock (docs/results.md, 'Continuous mode "
+                                       "against stepwise'): no fix yet that does not slow the swarm elsewhere")
+@pytest.mark.parametrize("side", [0.2, -0.2])
+def test_a_continuous_car_beside_and_behind_its_place_gets_there_without_dithering(side):
+    """Its place 0.25 m behind and 0.2 m to one side: no single arc lands on it, nor do two short ones, so
+    its way is round its turning circle (~4.5 m). Planned anew every scan, a scan's worth of each plan
+    driven (a whole step of one that says so), it should get there; it swings for good between backing
+    towards its place (an arc that halves the distance, to where no arc lands) and setting off round the
+    circle, a scan of each."""
+    controller = dataclasses.replace(CONFIG.controller, mode="continuous")
+    planner = StepPlanner(CarModel(TARGETS, CONFIG.params, controller, CONFIG.safety, CAR, Bicycle(CONFIG.vehicle),
+                                   True, CONFIG.perception.column_size))
+    me, heading, bicycle = PLACE + (0.25, side), 0.0, Bicycle(CONFIG.vehicle)
+    scan_worth = 0.08  # m: what a car at 0.5 m/s drives in one revolution of the lidar
+    for _ in range(40):
+        decision = planner.plan(_seen(me, heading), np.empty((0, 2)), PlanState())
+        if decision.kind == "converged":
+            break
+        assert decision.kind == "step"
+        step = decision.step
+        driven = step.distance if decision.manoeuvre else float(np.clip(step.distance, -scan_worth, scan_worth))
+        end = bicycle.advance(Pose(float(me[0]), float(me[1]), heading), step.steering, driven)
+        me, heading = np.array([end.x, end.y]), end.yaw
+    assert decision.kind == "converged"
