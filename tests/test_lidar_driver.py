@@ -164,7 +164,10 @@ async def test_an_impossible_node_costs_that_node_only(fake, nodes, why):
     async with Lidar(config) as lidar:
         await recovers(lidar, fake, config, lambda: fake.insert(nodes), lambda: None)
         await discarded(lidar, why)
-        assert not lidar.faults and not any("rejected" in reason for reason in lidar.discarded)
+        # Not the node's doing: at 4x speed the pty's 4095 bytes fill in 87 ms, and a loaded machine's
+        # scheduler has kept the reader from them that long (twice in CI). The driver then resyncs, as it must.
+        assert not [fault for fault in lidar.faults if not fault.endswith("the reader fell behind")], lidar.faults
+        assert not any("rejected" in reason for reason in lidar.discarded)
 
 
 async def test_recovers_from_a_stall(fake):
