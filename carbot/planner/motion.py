@@ -304,8 +304,12 @@ class SpeedBound:
     def command(self, t: float, speed: float) -> None:
         self._marks = [*self._marks[-15:], (t, abs(speed), self.at(t))]  # a few scans' worth is enough
 
+    def _mark(self, t: float) -> tuple[float, float, float]:
+        """The command in force at `t`: (when, |command|, the bound then)."""
+        return next((m for m in reversed(self._marks) if m[0] <= t), self._marks[0])
+
     def at(self, t: float) -> float:
-        t0, commanded, bound = next((m for m in reversed(self._marks) if m[0] <= t), self._marks[0])
+        t0, commanded, bound = self._mark(t)
         return commanded + (bound - commanded) * math.exp(-max(0.0, t - t0) / self.time_constant)
 
     def distance(self, since: float, until: float) -> float:
@@ -314,8 +318,7 @@ class SpeedBound:
         times = [since] + [t for t, _, _ in self._marks if since < t < until] + [until]
         total = 0.0
         for a, b in zip(times, times[1:]):
-            t0, commanded, bound = next((m for m in reversed(self._marks) if m[0] <= a), self._marks[0])
-            start = commanded + (bound - commanded) * math.exp(-max(0.0, a - t0) / self.time_constant)
+            commanded, start = self._mark(a)[1], self.at(a)
             total += commanded * (b - a) + (start - commanded) * self.time_constant * (
                 1.0 - math.exp(-(b - a) / self.time_constant))
         return total
