@@ -14,7 +14,16 @@ from carbot.kinematics.bicycle import Bicycle
 from carbot.kinematics.geometry import Pose
 from carbot.perception import Neighbour, Perception, Wall
 from carbot.planner import CarModel, PlanState, StepPlanner
-from carbot.planner.decide import GOAL_PRECISION, GOAL_TOLERANCE, decide
+from carbot.planner.decide import (
+    GOAL_PRECISION,
+    GOAL_TOLERANCE,
+    LANDING_CELL,
+    STEP_OVERHEAD,
+    _second_arcs,
+    _two_arc_landings,
+    _two_arcs,
+    decide,
+)
 from carbot.planner.motion import Footprint, reach
 
 LOADED = load_config(None)  # the defaults: square4, 1.5 m side
@@ -260,19 +269,23 @@ def test_a_last_goal_anywhere_is_used_only_where_the_search_may_start(x, y, dx, 
         assert _stops_there(warm_goal)
 
 
-@pytest.mark.xfail(strict=True, reason="continuous mode's known livelock (docs/results.md, 'Continuous mode "
-                                       "against stepwise'): no fix yet that does not slow the swarm elsewhere")
-@pytest.mark.parametrize("side", [0.2, -0.2])
-def test_a_continuous_car_beside_and_behind_its_place_gets_there_without_dithering(side):
-    """Its place 0.25 m behind and 0.2 m to one side: no single arc lands on it, nor do two short ones, so
-    its way is round its turning circle (~4.5 m). Planned anew every scan, a scan's worth of each plan
-    driven (a whole step of one that says so), it should get there; it swings for good between backing
-    towards its place (an arc that halves the distance, to where no arc lands) and setting off round the
-    circle, a scan of each."""
-    controller = dataclasses.replace(CONFIG.controller, mode="continuous")
+SPOTS_OFF_THE_PLACE = [(0.25, -0.2), (0.25, 0.2), (0.21, -0.25), (0.15, -0.3), (0.3, -0.15), (0.35, 0.2),
+                       (0.0, 0.3), (0.0, -0.5), (-0.3, 0.2)]
+
+
+@pytest.mark.parametrize("mode", ["stepwise", "continuous"])
+@pytest.mark.parametrize("off", SPOTS_OFF_THE_PLACE)
+def test_a_car_close_behind_or_beside_its_place_gets_there_in_a_few_short_arcs(mode, off):
+    """Its place 0.3-0.5 m off, behind or beside, facing east: no arc lands on it, nor (mostly) do two
+    short ones, and the way round its turning circle is ~4.5 m. Three short arcs (a three-point turn) get
+    there in well under half that. Stepwise, each plan is driven whole; continuous, planned anew every
+    scan, a scan's worth of each (a whole step of one that says it is a manoeuvre). Without three-arc
+    landings stepwise cars were blocked at four of these spots ("no step brings it nearer its goal"), and
+    continuous ones swung for good between backing towards the place and setting off round the circle."""
+    controller = dataclasses.replace(CONFIG.controller, mode=mode)
     planner = StepPlanner(CarModel(TARGETS, CONFIG.params, controller, CONFIG.safety, CAR, Bicycle(CONFIG.vehicle),
                                    True, CONFIG.perception.column_size))
-    me, heading, bicycle = PLACE + (0.25, side), 0.0, Bicycle(CONFIG.vehicle)
+    me, heading, bicycle, driven = PLACE + off, 0.0, Bicycle(CONFIG.vehicle), 0.0
     scan_worth = 0.08  # m: what a car at 0.5 m/s drives in one revolution of the lidar
     for _ in range(40):
         decision = planner.plan(_seen(me, heading), np.empty((0, 2)), PlanState())
@@ -280,7 +293,32 @@ def test_a_continuous_car_beside_and_behind_its_place_gets_there_without_ditheri
             break
         assert decision.kind == "step"
         step = decision.step
-        driven = step.distance if decision.manoeuvre else float(np.clip(step.distance, -scan_worth, scan_worth))
-        end = bicycle.advance(Pose(float(me[0]), float(me[1]), heading), step.steering, driven)
-        me, heading = np.array([end.x, end.y]), end.yaw
+        whole = mode == "stepwise" or decision.manoeuvre
+        distance = step.distance if whole else float(np.clip(step.distance, -scan_worth, scan_worth))
+        end = bicycle.advance(Pose(float(me[0]), float(me[1]), heading), step.steering, distance)
+        me, heading, driven = np.array([end.x, end.y]), end.yaw, driven + abs(distance)
     assert decision.kind == "converged"
+    assert driven < 1.5
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-0.8, 0.8), st.floats(-0.8, 0.8), st.floats(-math.pi, math.pi))
+def test_two_arcs_said_to_land_on_a_point_do(x, y, yaw):
+    """The table of where two landing arcs take a car (looked up, not searched): what it gives for a point
+    is what the cheapest pair that ends within GOAL_TOLERANCE of it costs, give or take the pairs that end
+    near the tolerance's edge (within two cells' diagonals of it), and inf only where no pair lands."""
+    config = CONFIG.vehicle
+    offsets, driven, _ = _second_arcs(config, True)
+    c, s = np.cos(offsets[:, 2:3]), np.sin(offsets[:, 2:3])
+    ex = offsets[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]   # every pair's end, by brute force
+    ey = offsets[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
+    cost = driven[:, None] + STEP_OVERHEAD + driven[None, :]
+    off = np.hypot(ex - x, ey - y)
+    edge = 2 * LANDING_CELL * math.sqrt(2)
+    start = np.array([[1.0, 2.0, yaw]])  # where the two arcs start: the point (x, y) is in its frame
+    point = start[0, :2] + (x * math.cos(yaw) - y * math.sin(yaw), x * math.sin(yaw) + y * math.cos(yaw))
+    said = _two_arcs(start, point, _two_arc_landings(config, True))[0]
+    assert said >= cost[off <= GOAL_TOLERANCE].min(initial=np.inf)         # no pair is cheaper than it lands
+    assert said <= cost[off <= GOAL_TOLERANCE - edge].min(initial=np.inf)  # none that surely lands is missed
+    if np.isfinite(said):
+        assert (cost[off <= GOAL_TOLERANCE] == said).any()               # it is what a pair that lands costs

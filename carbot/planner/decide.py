@@ -44,9 +44,11 @@ LANDING_FRACTIONS = (1.0, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 1 / 12)  # of it: 0
 # In continuous mode a landing's single arc is driven as planned, replanned every scan on the way, so
 # its length should end on the goal, not on one of a step's few lengths: 1.25 cm apart (`_approach`).
 LANDING_FRACTIONS_CONTINUOUS = tuple(k / 24 for k in range(24, 0, -1))
+LANDING_CELL = 0.005  # m: the cells in which where two arcs end is tabled (`_two_arc_landings`)
 # m: what a step costs beyond its length (settling, a scan: about a second); a landing in one step
 # beats a shorter pair, and the first of a pair does most of the way.
 STEP_OVERHEAD = 0.3
+ROUND = 3.0  # a way this many times the distance to the goal loops round the turning circle (`_landing`)
 SETTLE_DISTANCE = 0.05  # m: a car in its place this far from its goal settles in (`_settling`)
 FIRST_CHECKED = 8  # steps whose clearance is checked first (best first); then four times as many, and so on
 # m: the cars seen, about their centroid, each at most this far from where they were when the search for the
@@ -255,16 +257,17 @@ def _away_from_cars(ends: np.ndarray, rel: np.ndarray, params: Params) -> np.nda
 
 
 def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
-    """Near its goal a car does not drive round its turning circle: the first of one or two short
-    arcs (forward, back, or one of each: a shuffle sideways) that end within GOAL_TOLERANCE of
-    the goal, the shortest pair (reversing counted REVERSE_PENALTY longer) that is clear and shorter
-    than the way round (`way`); None if there is none."""
+    """Near its goal a car does not drive round its turning circle: the first of one, two or three
+    short arcs (forward, back, or some of each: a shuffle sideways, a three-point turn) that end
+    within GOAL_TOLERANCE of the goal, the shortest (reversing counted REVERSE_PENALTY longer, every
+    arc STEP_OVERHEAD more) that is clear and shorter than the way round (`way`); None if there is
+    none. Three arcs are sought only where one or two do not land: a goal close behind or beside."""
     bicycle, reverse = plan.car.bicycle, plan.car.reverse
     cfg = bicycle.config
     # The body's centre moves at most an arc's length plus its swing round the rear axle.
     farthest = LANDING_LONGEST * (1.0 + cfg.rear_axle * math.tan(cfg.max_steering) / cfg.wheelbase)
-    if np.hypot(*goal) > 2 * farthest + GOAL_TOLERANCE:
-        return None  # beyond two arcs' reach
+    if np.hypot(*goal) > 3 * farthest + GOAL_TOLERANCE:
+        return None  # beyond three arcs' reach
     if plan.car.controller.mode == "continuous":
         step = _approach(plan, goal, way)
         if step is not None:
@@ -272,33 +275,29 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     first = plan.usable(arcs(bicycle, plan.heading, LANDING_LONGEST, reverse, fractions=LANDING_FRACTIONS))
     if not len(first):
         return None
-    ends = first.ends                                                                 # K x 3
     cost = STEP_OVERHEAD + _driven(first.distance)
-    offsets, second, span = _second_arcs(cfg, reverse)                                # J x 3, J
-    off = np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1])
-    lands_now = off <= GOAL_TOLERANCE
-    # Only a first arc that ends within a second's span of the goal can land with two: the pairs
-    # of the others are not worked out (their ends would all miss it; 1e-9 m: rounding).
-    rows = np.flatnonzero(off <= span + GOAL_TOLERANCE + 1e-9)
-    near = ends[rows]
-    c, s = np.cos(near[:, 2:3])[:, 0], np.sin(near[:, 2:3])[:, 0]
-    # Nor are all the pairs of these: in a first arc's end frame, where the second arcs end at `offsets`
-    # (sorted by x), the goal lies at x = u, and only the second arcs that end within GOAL_TOLERANCE of
-    # that (1e-9 m: rounding) can land. Those pairs are tested as the rest would have been, one by one.
-    u = c * (goal[0] - near[:, 0]) + s * (goal[1] - near[:, 1])
-    lo = np.searchsorted(offsets[:, 0], u - GOAL_TOLERANCE - 1e-9)
-    count = np.searchsorted(offsets[:, 0], u + GOAL_TOLERANCE + 1e-9, side="right") - lo
-    pair = np.repeat(np.arange(len(rows)), count)                                     # a pair's row in `near`
-    j = np.arange(len(pair)) - np.repeat(np.cumsum(count) - count - lo, count)       # and its second arc
-    x = near[pair, 0] + c[pair] * offsets[j, 0] - s[pair] * offsets[j, 1]
-    y = near[pair, 1] + s[pair] * offsets[j, 0] + c[pair] * offsets[j, 1]
-    lands = np.hypot(x - goal[0], y - goal[1]) <= GOAL_TOLERANCE
-    shortest = np.full(len(first), np.inf)  # the shortest second arc that lands (a sum's order is its terms')
-    np.minimum.at(shortest, rows[pair[lands]], second[j[lands]])
-    best = np.where(lands_now, cost, cost + STEP_OVERHEAD + shortest)
-    order = np.argsort(best, kind="stable")
-    order = order[best[order] < way + STEP_OVERHEAD]
-    for step, why in plan.in_order(first, order):
+    off = np.hypot(first.ends[:, 0] - goal[0], first.ends[:, 1] - goal[1])
+    best = cost + np.where(off <= GOAL_TOLERANCE, 0.0, STEP_OVERHEAD + _second_arc(first.ends, goal, plan.car))
+    step = _shortest_clear(plan, first, best, way)
+    if step is not None:
+        return step
+    if way < ROUND * np.hypot(*goal):
+        return None  # the way is no loop round the turning circle: while the others move (and the goal
+        # with them), driving towards the goal is what gets there, not three-point turns
+    # The first of three arcs does a good part of the way: a short one, from about where two nearly
+    # land, would end where they nearly land again once the goal has moved with the others, for good.
+    # And the first arcs just checked are not checked again.
+    three = cost + STEP_OVERHEAD + _two_arcs(first.ends, goal, _two_arc_landings(cfg, reverse))
+    worth = (np.abs(first.distance) >= LANDING_LONGEST / 2) & (best >= way + STEP_OVERHEAD)
+    return _shortest_clear(plan, first, np.where(worth, three, np.inf), way)
+
+
+def _shortest_clear(plan: _Plan, steps: Arcs, cost: np.ndarray, way: float) -> CarStep | None:
+    """The clear step of least `cost` (m: what it and the way on from its end cost), if it costs
+    less than driving the way round (`way`) as one step."""
+    order = np.argsort(cost, kind="stable")
+    order = order[cost[order] < way + STEP_OVERHEAD]
+    for step, why in plan.in_order(steps, order):
         if why is None:
             return step
     return None
@@ -313,13 +312,32 @@ def _approach(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     off = np.hypot(candidates.ends[:, 0] - goal[0], candidates.ends[:, 1] - goal[1])
     lands = off <= GOAL_TOLERANCE
     best = STEP_OVERHEAD + _driven(candidates.distance) + np.where(lands, 0.0, off)
-    order = np.flatnonzero(_on_the_way(off, goal))
-    order = order[np.argsort(best[order], kind="stable")]
-    order = order[best[order] < way + STEP_OVERHEAD]
-    for step, why in plan.in_order(candidates, order):
-        if why is None:
-            return step
-    return None
+    return _shortest_clear(plan, candidates, np.where(_on_the_way(off, goal), best, np.inf), way)
+
+
+def _second_arc(ends: np.ndarray, goal: np.ndarray, car: CarModel) -> np.ndarray:
+    """For first arcs that end at `ends` (K x 3), the shortest second arc (as `_driven` counts it)
+    that ends within GOAL_TOLERANCE of the goal; inf where none does."""
+    offsets, second, span = _second_arcs(car.bicycle.config, car.reverse)              # J x 3, J
+    # Only a first arc that ends within a second's span of the goal can land with two: the pairs
+    # of the others are not worked out (their ends would all miss it; 1e-9 m: rounding).
+    rows = np.flatnonzero(np.hypot(ends[:, 0] - goal[0], ends[:, 1] - goal[1]) <= span + GOAL_TOLERANCE + 1e-9)
+    near = ends[rows]
+    c, s = np.cos(near[:, 2]), np.sin(near[:, 2])
+    # Nor are all the pairs of these: in a first arc's end frame, where the second arcs end at `offsets`
+    # (sorted by x), the goal lies at x = u, and only the second arcs that end within GOAL_TOLERANCE of
+    # that (1e-9 m: rounding) can land. Those pairs are tested as the rest would have been, one by one.
+    u = c * (goal[0] - near[:, 0]) + s * (goal[1] - near[:, 1])
+    lo = np.searchsorted(offsets[:, 0], u - GOAL_TOLERANCE - 1e-9)
+    count = np.searchsorted(offsets[:, 0], u + GOAL_TOLERANCE + 1e-9, side="right") - lo
+    pair = np.repeat(np.arange(len(rows)), count)                                     # a pair's row in `near`
+    j = np.arange(len(pair)) - np.repeat(np.cumsum(count) - count - lo, count)       # and its second arc
+    x = near[pair, 0] + c[pair] * offsets[j, 0] - s[pair] * offsets[j, 1]
+    y = near[pair, 1] + s[pair] * offsets[j, 0] + c[pair] * offsets[j, 1]
+    lands = np.hypot(x - goal[0], y - goal[1]) <= GOAL_TOLERANCE
+    shortest = np.full(len(ends), np.inf)  # a sum's order is its terms'
+    np.minimum.at(shortest, rows[pair[lands]], second[j[lands]])
+    return shortest
 
 
 @functools.lru_cache(maxsize=8)
@@ -333,6 +351,49 @@ def _second_arcs(config: BicycleConfig, reverse: bool) -> tuple[np.ndarray, np.n
     offsets.setflags(write=False)
     driven.setflags(write=False)
     return offsets, driven, float(np.hypot(offsets[:, 0], offsets[:, 1]).max())
+
+
+def _two_arcs(ends: np.ndarray, goal: np.ndarray, landings: np.ndarray) -> np.ndarray:
+    """For first arcs that end at `ends` (K x 3), the shortest two arcs after it that end within
+    GOAL_TOLERANCE of the goal, as `_two_arc_landings` tables them; inf where none do."""
+    centre = len(landings) // 2
+    c, s = np.cos(ends[:, 2]), np.sin(ends[:, 2])
+    dx, dy = goal[0] - ends[:, 0], goal[1] - ends[:, 1]
+    i = np.rint((c * dx + s * dy) / LANDING_CELL).astype(int) + centre  # the goal's cell in each end's frame
+    j = np.rint((c * dy - s * dx) / LANDING_CELL).astype(int) + centre
+    inside = (i >= 0) & (i < len(landings)) & (j >= 0) & (j < len(landings))
+    shortest = np.full(len(ends), np.inf)
+    shortest[inside] = landings[i[inside], j[inside]]
+    return shortest
+
+
+@functools.lru_cache(maxsize=8)
+def _two_arc_landings(config: BicycleConfig, reverse: bool) -> np.ndarray:
+    """Where two of a landing's arcs take a car, as a table: for every cell (LANDING_CELL square, in
+    the frame of the car where they start, the start in the middle cell), the least the two cost
+    (`_driven`, STEP_OVERHEAD between them) of those that end within GOAL_TOLERANCE of every point
+    of it; inf where none does. J² pairs looked up in one cell, not searched: made once per car."""
+    offsets, driven, span = _second_arcs(config, reverse)
+    c, s = np.cos(offsets[:, 2:3]), np.sin(offsets[:, 2:3])
+    x = offsets[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]  # J x J: a second arc's end from the first's start
+    y = offsets[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
+    cost = driven[:, None] + STEP_OVERHEAD + driven[None, :]
+    centre = math.ceil((2 * span + GOAL_TOLERANCE) / LANDING_CELL)
+    ending = np.full((2 * centre + 1,) * 2, np.inf)  # the least of the pairs that end in each cell
+    np.minimum.at(ending, (np.rint(x / LANDING_CELL).astype(int) + centre,
+                           np.rint(y / LANDING_CELL).astype(int) + centre), cost)
+    # Every point of a cell is within GOAL_TOLERANCE of every point of the cells whose centres are
+    # GOAL_TOLERANCE less a cell's diagonal from its centre.
+    near = (GOAL_TOLERANCE - LANDING_CELL * math.sqrt(2)) / LANDING_CELL
+    k = math.floor(near)
+    padded = np.pad(ending, k, constant_values=np.inf)
+    landings = np.full_like(ending, np.inf)
+    for di in range(-k, k + 1):
+        for dj in range(-k, k + 1):
+            if math.hypot(di, dj) <= near:
+                np.minimum(landings, padded[k + di:k + di + len(ending), k + dj:k + dj + len(ending)], out=landings)
+    landings.setflags(write=False)
+    return landings
 
 
 def _driven(distance: np.ndarray) -> np.ndarray:
