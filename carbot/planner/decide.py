@@ -261,7 +261,8 @@ def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:
     short arcs (forward, back, or some of each: a shuffle sideways, a three-point turn) that end
     within GOAL_TOLERANCE of the goal, the shortest (reversing counted REVERSE_PENALTY longer, every
     arc STEP_OVERHEAD more) that is clear and shorter than the way round (`way`); None if there is
-    none. Three arcs are sought only where one or two do not land: a goal close behind or beside."""
+    none. Three arcs are sought only where one or two do not land and the way loops round the turning
+    circle (a goal close behind or beside), their first at least half the longest."""
     bicycle, reverse = plan.car.bicycle, plan.car.reverse
     cfg = bicycle.config
     # The body's centre moves at most an arc's length plus its swing round the rear axle.
@@ -354,7 +355,7 @@ def _second_arcs(config: BicycleConfig, reverse: bool) -> tuple[np.ndarray, np.n
 
 
 def _two_arcs(ends: np.ndarray, goal: np.ndarray, landings: np.ndarray) -> np.ndarray:
-    """For first arcs that end at `ends` (K x 3), the shortest two arcs after it that end within
+    """For first arcs that end at `ends` (K x 3), the shortest two arcs after each that end within
     GOAL_TOLERANCE of the goal, as `_two_arc_landings` tables them; inf where none do."""
     centre = len(landings) // 2
     c, s = np.cos(ends[:, 2]), np.sin(ends[:, 2])
