@@ -1,6 +1,7 @@
 """The car's planner: it goes for the place the paper's agent would, as a car can, and gives way when stuck."""
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -18,13 +19,14 @@ from carbot.planner.decide import (
     GOAL_PRECISION,
     GOAL_TOLERANCE,
     LANDING_CELL,
+    LANDING_FRACTIONS,
+    LANDING_LONGEST,
     STEP_OVERHEAD,
-    _second_arcs,
     _two_arc_landings,
     _two_arcs,
     decide,
 )
-from carbot.planner.motion import Footprint, reach
+from carbot.planner.motion import REVERSE_PENALTY, Footprint, arcs, reach
 
 LOADED = load_config(None)  # the defaults: square4, 1.5 m side
 CONFIG = LOADED.config
@@ -301,6 +303,18 @@ def test_a_car_close_behind_or_beside_its_place_gets_there_in_a_few_short_arcs(m
     assert driven < 1.5
 
 
+@functools.cache
+def _every_pair(config):
+    """Where every pair of landing arcs ends (J x J x 2, from the first's start) and what it costs, by brute
+    force: the second arcs driven by the bicycle from each first arc's end, not composed in its frame."""
+    bicycle = Bicycle(config)
+    first = arcs(bicycle, 0.0, LANDING_LONGEST, True, fractions=LANDING_FRACTIONS)
+    ends = np.array([end[:2] + arcs(bicycle, end[2], LANDING_LONGEST, True, fractions=LANDING_FRACTIONS).ends[:, :2]
+                     for end in first.ends])
+    driven = np.abs(first.distance) * np.where(first.distance < 0, REVERSE_PENALTY, 1.0)
+    return ends, driven[:, None] + STEP_OVERHEAD + driven[None, :]
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.floats(-0.8, 0.8), st.floats(-0.8, 0.8), st.floats(-math.pi, math.pi))
 def test_two_arcs_said_to_land_on_a_point_do(x, y, yaw):
@@ -308,12 +322,8 @@ def test_two_arcs_said_to_land_on_a_point_do(x, y, yaw):
     is what the cheapest pair that ends within GOAL_TOLERANCE of it costs, give or take the pairs that end
     near the tolerance's edge (within two cells' diagonals of it), and inf only where no pair lands."""
     config = CONFIG.vehicle
-    offsets, driven, _ = _second_arcs(config, True)
-    c, s = np.cos(offsets[:, 2:3]), np.sin(offsets[:, 2:3])
-    ex = offsets[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]   # every pair's end, by brute force
-    ey = offsets[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
-    cost = driven[:, None] + STEP_OVERHEAD + driven[None, :]
-    off = np.hypot(ex - x, ey - y)
+    ends, cost = _every_pair(config)
+    off = np.hypot(ends[..., 0] - x, ends[..., 1] - y)
     edge = 2 * LANDING_CELL * math.sqrt(2)
     start = np.array([[1.0, 2.0, yaw]])  # where the two arcs start: the point (x, y) is in its frame
     point = start[0, :2] + (x * math.cos(yaw) - y * math.sin(yaw), x * math.sin(yaw) + y * math.cos(yaw))

@@ -23,13 +23,19 @@ class Pose(NamedTuple):
 UNIT_SQUARE = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float) / 2
 
 
+def in_frames(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Points given in a pose's own frame (M x 2: x along its yaw), for each pose (x, y, yaw), in the
+    frame the poses are in: poses x M x 2."""
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+    u, v = points[:, 0], points[:, 1]
+    return np.stack([poses[:, :1] + c * u - s * v, poses[:, 1:2] + s * u + c * v], axis=-1)
+
+
 def outlines(poses: np.ndarray, length: float, width: float) -> np.ndarray:
     """The 4 corners of a length x width rectangle at each pose (x, y, yaw), `length` along yaw:
     poses x 4 x 2, counter-clockwise."""
-    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
-    c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
-    u, v = UNIT_SQUARE[:, 0] * length, UNIT_SQUARE[:, 1] * width
-    return np.stack([poses[:, :1] + c * u - s * v, poses[:, 1:2] + s * u + c * v], axis=-1)
+    return in_frames(poses, UNIT_SQUARE * (length, width))
 
 
 def rectangle(centre: tuple[float, float], length: float, width: float, yaw: float) -> np.ndarray:

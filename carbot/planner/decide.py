@@ -29,6 +29,7 @@ import numpy as np
 from carbot.formation import Assignment, Params, Plan, Targets, assign, plan_step, radial_speed
 from carbot.formation.view import CollisionError, costs_of_configurations, view
 from carbot.kinematics.bicycle import Bicycle, BicycleConfig
+from carbot.kinematics.geometry import in_frames
 from carbot.perception import Perception
 from carbot.planner.config import ControllerConfig, SafetyConfig
 from carbot.planner.hidden import with_hidden
@@ -375,9 +376,8 @@ def _two_arc_landings(config: BicycleConfig, reverse: bool) -> np.ndarray:
     (`_driven`, STEP_OVERHEAD between them) of those that end within GOAL_TOLERANCE of every point
     of it; inf where none does. J² pairs looked up in one cell, not searched: made once per car."""
     offsets, driven, span = _second_arcs(config, reverse)
-    c, s = np.cos(offsets[:, 2:3]), np.sin(offsets[:, 2:3])
-    x = offsets[:, :1] + c * offsets[:, 0] - s * offsets[:, 1]  # J x J: a second arc's end from the first's start
-    y = offsets[:, 1:2] + s * offsets[:, 0] + c * offsets[:, 1]
+    pairs = in_frames(offsets, offsets)  # J x J x 2: a second arc's end from the first's start
+    x, y = pairs[..., 0], pairs[..., 1]
     cost = driven[:, None] + STEP_OVERHEAD + driven[None, :]
     centre = math.ceil((2 * span + GOAL_TOLERANCE) / LANDING_CELL)
     ending = np.full((2 * centre + 1,) * 2, np.inf)  # the least of the pairs that end in each cell
