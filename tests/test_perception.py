@@ -21,6 +21,14 @@ def scan_of(scene, car="a", seed=0, sensor=None):
     return angle, distance, raw.quality
 
 
+def near_the_column(scene, car="a"):
+    """The scene with `car` 1.3 m from the column, where one scan measures it exactly enough to tell
+    it from any look-alike (further off, a scan alone tells north only where the other corners
+    show empty: `column.choose`)."""
+    scene.set_pose(car, (4.5, 3.6, scene.pose(car).yaw))
+    return scene
+
+
 def matched(result, truth, car_names, tolerance):
     found = np.array([[n.x, n.y] for n in result.neighbours]).reshape(-1, 2)
     for name in car_names:
@@ -33,7 +41,12 @@ def test_the_lab_scenes_give_heading_column_and_the_visible_cars(name):
     scene = load_scene(name)
     truth = ground_truth(scene, "a")
     for seed in range(3):
-        result = perceive(*scan_of(scene, seed=seed))
+        # Cars hide corners here: alone a scan may not tell north (never wrongly); with the heading
+        # tracked so far (2° off, as odometry leaves it) it does.
+        alone = perceive(*scan_of(scene, seed=seed))
+        assert alone.status in ("ok", "walls_ambiguous")
+        assert not alone.ok or abs(math.degrees(wrap(alone.heading - truth.heading))) < 1.0
+        result = perceive(*scan_of(scene, seed=seed), heading_hint=truth.heading + math.radians(2.0))
         assert result.status == "ok"
         assert abs(math.degrees(wrap(result.heading - truth.heading))) < 1.0
         # The column stands up to 5.7 m away here: a few returns with 1 % distance noise each.
@@ -44,15 +57,15 @@ def test_the_lab_scenes_give_heading_column_and_the_visible_cars(name):
 
 
 def test_a_car_facing_anywhere_gets_its_heading():
-    scene = load_scene("lab6x5")
+    scene = near_the_column(load_scene("lab6x5"))
     for yaw in np.linspace(-math.pi, math.pi, 13)[:-1]:
-        scene.set_pose("a", (3.0, 2.4, yaw))
+        scene.set_pose("a", (4.5, 3.6, yaw))
         result = perceive(*scan_of(scene))
         assert result.ok and abs(math.degrees(wrap(result.heading - yaw))) < 1.0
 
 
 def test_a_mounting_yaw_is_taken_out_at_the_edge():
-    scene = load_scene("lab6x5")
+    scene = near_the_column(load_scene("lab6x5"))
     sensor = A1M8(A1M8Config(mount_yaw=math.pi / 2))
     result = perceive(*scan_of(scene, sensor=sensor))
     assert result.ok and abs(math.degrees(wrap(result.heading - 0.0))) < 1.0
@@ -126,10 +139,17 @@ def test_a_car_side_on_where_the_column_would_be_in_another_corner_is_not_the_co
     scene = Scene.from_dict({"room": {"size": [6.0, 5.0]},
                              "cars": [{"name": "a", "pose": [5.5, 2.5, 0.3]}, {"name": "b", "pose": [5.5, 0.5, 0.0]}]})
     truth = ground_truth(scene, "a")
-    results = [perceive(*scan_of(scene, seed=seed)) for seed in range(20)]
-    # Never the car for the column; the column itself found in most scans (a noisy draw of its few
-    # returns at the real A1's 1.15° can leave it unfound, which is safe: no heading).
-    assert all(abs(math.degrees(wrap(result.heading - truth.heading))) < 1.0 for result in results if result.ok)
+    alone = [perceive(*scan_of(scene, seed=seed)) for seed in range(20)]
+    results = [perceive(*scan_of(scene, seed=seed), heading_hint=truth.heading + math.radians(2.0))
+               for seed in range(20)]
+    # Never the car for the column: alone (its corner could hold the column hidden behind it: no
+    # heading), nor with a heading tracked a quarter turn off, which points to its corner; the column
+    # itself found in most scans with the heading tracked so far (a noisy draw of its few returns at
+    # the real A1's 1.15° can leave it unfound, which is safe: no heading).
+    wrong = [perceive(*scan_of(scene, seed=seed), heading_hint=truth.heading - math.pi / 2) for seed in range(20)]
+    for result in alone + results:
+        assert not result.ok or abs(math.degrees(wrap(result.heading - truth.heading))) < 1.0
+    assert not any(result.ok for result in wrong)
     assert sum(result.ok for result in results) >= 17
 
 
@@ -155,14 +175,14 @@ def test_a_scan_of_noise_gives_no_heading():
 
 
 def test_noise_samples_do_not_break_a_scan():
-    angle, distance, quality = scan_of(load_scene("lab6x5"))
+    angle, distance, quality = scan_of(near_the_column(load_scene("lab6x5")))
     distance = distance.copy()
     distance[::7] = np.nan
     distance[3::11] = -1.0
     assert perceive(angle, distance, quality).ok
 
 
-LAB = load_scene("lab6x5")
+LAB = near_the_column(load_scene("lab6x5"))
 LAB_SCAN = scan_of(LAB)
 LAB_RESULT = perceive(*LAB_SCAN)
 
@@ -180,8 +200,10 @@ def test_the_order_of_the_samples_does_not_matter(random):
 @given(st.floats(-math.pi, math.pi))
 def test_turning_the_car_turns_the_heading_and_nothing_else(turn):
     # The car turned by `turn` sees everything `turn` further clockwise.
+    # With the heading tracked so far (turned too): whether one scan alone measures the column 1.3 m
+    # away exactly enough depends on its noise draw against the bound, not on the turn's invariance.
     angle, distance, quality = LAB_SCAN
-    result = perceive(angle - turn, distance, quality)
+    result = perceive(angle - turn, distance, quality, heading_hint=LAB_RESULT.heading + turn)
     assert result.ok
     assert abs(wrap(result.heading - (LAB_RESULT.heading + turn))) < math.radians(0.05)
     np.testing.assert_allclose(result.column, LAB_RESULT.column, atol=0.01)
@@ -228,8 +250,9 @@ def test_a_car_a_few_decimetres_before_a_far_wall_is_found(seed, car):
     scene = random_scene(seed)
     sensor = A1M8()
     scan = sensor.revolution(scene, SENSING_CAR, np.random.default_rng(seed))
-    result = perceive(*sensor.config.body_frame(scan.angle_deg, scan.distance_mm), scan.quality)
     truth = ground_truth(scene, SENSING_CAR)
+    result = perceive(*sensor.config.body_frame(scan.angle_deg, scan.distance_mm), scan.quality,
+                      heading_hint=truth.heading)
     assert result.ok
     assert min(math.hypot(n.x - truth.neighbours[car][0], n.y - truth.neighbours[car][1])
                for n in result.neighbours) <= MATCH_DISTANCE
@@ -320,3 +343,56 @@ def test_a_car_fitted_into_the_column_is_none(orientation):
     assert not _on_the_column(car((0.15 + 0.02 + 0.225, 0.0), 0.0), room, column, config)
     assert not _on_the_column(car((0.0, 0.15 + 0.02 + 0.15), 0.0), room, column, config)
     assert not _on_the_column(car((0.0, 0.15 + 0.02 + 0.225), math.pi / 2), room, column, config)
+
+
+def test_a_bin_where_the_column_would_be_in_another_corner_never_gives_a_wrong_heading():
+    # The column hidden behind a crate; a round bin 0.30 m across 0.5 m from the south and west walls,
+    # where the column would stand if south were north. One scan cannot tell them apart at 3 m: it
+    # must not claim the bin's heading (it did, before issue 25: the bin alone in view passed).
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [2.6, 2.2, 0.3]}],
+                             "boxes": [{"centre": [4.6, 3.8], "size": [0.8, 0.2], "yaw": -0.8}],
+                             "posts": [{"centre": [0.5, 0.5], "radius": 0.15}]})
+    assert ground_truth(scene, "a").column_visible == 0.0
+    for seed in range(10):
+        result = perceive(*scan_of(scene, seed=seed))
+        assert not result.ok or abs(math.degrees(wrap(result.heading - 0.3))) < 1.0
+        result = perceive(*scan_of(scene, seed=seed), by_corners=True)  # the daemon's fallback, no heading yet
+        assert not result.ok or abs(math.degrees(wrap(result.heading - 0.3))) < 1.0
+
+
+def test_a_box_of_the_column_s_size_a_little_off_its_place_is_told_apart_near_by():
+    # A 0.30 m box 0.58 m from the south and 0.5 m from the west wall; the car 1 m from it, the column
+    # 5 m away and seen. Near by, one scan measures the box 8 cm off the column's place.
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [1.4, 1.5, 0.0]}],
+                             "boxes": [{"centre": [0.5, 0.58], "size": [0.3, 0.3]}]})
+    for seed in range(5):
+        result = perceive(*scan_of(scene, seed=seed))
+        assert not result.ok or abs(math.degrees(wrap(result.heading))) < 1.0
+
+
+def test_the_column_just_beyond_1_5_m_with_its_faces_nearer_tells_north_alone():
+    # Car a after its first step in the e-stop tests' scene (tests/test_daemon_estop.py): the column's
+    # centre 1.55 m away, its faces within 1.5 m, where the A1's noise is 0.5 mm, not 1 %; car b hides
+    # the south-west corner. An e-stop in the next step leaves the car here with no heading to go on;
+    # the faces' own noise tells the column exactly (the noise at its centre never did: 0 of 20).
+    scene = load_scene("lab6x5_square")
+    scene.set_pose("a", (4.18, 3.68, 0.69))
+    results = [perceive(*scan_of(scene, seed=seed)) for seed in range(20)]
+    assert all(abs(math.degrees(wrap(result.heading - 0.69))) < 1.0 for result in results if result.ok)
+    assert sum(result.ok for result in results) >= 10
+
+
+@pytest.mark.parametrize("distance", [1.2, 1.55])
+@pytest.mark.parametrize("radius", [0.15, 0.17])
+def test_a_bin_near_by_where_the_column_would_be_is_never_exact(distance, radius):
+    # The column hidden behind a crate; a round bin 0.5 m from the south and east walls, where the
+    # column would stand if east were north, seen from near by: its returns' medians can lie where
+    # the column's faces would, but they spread about them by centimetres (a round side), and one
+    # scan must not claim its heading (within 1.5 m it did, before the faces' spread was asked).
+    pose = [5.5 + distance * math.cos(2.3), 0.5 + distance * math.sin(2.3), -0.69]
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": pose}],
+                             "boxes": [{"centre": [4.9, 3.0], "size": [0.9, 0.2], "yaw": -0.9}],
+                             "posts": [{"centre": [5.5, 0.5], "radius": radius}]})
+    assert ground_truth(scene, "a").column_visible == 0.0
+    for seed in range(10):
+        assert not perceive(*scan_of(scene, seed=seed)).ok

@@ -9,6 +9,13 @@ from carbot.cli import main
 from carbot.world import A1M8, ground_truth, load_scene
 
 
+def lab():
+    """The lab with car a 1.3 m from the column: one scan tells north there (tests/test_perception.py)."""
+    scene = load_scene("lab6x5")
+    scene.set_pose("a", (4.5, 3.6, 0.0))
+    return scene
+
+
 def scan_line(scene, car="a", seed=0):
     raw = A1M8().revolution(scene, car, np.random.default_rng(seed))
     points = [[int(q), float(a), float(d)] for q, a, d in zip(raw.quality, raw.angle_deg, raw.distance_mm)]
@@ -16,7 +23,7 @@ def scan_line(scene, car="a", seed=0):
 
 
 def test_every_scan_gives_one_json_line(tmp_path, capsys):
-    scene = load_scene("lab6x5")
+    scene = lab()
     path = tmp_path / "scans.jsonl"
     path.write_text("\n".join([scan_line(scene, seed=0), "", scan_line(scene, seed=1),
                                json.dumps({"t": 0.0, "points": []})]) + "\n")
@@ -63,7 +70,7 @@ def test_a_missing_file_and_a_bad_config_are_one_line_errors(tmp_path, capsys):
 
 
 def test_a_config_file_sets_the_mounting_yaw(tmp_path, capsys):
-    scene = load_scene("lab6x5")
+    scene = lab()
     scans = tmp_path / "scans.jsonl"
     scans.write_text(scan_line(scene) + "\n")
     config = tmp_path / "perception.yaml"

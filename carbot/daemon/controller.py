@@ -29,6 +29,7 @@ from carbot.perception.room import locate
 from carbot.planner import CarModel, Decision, Planner, PlanState, StepPlanner, own_view
 from carbot.planner.motion import AT_REST, Cruise, SpeedBound
 from carbot.planner.neighbours import NeighbourMemory, moving
+from carbot.planner.roommap import RoomMap
 from carbot.sensors import Scan
 from carbot.telemetry import NullTelemetry, TelemetrySink
 from carbot.telemetry.messages import perception_message, pose_message, scan_message
@@ -79,6 +80,7 @@ class Controller:
         self.tracker = HeadingTracker()
         self.memory = NeighbourMemory(len(loaded.formation) - 1, footprint=self.footprint,
                                       column_size=self.config.perception.column_size)
+        self.room_map = RoomMap(len(loaded.formation) - 1, self.footprint.length, self.footprint.width)
         self.state: State = "starting"
         self.reason = ""
         self.steps = 0
@@ -347,14 +349,22 @@ class Controller:
             # The walls contradict the tracked heading: it is off (a car standing still would never
             # correct it), so the next scans go by the corners until the column shows.
             self._driven_blind = math.inf
+        had_heading = self.tracker.heading is not None
         seen = self.tracker.update(seen, self._turned)
+        if not had_heading and self.tracker.heading is not None:
+            self._driven_blind = 0.0  # believed from the column's fit over scans: the next ones' hint
         self._turned = 0.0
         decision = None
         fresh = len(seen.neighbours)
         if seen.ok:
+            # Furniture out first (it stands where no ray has passed, cars move in), then the cars
+            # the scan shows hidden back in.
+            seen = self.room_map.update(seen, scan.angle, scan.distance, _now())
             seen = self.memory.update(seen, scan.angle, scan.distance, _now())
             global_angle = scan.angle + seen.heading
             returns = np.column_stack([scan.distance * np.cos(global_angle), scan.distance * np.sin(global_angle)])
+            # And what stood still in earlier scans: a thin leg this scan missed is still there.
+            returns = np.vstack([returns, self.room_map.solid()])
             decision = self.planner.plan(seen, returns, PlanState(self.speed, self.in_place,
                                                                   give_way=self._blocked >= self._patience,
                                                                   margin=margin))
@@ -516,7 +526,8 @@ class Controller:
             publish("health", {"lidar": self.lidar.state, "drive": self.drive.state.value,
                                "cycle_ms": 0.0 if previous is None else (cycle.t - previous) * 1000.0,
                                "latency_ms": cycle.latency * 1000.0, "cpu_temp_c": cpu_temperature(),
-                               "lidar_discarded": dict(self.lidar.discarded)})
+                               "lidar_discarded": dict(self.lidar.discarded),
+                               "belief": None if self.room_map.belief is None else self.room_map.belief.to_json()})
         self._previous_cycle_t = cycle.t
 
 

@@ -36,6 +36,13 @@ PAST_MARGIN = 0.05  # m beyond the column's far side: a return there saw past wh
 MIN_COVERAGE = 0.4    # the least share of the column's silhouette (in angle) its returns must span
 MAX_OFFSET_SIGMAS = 4.0  # the column's faces may lie this many sigma (plus 2 cm) off where the walls put them
 HINT_TOLERANCE = 0.1   # rad: the most a known heading may be off the nearest of the walls' four (odometry)
+# An exact fit: each face's median within EXACT_SIGMAS of its noise (sigma / sqrt(returns)) plus
+# WALLS_BIAS (the walls' own placement) of where the walls put it, that bound itself within
+# EXACT_LIMIT: a look-alike's faces lie further off (a box 4 cm bigger or smaller: 2 cm; a bin: more).
+EXACT_SIGMAS = 2.5
+WALLS_BIAS = 0.008
+EXACT_LIMIT = 0.015
+EXACT_SPREAD = 3.0  # the most the returns of an exact fit may scatter about its faces: mean square, in sigma^2
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,10 +51,19 @@ class Column:
     centre: np.ndarray | None  # room frame (m); None when neither seen nor placed by the north and east walls
     members: np.ndarray        # indices of its returns
     seen: bool = True          # False: north from a known heading (`column_from_heading`), the column not seen
+    exact: bool = False        # both faces seen where the walls put them, precisely enough to tell a look-alike
+    offset: np.ndarray | None = None  # room frame (m): the fit less where the walls put it
+    weight: np.ndarray | None = None  # 1/variance (m^-2) of each axis' face position
 
 
-def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column | str:
-    """The column, or the status saying why it cannot be told: 'no_column' or 'walls_ambiguous'."""
+def find_column(segs: Segments, room: Room, config: PerceptionConfig, hint: float | None = None) -> Column | str:
+    """The column, or the status saying why it cannot be told: 'no_column' or 'walls_ambiguous'.
+    `hint`: the heading tracked so far (rad), which picks among corners that could each be it."""
+    return choose(column_candidates(segs, room, config), segs, room, config, hint)
+
+
+def column_candidates(segs: Segments, room: Room, config: PerceptionConfig) -> list[Column]:
+    """Every corner holding something that looks like the column, where the walls put it."""
     uv = room.to_room(segs.xy)
     half = config.column_size / 2
     # Every corner the walls place the column in, its square searched for all of them at once.
@@ -59,7 +75,7 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
             centres.append(centre)
             sigmas.append(config.noise_at(math.hypot(*centre)))
     if not norths:
-        return "no_column"
+        return []
     reach = np.array([half + (min(2 * sigma, MAX_TOLERANCE) + 0.02) for sigma in sigmas])[:, None]
     # Corners x returns, each axis on its own (numpy is several times slower on an n x 2 array's rows).
     place = np.array(centres)
@@ -69,18 +85,113 @@ def find_column(segs: Segments, room: Room, config: PerceptionConfig) -> Column 
     for j in np.flatnonzero(within.sum(axis=1) >= config.column_min_points):
         north, centre, sigma = norths[j], place[j], sigmas[j]
         inside = within[j].nonzero()[0]
-        fitted = _fit(uv[inside], centre, half)
+        fitted, weight, spread = _fit(uv[inside], segs.sigma[inside], centre, half)
         # The column stands exactly where the walls put it: its faces within the noise of there (a pair
         # of posts or a box near a corner sits elsewhere in the square searched).
-        if max(abs(fitted[0] - centre[0]), abs(fitted[1] - centre[1])) > MAX_OFFSET_SIGMAS * sigma + 0.02:
+        off = fitted - centre
+        if np.abs(off).max() > MAX_OFFSET_SIGMAS * sigma + 0.02:
             continue
         if _looks_like_the_column(segs, uv, inside, fitted, half, sigma, config):
-            found.append(Column(north, fitted, inside))
+            # Exact only if its returns lie on the two flat faces as closely as their noise allows: a bin's
+            # round side spreads them by centimetres about the faces' medians (mean square 6-12 sigma^2
+            # within 1.6 m; the column's below 1), while its medians can lie where the column's faces do.
+            found.append(Column(north, fitted, inside, offset=off, weight=weight,
+                                exact=spread <= EXACT_SPREAD and is_exact(off, weight)))
+    return found
+
+
+def is_exact(offset: np.ndarray, weight: np.ndarray, limit: float = EXACT_LIMIT) -> bool:
+    """Whether a fit `offset` (m, per axis) from where the walls put the column, measured with `weight`
+    (1/variance per axis), is exact: both faces measured, within the bound, the bound within `limit`."""
+    if np.any(weight <= 0):
+        return False
+    bound = EXACT_SIGMAS / np.sqrt(weight) + WALLS_BIAS
+    return bool(np.all(np.abs(offset) <= bound) and np.all(bound <= limit))
+
+
+def choose(found: list[Column], segs: Segments, room: Room, config: PerceptionConfig,
+           hint: float | None = None) -> Column | str:
+    """North from the corners that hold a column: exactly one, and no other corner could hold it
+    unseen, or its fit exact; with a `hint` (the heading tracked so far), the one it points to."""
     if not found:
         return "no_column"
+    if hint is not None:
+        north = hint_north(room, hint)
+        picked = [c for c in found if c.north == north]
+        if picked:
+            return picked[0]
     if len(found) > 1:
         return "walls_ambiguous"
+    # One corner holds a column: it is the column only if the column can be in no other corner. The
+    # real one hidden (a car in front of it) and a look-alike in another corner (a bin, a box about
+    # its size about where it would stand) give the same scan: the look-alike alone in view.
+    # Only a corner whose place the scan sees empty cannot hold it; unless the fit is exact.
+    if not found[0].exact and any(north != found[0].north and _could_hold(segs, room, north, config)
+                                  for north in range(4)):
+        return "walls_ambiguous"
     return found[0]
+
+
+def hint_north(room: Room, heading: float) -> int | None:
+    """The room direction that is north if the car's heading is `heading` (None: that heading lies
+    more than HINT_TOLERANCE off all four the walls allow)."""
+    quarters = (np.pi / 2 - heading - room.orientation) / (np.pi / 2)
+    north = round(quarters)
+    if abs(quarters - north) * np.pi / 2 > HINT_TOLERANCE:
+        return None
+    return north % 4
+
+
+def _could_hold(segs: Segments, room: Room, north: int, config: PerceptionConfig) -> bool:
+    """Whether the column could stand, unseen, where the walls put it if room direction `north` were
+    north: the walls do not say where that is (a wall not seen), or no return shows its place empty."""
+    centre = _predicted(room, north, config)
+    return centre is None or not _seen_inside(segs, room, centre, config)
+
+
+def open_corners(segs: Segments, room: Room, config: PerceptionConfig) -> list[bool]:
+    """For each room direction taken as north (0..3): whether the column could stand there unseen."""
+    return [_could_hold(segs, room, north, config) for north in range(4)]
+
+
+def _seen_inside(segs: Segments, room: Room, centre: tuple[float, float], config: PerceptionConfig) -> bool:
+    """Whether the returns show the column's square at `centre` (room frame) empty: rays well inside
+    its silhouette that end behind its near faces, where the column would have stopped them, by
+    more than the noise (one ray by far, or all of them on average: a bin or a box of another size
+    or at another distance than the column, standing about where it would). Returns in front of its
+    faces (something before it) say nothing."""
+    half = config.column_size / 2
+    direction = segs.angle - room.orientation
+    du, dv = np.cos(direction), np.sin(direction)
+    cu, cv = centre
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # Slabs: where each ray enters and leaves the square, and the same for the square shrunk by
+        # an edge's precision (a beam across its edge may return anything in between).
+        t_in, t_out = _slabs(du, dv, cu, cv, half)
+        margin = ANGLE_SIGMA * segs.step * max(math.hypot(cu, cv), 0.5)
+        s_in, s_out = _slabs(du, dv, cu, cv, max(half - margin, 0.02))
+    through = np.isfinite(s_in) & (s_in <= s_out) & (s_out > 0)
+    if not through.any():
+        return False
+    excess = segs.distance[through] - t_in[through]
+    sigma = segs.sigma[through]
+    behind = excess > -3 * sigma - 0.05  # the rest stopped in front of it: something else is nearer
+    if not behind.any():
+        return False
+    excess, sigma = excess[behind], sigma[behind]
+    if np.any(excess > 4 * sigma + 0.03):
+        return True
+    return bool(len(excess) >= 2 and excess.mean() > 3 * sigma.mean() / math.sqrt(len(excess)) + 0.01)
+
+
+def _slabs(du: np.ndarray, dv: np.ndarray, cu: float, cv: float, half: float) -> tuple[np.ndarray, np.ndarray]:
+    """Distances along rays (du, dv) from the origin at which they enter and leave the axis-aligned
+    square of side 2 half about (cu, cv); entry > exit where a ray misses it."""
+    u1, u2 = (cu - half) / du, (cu + half) / du
+    v1, v2 = (cv - half) / dv, (cv + half) / dv
+    t_in = np.maximum(np.minimum(u1, u2), np.minimum(v1, v2))
+    t_out = np.minimum(np.maximum(u1, u2), np.maximum(v1, v2))
+    return np.nan_to_num(t_in, nan=np.inf), np.nan_to_num(t_out, nan=-np.inf)
 
 
 def column_from_heading(segs: Segments, room: Room, heading: float, config: PerceptionConfig) -> Column | str:
@@ -90,11 +201,9 @@ def column_from_heading(segs: Segments, room: Room, heading: float, config: Perc
     off); 'no_column' if the scan does not see the column's place, or sees past it (it is not there,
     or one ray slipped past its edge; part of it may show). The column's returns (if any) are kept
     out of the cars."""
-    quarters = (np.pi / 2 - heading - room.orientation) / (np.pi / 2)
-    north = round(quarters)
-    if abs(quarters - north) * np.pi / 2 > HINT_TOLERANCE:
+    north = hint_north(room, heading)
+    if north is None:
         return "hint_off"
-    north %= 4
     centre = _predicted(room, north, config)
     if centre is None:
         return Column(north, None, np.empty(0, dtype=int), seen=False)
@@ -214,17 +323,29 @@ def _looks_like_the_column(segs: Segments, uv: np.ndarray, inside: np.ndarray, c
     return seen >= MIN_COVERAGE * width
 
 
-def _fit(points: np.ndarray, predicted: np.ndarray, half: float) -> np.ndarray:
-    """The centre from the visible faces: each face's median position, half a side further away."""
+def _fit(points: np.ndarray, sigma: np.ndarray, predicted: np.ndarray,
+         half: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The centre from the visible faces: each face's median position, half a side further away;
+    each axis' face's weight, 1/variance (m^-2): the sum of its returns' 1/sigma^2; and the returns'
+    mean squared distance to their face's median, in their sigma^2 (the fitted faces' returns).
+
+    Each return's own noise (`sigma`), not the noise at the column's centre: the A1's noise steps
+    from 0.5 mm to 1 % at 1.5 m, and a column whose centre is just beyond that has its faces, the
+    returns, within it (a car 1.55 m from the centre saw faces 3 times as precise as the centre's
+    noise said, and took the true column for a possible look-alike)."""
     centre = predicted.copy()
     side = np.sign(predicted)  # the visible face on each axis is the one nearer the lidar
     # Each return belongs to the face it is nearer to (distance to the face's line).
     gaps = np.abs(points - (predicted - side * half))
     on_face = [gaps[:, 0] <= gaps[:, 1], gaps[:, 1] < gaps[:, 0]]
+    squares, fitted = 0.0, 0
     for axis in range(2):
         if on_face[axis].any() and abs(predicted[axis]) > half:
             face = np.sort(points[on_face[axis], axis])  # its median: np.median's overhead is most of the cost
             middle = len(face) // 2
             median = face[middle] if len(face) % 2 else (face[middle - 1] + face[middle]) / 2
             centre[axis] = median + side[axis] * half
-    return centre
+            squares += float(np.sum(((points[on_face[axis], axis] - median) / sigma[on_face[axis]]) ** 2))
+            fitted += int(np.count_nonzero(on_face[axis]))
+    precision = 1 / sigma ** 2
+    return centre, np.array([precision[on_face[0]].sum(), precision[on_face[1]].sum()]), squares / max(fitted, 1)

@@ -12,15 +12,16 @@ quarter turn, the hint picks the quarter (`column_seen` is then False).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from carbot.angles import wrap
 from carbot.kinematics.geometry import outlines
 from carbot.perception.cars import find_cars
-from carbot.perception.column import column_by_corners, column_from_heading, find_column
+from carbot.perception.column import choose, column_by_corners, column_candidates, column_from_heading, open_corners
 from carbot.perception.config import PerceptionConfig
-from carbot.perception.result import Neighbour, Perception, Wall, failed
+from carbot.perception.result import ColumnCandidate, Neighbour, Perception, Wall, failed
 from carbot.perception.scan import prepare
 from carbot.perception.segment import segment, split
 from carbot.perception.walls import find_walls
@@ -45,13 +46,19 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
     room = find_walls(segs, config)
     if room is None:
         return failed("no_walls", n)
-    column = find_column(segs, room, config)
-    if column == "no_column" and heading_hint is not None:
+    found = column_candidates(segs, room, config)
+    column = choose(found, segs, room, config, heading_hint)
+    if isinstance(column, str) and heading_hint is not None:
         column = column_from_heading(segs, room, heading_hint, config)
     elif column == "no_column" and by_corners:
         column = column_by_corners(segs, room, config)
     if isinstance(column, str):
-        return failed(column, n)
+        # For the tracker, which can tell north over scans: the corners that look like the column,
+        # and which of the four ways north can be the scan cannot rule out.
+        corners = open_corners(segs, room, config)
+        headings = [wrap(np.pi / 2 - room.orientation - north * np.pi / 2) for north in range(4)]
+        return replace(failed(column, n), candidates=tuple(_candidate(c, room) for c in found),
+                       quarters=tuple((float(h), bool(o)) for h, o in zip(headings, corners)))
 
     # North is room direction `column.north`: body angle orientation + north * 90°.
     north = room.orientation + column.north * np.pi / 2
@@ -77,6 +84,16 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
     walls = tuple(Wall(_SIDES[(k - column.north) % 4], offset, counts[k])
                   for k, offset in enumerate(room.offsets.tolist()) if math.isfinite(offset))
     return Perception("ok", float(heading), centre, tuple(neighbours), walls, n, column_seen=column.seen)
+
+
+def _candidate(column, room) -> ColumnCandidate:
+    """A corner that could be the column's, in the global frame its being north would give."""
+    heading = wrap(np.pi / 2 - room.orientation - column.north * np.pi / 2)
+    rotation = _rotation(heading + room.orientation)  # a quarter turn: the axes' weights swap or stay
+    offset = rotation @ column.offset
+    weight = np.abs(rotation) @ column.weight
+    return ColumnCandidate(float(heading), (float(offset[0]), float(offset[1])),
+                           (float(weight[0]), float(weight[1])))
 
 
 def _car_candidates(segs, room, column, config: PerceptionConfig):

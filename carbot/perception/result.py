@@ -41,6 +41,15 @@ class Wall:
 
 
 @dataclass(frozen=True)
+class ColumnCandidate:
+    """A corner holding something that passes for the column (a `walls_ambiguous` scan's)."""
+
+    heading: float                  # rad: the car's heading if this is the column
+    offset: tuple[float, float]     # m, global frame that heading gives: its fit less where the walls put it
+    weight: tuple[float, float]     # m^-2: 1/variance of that offset per axis (0: that face not seen)
+
+
+@dataclass(frozen=True)
 class Perception:
     status: str
     heading: float | None = None                # rad, the car's forward axis, CCW from east
@@ -50,6 +59,10 @@ class Perception:
     points: int = 0                             # valid returns used
     reason: str = field(default="", compare=False)
     column_seen: bool = True                    # False: heading from the walls and a hint (`perceive`)
+    # Not ok, walls seen: the corners that look like the column, and (heading, could the column be
+    # there unseen) for each of the four ways the walls allow (HeadingTracker decides over scans).
+    candidates: tuple[ColumnCandidate, ...] = field(default=(), compare=False)
+    quarters: tuple[tuple[float, bool], ...] = field(default=(), compare=False)
 
     @property
     def ok(self) -> bool:

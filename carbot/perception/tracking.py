@@ -6,12 +6,70 @@ it, plus what the car turned since (a wrong corner taken for the column
 turns the heading by 90° or 180°). A new heading is believed once
 `confirm` scans in a row agree on it, so one bad scan at the start cannot
 lock the tracker out.
+
+With no heading yet, a scan that cannot tell north (`walls_ambiguous`: a bin
+or a box like the column in another corner, or a corner the scan cannot see
+into) still measures each candidate corner's object: how far its faces lie
+from where the walls put the column, and how precisely. One scan at a few
+metres is too noisy to tell a look-alike a few centimetres off from the
+column; many scans are not, since each one's noise is its own. The tracker
+adds up each candidate's measurements, scan after scan (`_Evidence`), and
+believes the one candidate whose mean fit is exact (`column.is_exact`: both
+faces within a centimetre or so of where the column stands) once every other
+candidate is measured to be off. The next scans then pass that heading to
+`perceive` as their hint, which picks that corner among the candidates.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
+import numpy as np
+
 from carbot.angles import wrap
-from carbot.perception.result import Perception, failed
+from carbot.perception.column import EXACT_SIGMAS, WALLS_BIAS, is_exact
+from carbot.perception.result import ColumnCandidate, Perception, failed
+
+# The bound an exact fit over many scans must be within: looser than one scan's (column.EXACT_LIMIT),
+# since it also needs no other corner's object to fit at all; a far car gets there in a few seconds.
+TRACKED_LIMIT = 0.025
+
+
+@dataclass
+class _Evidence:
+    """One way north could be (a quarter the walls allow) over the scans so far: how often the scan
+    could not rule it out, and its corner's object measured (global frame its heading gives)."""
+
+    heading: float
+    weight: np.ndarray = field(default_factory=lambda: np.zeros(2))    # summed 1/variance per axis
+    weighted: np.ndarray = field(default_factory=lambda: np.zeros(2))  # summed offset x weight
+    measured: int = 0   # scans in which its corner held a look-alike of the column (or the column)
+    open: int = 0       # scans that could not rule it out
+    closed: int = 0     # scans that saw its corner's place empty
+
+    def add(self, candidate: ColumnCandidate) -> None:
+        weight = np.array(candidate.weight)
+        self.weight += weight
+        self.weighted += weight * np.array(candidate.offset)
+        self.measured += 1
+
+    @property
+    def offset(self) -> np.ndarray:
+        return self.weighted / np.maximum(self.weight, 1e-12)
+
+    def exact(self) -> bool:
+        return self.measured > 0 and is_exact(self.offset, self.weight, TRACKED_LIMIT)
+
+    def consistent(self) -> bool:
+        """Measured, and within the bound of where the column stands on both axes."""
+        bound = EXACT_SIGMAS / np.sqrt(np.maximum(self.weight, 1e-12)) + WALLS_BIAS
+        return self.measured > 0 and bool(np.all(np.abs(self.offset) <= bound))
+
+    def ruled_out(self) -> bool:
+        """Its corner seen empty in most scans, or its object measured off where the column stands."""
+        if self.closed >= 2 and self.closed > self.open:
+            return True
+        return self.measured > 0 and not self.consistent()
 
 
 class HeadingTracker:
@@ -23,14 +81,21 @@ class HeadingTracker:
         self.heading: float | None = None   # the heading believed, after the last update
         self._candidate: float | None = None
         self._agreeing = 0
+        self._evidence: list[_Evidence] = []
 
     def update(self, result: Perception, turned: float = 0.0) -> Perception:
         """`result` of the latest scan, `turned` the car's rotation (rad, CCW) since the previous scan."""
         for attribute in ("heading", "_candidate"):
             if getattr(self, attribute) is not None:
                 setattr(self, attribute, float(wrap(getattr(self, attribute) + turned)))
+        if turned:  # measured from elsewhere: start the evidence again
+            self._evidence = []
+        if result.status in ("walls_ambiguous", "no_column") and self.heading is None:
+            self._weigh(result)
+            return result
         if not result.ok or result.heading is None:  # ok means a heading
             return result
+        self._evidence = []
         if self.heading is None or abs(wrap(result.heading - self.heading)) <= self.max_jump:
             self.heading, self._candidate, self._agreeing = result.heading, None, 0
             return result
@@ -44,3 +109,33 @@ class HeadingTracker:
             self.heading, self._candidate, self._agreeing = result.heading, None, 0
             return result
         return failed("heading_jump", result.points)
+
+    def _weigh(self, result: Perception) -> None:
+        """Add a scan that did not tell north to the evidence; believe a heading once it is the one
+        way left (every other ruled out) and its corner's object, if measured, fits the column; or
+        once its fit over the scans is exact and no other fits at all."""
+        for heading, could_hold in result.quarters:
+            evidence = self._find(heading)
+            evidence.heading = heading
+            evidence.open += could_hold
+            evidence.closed += not could_hold
+        for candidate in result.candidates:
+            self._find(candidate.heading).add(candidate)
+        left = [e for e in self._evidence if not e.ruled_out()]
+        exact = [e for e in left if e.exact() and e.measured >= self.confirm]
+        if len(exact) == 1 and not any(e.consistent() for e in left if e is not exact[0]):
+            self._believe(exact[0])
+        elif (len(left) == 1 and left[0].open >= self.confirm and left[0].consistent()
+              and sum(e.closed >= 2 for e in self._evidence) == 3):
+            self._believe(left[0])
+
+    def _find(self, heading: float) -> _Evidence:
+        for evidence in self._evidence:
+            if abs(wrap(heading - evidence.heading)) <= self.max_jump:
+                return evidence
+        self._evidence.append(_Evidence(heading))
+        return self._evidence[-1]
+
+    def _believe(self, evidence: _Evidence) -> None:
+        self.heading = evidence.heading
+        self._evidence = []

@@ -101,6 +101,14 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "telemetry_dropped": {**_COUNT, "description": "messages this car's telemetry dropped so far"},
         "lidar_discarded": {"type": "object", "additionalProperties": _COUNT,
                             "description": "lidar samples dropped and revolutions rejected so far, by why"},
+        "belief": {"oneOf": [{"type": "null"}, _record({"cars": _COUNT, "unconfirmed": _COUNT, "static": _COUNT,
+                                                        "see_through": _COUNT})],
+                   "description": "the last plan's things fitted as cars, sorted out over scans "
+                                  "(carbot/planner/roommap.py): cars (moved in where the room was seen "
+                                  "empty), unconfirmed (kept), static (furniture, left out), see_through "
+                                  "(a ray through the centre: no car)"},
     }),
 }
 
+# Added after version 1 was fixed: optional, so that every earlier health message stays valid.
+SCHEMAS["health"]["required"].remove("belief")

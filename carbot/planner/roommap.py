@@ -1,0 +1,191 @@
+"""What a car believes across scans about the things it sees: furniture stands still, cars move in.
+
+The walls and the column fix the car's position in the room, not only its
+heading, so every scan can be laid down in one room frame (origin: the
+column's centre, axes: the global frame's), the same for every car and for
+every scan. `RoomMap` keeps, for each 5 cm cell of that frame, when a ray
+last passed through it (the scan saw it empty). That tells the things
+perception fits a car's outline to apart:
+
+- a car stands where the room was seen empty before: it moved there (a
+  formation's places are almost never where the cars start), and the
+  returns it was fitted to lie where rays passed before; furniture's
+  surface no ray has ever passed through;
+- a ray through the fitted centre now (between a chair's legs, a person's)
+  says no car's body is there;
+- where no ray has ever passed, a car that has not moved yet and a piece of
+  furniture (a box, a bin: its fit's centre is inside it) look alike. Those
+  are "unconfirmed": kept while the cars that moved in are fewer than the
+  formation's others (N - 1), the ones seen in the most scans first; once
+  N - 1 cars are confirmed, the rest are furniture, and left out.
+
+Positions are relative to this car in the global frame, as perception gives
+them; the map itself is in the room frame, so the car's own moves do not
+shift it. Index-free: nothing depends on the order of the returns or of the
+neighbours.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from carbot.perception import Neighbour, Perception
+
+CELL = 0.05           # m: the map's resolution
+EXTENT = 16.0         # m each way from the column: a room up to 30 m across
+BODY_RADIUS = 0.08    # m about a fitted centre that a car's body (0.30 m wide) covers, fits' scatter allowed
+SURFACE_MARGIN = 0.15  # m short of a return that a ray still counts as passing through empty room
+NOISE_MARGIN = 0.06    # of the distance, if more: 6 sigma of the A1M8 far away (a return 3 sigma behind a
+#                        surface, its ray cut 3 sigma short, still ends before another return 3 sigma in front)
+SAME_PLACE = 0.15     # m: an unconfirmed thing seen again this close is the same thing
+SOLID_SCANS = 2       # scans a cell must have held a return in to be solid for the planner
+SOLID_RADIUS = 2.0    # m around the car that solid cells are given to the planner within
+RAY_STEP = CELL       # m between the points marked along a ray
+MOVED_IN = 0.8        # the least share of a thing's returns on cells once seen empty that makes it a car
+SURFACE_REACH = 0.04  # m beyond the fitted outline a return may lie and still be the thing's (noise, fit)
+
+
+_OFFSETS = np.arange(-BODY_RADIUS, BODY_RADIUS + 1e-9, CELL / 2)
+_DISK = np.array([(u, v) for u in _OFFSETS for v in _OFFSETS if np.hypot(u, v) <= BODY_RADIUS])
+
+
+@dataclass(frozen=True)
+class Belief:
+    """One scan's candidates sorted out: what is planned with and what is not (for telemetry)."""
+
+    cars: int          # moved in where the room was seen empty: cars
+    unconfirmed: int   # never seen through, kept (fewer cars confirmed than the formation's others)
+    static: int        # never seen through, left out: N - 1 cars are confirmed, these are furniture
+    see_through: int   # a ray through the fitted centre now: no car's body there (legs, a chair)
+
+    def to_json(self) -> dict:
+        return {"cars": self.cars, "unconfirmed": self.unconfirmed, "static": self.static,
+                "see_through": self.see_through}
+
+
+class RoomMap:
+    def __init__(self, others: int, length: float = 0.45, width: float = 0.30):
+        """`others`: how many other cars there are (the formation's places less one); `length`,
+        `width`: the cars' outline."""
+        self.others = others
+        self.length, self.width = length, width
+        cells = int(round(2 * EXTENT / CELL))
+        self._seen_empty = np.full((cells, cells), -np.inf)  # when a ray last passed through each cell
+        self._scratch = np.zeros(cells * cells, dtype=bool)
+        self._last_hit = np.full(cells * cells, -np.inf)  # when a return last landed in each cell
+        self._hits = np.zeros(cells * cells, dtype=np.int32)  # in how many scans
+        self._here: np.ndarray | None = None
+        self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
+        self.belief: Belief | None = None
+        # The last scan's things fitted as cars, each with what it is believed to be: "car",
+        # "unconfirmed" (kept), "static" or "see_through" (left out).
+        self.kinds: list[tuple[Neighbour, str]] = []
+
+    def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
+        """`seen` (ok, with the column's place) with its neighbours sorted out; the scan (body frame)
+        laid into the map. Without the column's place the car's position is not known: unchanged."""
+        if not seen.ok or seen.column is None or seen.heading is None:
+            return seen
+        here = -np.asarray(seen.column, dtype=float)  # the lidar in the room frame
+        angle = np.asarray(scan_angle, dtype=float) + seen.heading
+        distance = np.asarray(scan_distance, dtype=float)
+        valid = np.isfinite(distance) & (distance > 0)
+        returns = np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])[valid]  # relative
+        empty = self._cells(self._ray_points(here, angle[valid], distance[valid]))
+        # A cell that holds a return, or is next to one, is not empty, whatever ray grazed it: the
+        # surface of a bin or a box seen from one side and then another is never marked empty.
+        size = self._seen_empty.shape[0]
+        near_hit = (self._cells(here + returns)[:, None] + (np.arange(-1, 2)[:, None] * size
+                                                           + np.arange(-1, 2)).ravel()).ravel()
+        scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
+        scratch[empty] = True
+        scratch[near_hit] = False
+        cars, unconfirmed, kinds = [], [], []
+        for n in seen.neighbours:
+            place = here + (n.x, n.y)
+            if scratch[self._cells(self._disk(place))].any():
+                kinds.append((n, "see_through"))
+                continue
+            moved_in = np.isfinite(self._seen_empty.ravel()[self._cells(here + self._surface(n, returns))])
+            if len(moved_in) and moved_in.mean() >= MOVED_IN:
+                cars.append(n)
+                kinds.append((n, "car"))
+            else:
+                unconfirmed.append((n, place))
+        self._seen_empty.ravel()[empty[scratch[empty]]] = now
+        hits = self._cells(here + returns)
+        self._hits[hits] += 1  # once a scan however many returns share the cell
+        self._last_hit[hits] = now
+        self._here = here
+        scratch[empty] = False
+        counted = self._count(unconfirmed)
+        room = max(self.others - len(cars), 0)
+        # The ones seen in the most scans first; ties by distance, so that the order of the neighbours
+        # does not matter.
+        ranked = [n for (n, _), _ in sorted(zip(unconfirmed, counted),
+                                            key=lambda x: (-x[1], x[0][0].range, x[0][0].bearing))]
+        kept = ranked[:room]
+        kinds += [(n, "unconfirmed") for n in kept] + [(n, "static") for n in ranked[room:]]
+        self.kinds = kinds
+        counts = Counter(kind for _, kind in kinds)
+        self.belief = Belief(counts["car"], counts["unconfirmed"], counts["static"], counts["see_through"])
+        return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
+
+    def solid(self, radius: float = SOLID_RADIUS) -> np.ndarray:
+        """Where something has stood in SOLID_SCANS scans or more and no ray has passed since, within
+        `radius` (m) of the car: cell centres, relative to the car (global frame), as of the last
+        update. A chair's leg or a post 3 cm thick gets a return in some scans only; the planner
+        keeps clear of it in every one."""
+        if self._here is None:
+            return np.empty((0, 2))
+        size = self._seen_empty.shape[0]
+        lo = np.floor((self._here - radius + EXTENT) / CELL).astype(int).clip(0, size - 1)
+        hi = np.floor((self._here + radius + EXTENT) / CELL).astype(int).clip(0, size - 1) + 1
+        rows, cols = np.meshgrid(np.arange(lo[0], hi[0]), np.arange(lo[1], hi[1]), indexing="ij")
+        flat = (rows * size + cols).ravel()
+        keep = (self._hits[flat] >= SOLID_SCANS) & (self._last_hit[flat] > self._seen_empty.ravel()[flat])
+        centres = np.column_stack([rows.ravel()[keep], cols.ravel()[keep]]) * CELL + CELL / 2 - EXTENT
+        return centres - self._here
+
+    def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
+        """How many scans each unconfirmed thing has been seen in, at about its place (this one too)."""
+        previous, self._unconfirmed, counts = self._unconfirmed, [], []
+        for _, place in unconfirmed:
+            count = 1 + max((k for p, k in previous if np.hypot(*(p - place)) < SAME_PLACE), default=0)
+            self._unconfirmed.append((place, count))
+            counts.append(count)
+        return counts
+
+    def _ray_points(self, here: np.ndarray, angle: np.ndarray, distance: np.ndarray) -> np.ndarray:
+        """Points along every ray, from the lidar to a margin short of its return (room frame)."""
+        if not len(distance):
+            return np.empty((0, 2))
+        reach = distance - np.maximum(SURFACE_MARGIN, NOISE_MARGIN * distance)
+        steps = np.arange(RAY_STEP, max(float(reach.max()), RAY_STEP) + RAY_STEP / 2, RAY_STEP)
+        along = steps[None, :] < reach[:, None]
+        rays, k = np.nonzero(along)
+        s = steps[k]
+        return np.column_stack([here[0] + s * np.cos(angle[rays]), here[1] + s * np.sin(angle[rays])])
+
+    def _surface(self, n: Neighbour, returns: np.ndarray) -> np.ndarray:
+        """The returns (relative, global frame) within a car's outline fitted at `n`: what it was fitted to."""
+        c, s = np.cos(n.yaw), np.sin(n.yaw)
+        dx, dy = returns[:, 0] - n.x, returns[:, 1] - n.y
+        along, across = np.abs(c * dx + s * dy), np.abs(c * dy - s * dx)
+        inside = (along <= self.length / 2 + SURFACE_REACH) & (across <= self.width / 2 + SURFACE_REACH)
+        return returns[inside]
+
+    @staticmethod
+    def _disk(place: np.ndarray) -> np.ndarray:
+        return place + _DISK
+
+
+    def _cells(self, points: np.ndarray) -> np.ndarray:
+        """Flat grid indices of points (room frame) inside the map (repeated where points share a cell)."""
+        index = np.floor((points + EXTENT) / CELL).astype(int)
+        size = self._seen_empty.shape[0]
+        inside = np.all((index >= 1) & (index < size - 1), axis=1)  # a cell's neighbours are in the map too
+        return index[inside, 0] * size + index[inside, 1]

@@ -1,0 +1,119 @@
+"""RoomMap: what a car believes across scans, furniture (never seen through) or a car (moved in)."""
+
+from dataclasses import replace
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from carbot.perception import Neighbour, perceive
+from carbot.planner.roommap import RoomMap
+from carbot.world import A1M8, Scene, ground_truth
+
+SENSOR = A1M8()
+# The lab with a round bin 0.30 m across and a box the column's size near the south-west corner: car
+# fits in one scan, and no car.
+ROOM = {"room": {"size": [6.0, 5.0]},
+        "posts": [{"centre": [0.5, 4.5], "radius": 0.15}],
+        "boxes": [{"centre": [0.55, 0.6], "size": [0.26, 0.26]}]}
+
+
+def look(scene, seed, car="a"):
+    """One scan of `car`, perceived with its true heading as the tracked one (the map needs ok scans)."""
+    raw = SENSOR.revolution(scene, car, np.random.default_rng(seed))
+    angle, distance = SENSOR.config.body_frame(raw.angle_deg, raw.distance_mm)
+    return perceive(angle, distance, raw.quality, heading_hint=ground_truth(scene, car).heading), angle, distance
+
+
+def kind_near(room_map, scene, car, where, within=0.3):
+    """What the map believes the thing fitted near `where` (room, m) is, or None if nothing was fitted there."""
+    me = ground_truth(scene, car).position
+    for n, kind in room_map.kinds:
+        if np.hypot(me[0] + n.x - where[0], me[1] + n.y - where[1]) < within:
+            return kind
+    return None
+
+
+def test_furniture_is_never_a_car_and_a_car_that_moves_in_is():
+    scene = Scene.from_dict({**ROOM, "cars": [{"name": "a", "pose": [3.0, 2.5, 0.3]},
+                                              {"name": "b", "pose": [1.5, 3.0, 1.0]}]})
+    room_map = RoomMap(others=1)
+    kinds = {"bin": set(), "box": set(), "b": set()}
+    t = 0.0
+    for step, (dx, dy) in enumerate([(0, 0), (0.4, 0), (0.4, 0.4), (0, 0.4), (-0.3, 0.2)] * 2):
+        scene.set_pose("a", (3.0 + dx, 2.5 + dy, 0.3))
+        for seed in range(2):
+            seen, angle, distance = look(scene, 10 * step + seed)
+            assert seen.ok
+            room_map.update(seen, angle, distance, t)
+            t += 0.2
+            kinds["bin"].add(kind_near(room_map, scene, "a", (0.5, 4.5)))
+            kinds["box"].add(kind_near(room_map, scene, "a", (0.55, 0.6)))
+            kinds["b"].add(kind_near(room_map, scene, "a", scene.pose("b")[:2]))
+    assert "car" not in kinds["bin"] | kinds["box"]
+    assert "car" not in kinds["b"]  # it has not moved: unconfirmed, as furniture is
+    # b drives to a place a has seen empty: from its second scan there, a car; then the one other car
+    # is confirmed, and whatever else was fitted is furniture, left out.
+    scene.set_pose("b", (4.5, 1.2, 0.0))
+    after = []
+    for seed in range(3):
+        seen, angle, distance = look(scene, 100 + seed)
+        planned = room_map.update(seen, angle, distance, t)
+        t += 0.2
+        after.append(kind_near(room_map, scene, "a", (4.5, 1.2)))
+    assert after[1:] == ["car", "car"]
+    me = ground_truth(scene, "a").position
+    assert [(round(me[0] + n.x, 1), round(me[1] + n.y, 1)) for n in planned.neighbours] == [(4.5, 1.2)]
+    assert room_map.belief.cars == 1 and room_map.belief.unconfirmed == 0
+
+
+def test_a_ray_through_a_fitted_centre_is_no_car():
+    # Nothing stands 1 m east of car a: a car "fitted" there (a chair's legs, two legs) is seen through.
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [3.0, 2.5, 0.0]}]})
+    seen, angle, distance = look(scene, 0)
+    ghost = Neighbour(1.0, 0.0, 1.0, 0.0, 0.0, 5)
+    room_map = RoomMap(others=1)
+    planned = room_map.update(replace(seen, neighbours=(ghost,)), angle, distance, 0.0)
+    assert planned.neighbours == () and room_map.belief.see_through == 1
+
+
+def test_a_person_walking_through_is_never_a_car():
+    # A person walks to and fro between two cars that stand still; car a looks on.
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]},
+                             "cars": [{"name": "a", "pose": [1.5, 2.5, 0.0]}, {"name": "b", "pose": [4.5, 3.8, 0.0]},
+                                      {"name": "c", "pose": [4.5, 1.2, 0.0]}],
+                             "people": [{"path": [[3.6, 0.6], [3.6, 4.4]], "speed": 0.6}]})
+    room_map = RoomMap(others=2)
+    t = 0.0
+    for seed in range(40):
+        seen, angle, distance = look(scene, seed)
+        if seen.ok:
+            room_map.update(seen, angle, distance, t)
+            legs = np.mean([c for _, c, _ in scene.legs()], axis=0)
+            assert kind_near(room_map, scene, "a", legs, within=0.35) != "car"
+        scene.walk(0.18)
+        t += 0.18
+
+
+SCENE = Scene.from_dict({**ROOM, "cars": [{"name": "a", "pose": [3.0, 2.5, 0.3]},
+                                          {"name": "b", "pose": [1.5, 3.0, 1.0]},
+                                          {"name": "c", "pose": [4.6, 1.3, 2.0]}]})
+SCANS = [look(SCENE, seed) for seed in range(3)]
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.randoms(use_true_random=False))
+def test_the_order_of_the_returns_and_of_the_neighbours_does_not_matter(random):
+    def believe(shuffle):
+        room_map = RoomMap(others=2)
+        for t, (seen, angle, distance) in enumerate(SCANS):
+            order = list(range(len(angle)))
+            neighbours = list(seen.neighbours)
+            if shuffle:
+                random.shuffle(order)
+                random.shuffle(neighbours)
+            planned = room_map.update(replace(seen, neighbours=tuple(neighbours)), np.asarray(angle)[order],
+                                      np.asarray(distance)[order], float(t))
+        return planned.neighbours, room_map.belief
+
+    assert believe(True) == believe(False)
