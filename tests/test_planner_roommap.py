@@ -117,3 +117,31 @@ def test_the_order_of_the_returns_and_of_the_neighbours_does_not_matter(random):
         return planned.neighbours, room_map.belief
 
     assert believe(True) == believe(False)
+
+
+def nearest(points, to):
+    """The distance from each of `to` to the nearest of `points` (inf if there are none)."""
+    if not len(points):
+        return np.full(len(to), np.inf)
+    return np.hypot(points[:, None, 0] - to[:, 0], points[:, None, 1] - to[:, 1]).min(axis=0)
+
+
+def test_a_chair_leg_the_lidar_misses_in_some_scans_stays_solid():
+    # A chair's 3 cm legs 0.3-0.8 m from car a: the A1M8 gets a return off such a leg in some scans
+    # only, and the rays beside it cross its cell in the others. Once a leg within a step's reach
+    # (0.6 m) has been seen twice, the planner gets a point within a cell of it in every scan (seen
+    # once, it is noise as far as the map goes).
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [3.0, 2.5, 0.0]}],
+                             "chairs": [{"centre": [3.55, 2.65], "yaw": 0.3, "leg": "round"}]})
+    legs = np.array([c for key, c, _ in scene.circles if key.startswith("chairs")]) - [3.0, 2.5]
+    reach = np.hypot(legs[:, 0], legs[:, 1]) < 0.6
+    room_map = RoomMap(others=1)
+    hits = np.zeros(len(legs), dtype=int)
+    for seed in range(30):
+        seen, angle, distance = look(scene, seed)
+        assert seen.ok
+        room_map.update(seen, angle, distance, 0.18 * seed)
+        hits += nearest(np.column_stack([distance * np.cos(angle), distance * np.sin(angle)]), legs) < 0.03
+        kept = nearest(room_map.solid(), legs) < 0.04
+        assert kept[reach & (hits >= 2)].all(), f"scan {seed}: legs seen {hits}, kept {kept}"
+    assert (hits[reach] < 30).any()  # the case: some scans miss a leg within reach

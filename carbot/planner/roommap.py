@@ -41,7 +41,17 @@ SURFACE_MARGIN = 0.15  # m short of a return that a ray still counts as passing 
 NOISE_MARGIN = 0.06    # of the distance, if more: 6 sigma of the A1M8 far away (a return 3 sigma behind a
 #                        surface, its ray cut 3 sigma short, still ends before another return 3 sigma in front)
 SAME_PLACE = 0.15     # m: an unconfirmed thing seen again this close is the same thing
-SOLID_SCANS = 2       # scans a cell must have held a return in to be solid for the planner
+# Solid for the planner: each cell's evidence that something stands there. A scan's return adds HIT
+# to its cell and the cells about it (the car's place in the room, from the column's fit, moves by
+# 1-3 cm from scan to scan: a leg's returns land in one cell, then in the next); a ray that passes
+# through a cell, near no return of that scan, takes PASS off. A 3 cm leg gets a return in some
+# scans only and rays pass beside it through its 5 cm cell in the others: a grazing ray alone must
+# not clear it (a car drove into a chair's leg when one did). A cell is solid at SOLID_LEVEL (two
+# scans' returns: one is noise as far as the map goes), and what stood long and left (a car) is
+# cleared after (EVIDENCE_CAP - SOLID_LEVEL) / PASS + 1 scans that see through it, about a second.
+HIT, PASS = 3, 1
+SOLID_LEVEL = 4
+EVIDENCE_CAP = 9
 SOLID_RADIUS = 2.0    # m around the car that solid cells are given to the planner within
 RAY_STEP = CELL       # m between the points marked along a ray
 MOVED_IN = 0.8        # the least share of a thing's returns on cells once seen empty that makes it a car
@@ -75,8 +85,8 @@ class RoomMap:
         cells = int(round(2 * EXTENT / CELL))
         self._seen_empty = np.full((cells, cells), -np.inf)  # when a ray last passed through each cell
         self._scratch = np.zeros(cells * cells, dtype=bool)
-        self._last_hit = np.full(cells * cells, -np.inf)  # when a return last landed in each cell
-        self._hits = np.zeros(cells * cells, dtype=np.int32)  # in how many scans
+        self._evidence = np.zeros(cells * cells, dtype=np.int16)  # that something stands there (HIT, PASS)
+        self._where = np.full((cells * cells, 2), np.nan, dtype=np.float32)  # the last return in each cell (room frame)
         self._here: np.ndarray | None = None
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
         self.belief: Belief | None = None
@@ -115,10 +125,17 @@ class RoomMap:
                 kinds.append((n, "car"))
             else:
                 unconfirmed.append((n, place))
-        self._seen_empty.ravel()[empty[scratch[empty]]] = now
-        hits = self._cells(here + returns)
-        self._hits[hits] += 1  # once a scan however many returns share the cell
-        self._last_hit[hits] = now
+        passed = empty[scratch[empty]]
+        self._seen_empty.ravel()[passed] = now
+        # Fancy-indexed, so once a scan however many rays or returns share a cell.
+        self._evidence[passed] = np.maximum(self._evidence[passed] - PASS, 0)
+        self._evidence[near_hit] = np.minimum(self._evidence[near_hit] + HIT, EVIDENCE_CAP)
+        points = (here + returns)[self._inside(here + returns)]
+        cells = self._cells(points)
+        # The nearest return in each cell, whatever the order of the returns.
+        first = np.lexsort((points[:, 1], points[:, 0], np.hypot(*(points - here).T), cells))
+        cells, at = np.unique(cells[first], return_index=True)
+        self._where[cells] = points[first[at]]
         self._here = here
         scratch[empty] = False
         counted = self._count(unconfirmed)
@@ -135,10 +152,10 @@ class RoomMap:
         return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
 
     def solid(self, radius: float = SOLID_RADIUS) -> np.ndarray:
-        """Where something has stood in SOLID_SCANS scans or more and no ray has passed since, within
-        `radius` (m) of the car: cell centres, relative to the car (global frame), as of the last
-        update. A chair's leg or a post 3 cm thick gets a return in some scans only; the planner
-        keeps clear of it in every one."""
+        """Where something is believed to stand (evidence SOLID_LEVEL or more, a return landed
+        there), within `radius` (m) of the car: the last return in each such cell, relative to the car
+        (global frame), as of the last update. A chair's leg or a post 3 cm thick gets a return in
+        some scans only; the planner keeps clear of it in every one."""
         if self._here is None:
             return np.empty((0, 2))
         size = self._seen_empty.shape[0]
@@ -146,9 +163,8 @@ class RoomMap:
         hi = np.floor((self._here + radius + EXTENT) / CELL).astype(int).clip(0, size - 1) + 1
         rows, cols = np.meshgrid(np.arange(lo[0], hi[0]), np.arange(lo[1], hi[1]), indexing="ij")
         flat = (rows * size + cols).ravel()
-        keep = (self._hits[flat] >= SOLID_SCANS) & (self._last_hit[flat] > self._seen_empty.ravel()[flat])
-        centres = np.column_stack([rows.ravel()[keep], cols.ravel()[keep]]) * CELL + CELL / 2 - EXTENT
-        return centres - self._here
+        flat = flat[(self._evidence[flat] >= SOLID_LEVEL) & np.isfinite(self._where[flat, 0])]
+        return self._where[flat].astype(float) - self._here
 
     def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
         """How many scans each unconfirmed thing has been seen in, at about its place (this one too)."""
@@ -185,7 +201,10 @@ class RoomMap:
 
     def _cells(self, points: np.ndarray) -> np.ndarray:
         """Flat grid indices of points (room frame) inside the map (repeated where points share a cell)."""
-        index = np.floor((points + EXTENT) / CELL).astype(int)
-        size = self._seen_empty.shape[0]
-        inside = np.all((index >= 1) & (index < size - 1), axis=1)  # a cell's neighbours are in the map too
-        return index[inside, 0] * size + index[inside, 1]
+        index = np.floor((points[self._inside(points)] + EXTENT) / CELL).astype(int)
+        return index[:, 0] * self._seen_empty.shape[0] + index[:, 1]
+
+    def _inside(self, points: np.ndarray) -> np.ndarray:
+        """Which points (room frame) are inside the map, a cell's neighbours too."""
+        index = np.floor((points + EXTENT) / CELL)
+        return np.all((index >= 1) & (index < self._seen_empty.shape[0] - 1), axis=1)
