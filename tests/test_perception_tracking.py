@@ -82,3 +82,48 @@ def test_over_scans_the_column_far_away_is_told_from_a_look_alike_by_its_exact_f
         statuses.append(result.status)
         assert tracker.heading is None or abs(wrap(tracker.heading - 0.3)) < 0.05
     assert tracker.heading is not None and statuses[-1] == "ok"
+
+
+def test_a_wrong_corner_the_corners_alone_give_in_one_scan_is_never_believed():
+    # Room 10 x 8 m, a door in the west wall (its recess behind), a bin in the north-west corner, a
+    # box in the south-west one; four cars about car c4, 6.8 m from the column, which shows in few
+    # scans. About one scan in a hundred puts north a quarter turn off from the corners alone (the
+    # column not seen); never two in a row. The tracker believes a heading from the corners alone only
+    # once `confirm` scans in a row agree: it never believes that one.
+    from carbot.world import Scene
+
+    cars = {"c0": [6.159, 5.488, 0.165], "c1": [4.639, 4.582, -0.585], "c2": [5.206, 5.05, 3.124],
+            "c3": [4.077, 5.157, -0.069], "c4": [3.968, 3.556, 1.217]}
+    scene = Scene.from_dict({"room": {"size": [10.0, 8.0]},
+                             "cars": [{"name": name, "pose": pose} for name, pose in cars.items()],
+                             "doors": [{"wall": "west", "at": 0.818, "width": 0.977, "depth": 1.298}],
+                             "posts": [{"centre": [0.462, 7.61], "radius": 0.151}],
+                             "boxes": [{"centre": [5.101, 0.273], "size": [1.685, 0.467]},
+                                       {"centre": [0.335, 0.396], "size": [0.238, 0.238]}]})
+    tracker = HeadingTracker()
+    wrong_scans = 0
+    for scan in _scans(scene, "c4", 300):
+        seen = perceive(*scan, heading_hint=tracker.heading, by_corners=tracker.heading is None)
+        wrong_scans += seen.ok and abs(wrap(seen.heading - 1.217)) > 0.1
+        tracker.update(seen)
+        assert tracker.heading is None or abs(wrap(tracker.heading - 1.217)) < 0.05
+    assert wrong_scans  # the case: single scans that would have been believed
+
+
+def test_worth_a_look_is_the_corner_whose_object_fits_the_column_not_one_measured_off():
+    # Far away neither fit is exact: the tracker cannot believe either, but one corner's object is
+    # measured where the column stands (within its noise) and the other's 10 cm off.
+    from carbot.perception.result import ColumnCandidate
+
+    tracker = HeadingTracker(confirm=3)
+    column, bin_ = ColumnCandidate(0.4, (0.01, -0.01), (400.0, 400.0)), ColumnCandidate(0.4 + math.pi, (0.10, 0.08),
+                                                                                         (400.0, 400.0))
+    looks = []
+    for _ in range(5):
+        tracker.update(Perception("walls_ambiguous", candidates=(bin_, column),
+                                  quarters=tuple((0.4 + k * math.pi / 2, True) for k in range(4))))
+        looks.append(tracker.worth_a_look())
+    assert tracker.heading is None
+    assert looks[:2] == [None, None] and looks[2:] == [0.4] * 3  # measured in `confirm` scans first
+    tracker.update(ok(0.4))
+    assert tracker.worth_a_look() is None  # north known: nothing to look at

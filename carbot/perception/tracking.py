@@ -5,7 +5,9 @@ rejects the rare one whose heading jumps away from where the last ones put
 it, plus what the car turned since (a wrong corner taken for the column
 turns the heading by 90° or 180°). A new heading is believed once
 `confirm` scans in a row agree on it, so one bad scan at the start cannot
-lock the tracker out.
+lock the tracker out; so is a first heading from the corners alone (the
+column not seen), which a wall misfitted in one scan can put a quarter turn
+off.
 
 With no heading yet, a scan that cannot tell north (`walls_ambiguous`: a bin
 or a box like the column in another corner, or a corner the scan cannot see
@@ -88,18 +90,22 @@ class HeadingTracker:
         for attribute in ("heading", "_candidate"):
             if getattr(self, attribute) is not None:
                 setattr(self, attribute, float(wrap(getattr(self, attribute) + turned)))
-        if turned:  # measured from elsewhere: start the evidence again
-            self._evidence = []
+        for evidence in self._evidence:  # offsets are from the walls: where the car stands does not matter
+            evidence.heading = float(wrap(evidence.heading + turned))
         if result.status in ("walls_ambiguous", "no_column") and self.heading is None:
+            self._candidate, self._agreeing = None, 0  # a first heading from the corners: scans in a row
             self._weigh(result)
             return result
         if not result.ok or result.heading is None:  # ok means a heading
             return result
         self._evidence = []
-        if self.heading is None or abs(wrap(result.heading - self.heading)) <= self.max_jump:
+        if (result.column_seen and self.heading is None) or (
+                self.heading is not None and abs(wrap(result.heading - self.heading)) <= self.max_jump):
             self.heading, self._candidate, self._agreeing = result.heading, None, 0
             return result
-        # A jump: believe it only when it comes back, scan after scan.
+        # A jump, or a first heading from the corners alone (the column not seen: a wall misfitted in
+        # one scan, a door's recess taken for it, has put a wrong corner last): believe it only when
+        # it comes back, scan after scan.
         if self._candidate is not None and abs(wrap(result.heading - self._candidate)) <= self.max_jump:
             self._agreeing += 1
         else:
@@ -108,7 +114,22 @@ class HeadingTracker:
         if self._agreeing >= self.confirm:
             self.heading, self._candidate, self._agreeing = result.heading, None, 0
             return result
-        return failed("heading_jump", result.points)
+        return failed("heading_jump" if self.heading is not None else "no_column", result.points)
+
+    def worth_a_look(self) -> float | None:
+        """With no heading yet: the heading that makes the column's the corner whose object, fitting
+        the column, was measured in the most scans (then the nearest fit), for a closer look at it
+        (`decide.look_closer`); None if there is a heading, or no corner's object has been measured
+        in `confirm` scans and fits.
+        A far car cannot tell the column from a look-alike a few centimetres off however long it
+        looks (at 7-8 m its faces come out 1-3 cm behind where they are); within about 1.5 m one
+        scan can."""
+        if self.heading is not None:
+            return None
+        fitting = [e for e in self._evidence if e.measured >= self.confirm and not e.ruled_out()]
+        if not fitting:
+            return None
+        return max(fitting, key=lambda e: (e.measured, -float(np.hypot(*e.offset)))).heading
 
     def _weigh(self, result: Perception) -> None:
         """Add a scan that did not tell north to the evidence; believe a heading once it is the one
