@@ -21,10 +21,12 @@ from carbot.planner.decide import (
     LANDING_CELL,
     LANDING_FRACTIONS,
     LANDING_LONGEST,
+    LOOK_NEAR,
     STEP_OVERHEAD,
     _two_arc_landings,
     _two_arcs,
     decide,
+    look_closer,
 )
 from carbot.planner.motion import REVERSE_PENALTY, Footprint, arcs, reach
 
@@ -332,3 +334,22 @@ def test_two_arcs_said_to_land_on_a_point_do(x, y, yaw):
     assert said <= cost[off <= GOAL_TOLERANCE - edge].min(initial=np.inf)  # none that surely lands is missed
     if np.isfinite(said):
         assert (cost[off <= GOAL_TOLERANCE] == said).any()               # it is what a pair that lands costs
+
+
+def test_a_car_that_cannot_tell_north_drives_for_a_closer_look_at_the_column():
+    # North not known: the car drives to LOOK_DISTANCE from the corner's object the tracker thinks
+    # likeliest, on its diagonal into the room, each step checked against the walls as any other.
+    planner = _planner(reverse=True)
+    column = np.array([5.5, 4.5])  # the north-east corner's column, 0.5 m from both walls
+    me, heading = np.array([1.2, 1.0]), 2.5  # facing away
+    for _ in range(20):
+        seen = dataclasses.replace(_seen(me, heading, others=np.empty((0, 2))), column=tuple(column - me))
+        decision = look_closer(seen, np.empty((0, 2)), planner.car, PlanState())
+        if decision.step is None:
+            break
+        assert decision.kind == "step" and "looking closer" in decision.reason
+        end = decision.step.end
+        me, heading = me + (end.x, end.y), end.yaw
+        assert 0.2 < me[0] < ROOM[0] - 0.2 and 0.2 < me[1] < ROOM[1] - 0.2
+    assert decision.reason == "close enough to the column for a look at it"
+    assert np.hypot(*(column - me)) < LOOK_NEAR

@@ -26,7 +26,7 @@ from carbot.kinematics.geometry import Pose
 from carbot.perception import HeadingTracker, Perception, perceive
 from carbot.perception.result import as_published
 from carbot.perception.room import locate
-from carbot.planner import CarModel, Decision, Planner, PlanState, StepPlanner, own_view
+from carbot.planner import CarModel, Decision, Planner, PlanState, StepPlanner, look_closer, own_view
 from carbot.planner.motion import AT_REST, Cruise, SpeedBound
 from carbot.planner.neighbours import NeighbourMemory, moving
 from carbot.planner.roommap import RoomMap
@@ -41,6 +41,7 @@ State = Literal["starting", "arming", "scanning", "planning", "moving", "settlin
 
 
 WAIT_SCANS = 10  # scans (~1.8 s) a car waits at most for the cars near it to stand still: one step of theirs
+LOOK_AFTER = 20  # plans (~3 s) with no heading before a car drives for a closer look at the column (`look_closer`)
 
 
 class _Fault(Exception):
@@ -93,6 +94,7 @@ class Controller:
         self.ready = asyncio.Event()  # armed, and the lidar has given a complete scan
         self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
         self._driven_blind = math.inf  # s driven since a scan last showed the column (inf: lost)
+        self._headless = 0  # plans in a row with no heading believed (never had one)
         self._random = random.Random(seed)
         self._blocked = 0  # plans in a row that found no step
         self._patience = self._random.randint(*self.config.controller.give_way_after)
@@ -356,19 +358,28 @@ class Controller:
         self._turned = 0.0
         decision = None
         fresh = len(seen.neighbours)
+        self._headless = 0 if self.tracker.heading is not None else self._headless + 1
         if seen.ok:
             # Furniture out first (it stands where no ray has passed, cars move in), then the cars
             # the scan shows hidden back in.
             seen = self.room_map.update(seen, scan.angle, scan.distance, _now())
             seen = self.memory.update(seen, scan.angle, scan.distance, _now())
-            global_angle = scan.angle + seen.heading
-            returns = np.column_stack([scan.distance * np.cos(global_angle), scan.distance * np.sin(global_angle)])
             # And what stood still in earlier scans: a thin leg this scan missed is still there.
-            returns = np.vstack([returns, self.room_map.solid()])
+            returns = np.vstack([_returns(scan, seen.heading), self.room_map.solid()])
             decision = self.planner.plan(seen, returns, PlanState(self.speed, self.in_place,
                                                                   give_way=self._blocked >= self._patience,
                                                                   margin=margin))
             self._note_blocked(decision.kind == "blocked")
+        elif self._headless >= LOOK_AFTER and (look := self.tracker.worth_a_look()) is not None:
+            # North not known for a while, a corner's object measured like the column: drive for a
+            # closer look at it, in the frame that heading gives (the map and the memory of cars are
+            # kept for believed headings).
+            looked = perceive(scan.angle, scan.distance, scan.quality, self.config.perception, heading_hint=look)
+            if looked.ok and looked.column is not None:
+                seen = looked
+                decision = look_closer(seen, _returns(scan, seen.heading), self.car,
+                                       PlanState(self.speed, give_way=self._blocked >= self._patience, margin=margin))
+                self._note_blocked(decision.kind == "blocked")
         cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end, fresh)
         self.cycles.append((cycle.t, cycle.latency))
         self._publish(cycle)
@@ -540,6 +551,12 @@ def cpu_temperature() -> float | None:
         return None
 
 
+def _returns(scan: Scan, heading: float) -> np.ndarray:
+    """The scan's points relative to the car, in the global frame `heading` gives (m)."""
+    angle = scan.angle + heading
+    return np.column_stack([scan.distance * np.cos(angle), scan.distance * np.sin(angle)])
+
+
 def _describe(steps: int, cycle: Cycle) -> list[str]:
     """The cycle in words: what the car saw, and what it does about it."""
     seen, decision = cycle.seen, cycle.decision
@@ -551,8 +568,9 @@ def _describe(steps: int, cycle: Cycle) -> list[str]:
     if decision.step is None:
         return [saw, f"place {decision.target}, D {cost}: {decision.kind}, {decision.reason}"]
     step = decision.step
-    return [saw, f"step {steps + 1}: place {decision.target}, D {cost} -> {decision.predicted_cost:.3f}: "
-                 f"{step.distance:+.2f} m at steering {step.steering:+.2f} rad, towards "
+    why = decision.reason if decision.predicted_cost is None else \
+        f"place {decision.target}, D {cost} -> {decision.predicted_cost:.3f}"  # none while looking for north
+    return [saw, f"step {steps + 1}: {why}: {step.distance:+.2f} m at steering {step.steering:+.2f} rad, towards "
                  f"{np.degrees(step.direction):.0f}°"]
 
 

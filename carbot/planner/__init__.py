@@ -17,12 +17,12 @@ from typing import Protocol
 import numpy as np
 
 from carbot.perception import Perception
-from carbot.planner.decide import CarModel, Decision, PlanState, decide, own_view
+from carbot.planner.decide import CarModel, Decision, PlanState, decide, look_closer, own_view
 from carbot.planner.motion import CarStep, Footprint
 from carbot.planner.neighbours import NeighbourMemory
 
 __all__ = ["CarModel", "CarStep", "Decision", "Footprint", "NeighbourMemory", "PlanState", "Planner", "StepPlanner",
-           "own_view"]
+           "look_closer", "own_view"]
 
 
 class Planner(Protocol):

@@ -56,6 +56,10 @@ FIRST_CHECKED = 8  # steps whose clearance is checked first (best first); then f
 # goal last started from the car, for the next to start at the last goal. The fits of cars standing still
 # scatter so by 2 cm (median) to 5 cm (p99) as seen from a car driving round them (tools/bench_daemon.py).
 STILL = 0.05
+# A closer look at the column, with north not yet known (`look_closer`): one scan tells it from a bin or a
+# box a few centimetres off only within about 1.5 m (perception's exact fit), seeing both its faces.
+LOOK_DISTANCE = 1.2  # m from it, on its diagonal into the room: where a look is taken from
+LOOK_NEAR = 1.4      # m: a car this near it has looked
 
 
 @dataclass(frozen=True)
@@ -110,7 +114,7 @@ class _Plan:
     rel: np.ndarray  # the neighbours planned with, hidden ones included (global frame)
     heading: float
     clear: Clear
-    chosen: Assignment  # the place chosen for `rel`, and every target's D
+    chosen: Assignment | None  # the place chosen for `rel`, and every target's D (None: no formation, `look_closer`)
     warm: tuple[np.ndarray, np.ndarray] | None = None  # where the search for the goal may start, its goal_cars
 
     def usable(self, steps: Arcs) -> Arcs:
@@ -140,6 +144,40 @@ def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanStat
     except CollisionError:
         return Decision("blocked", None, None, None, 0.0, None, "a car within r_d: no view", rel)
     heading = float(seen.heading or 0.0)  # an ok perception has one
+    plan = _Plan(car, seen, rel, heading, _clear(seen, returns, car, state), chosen, _warm_goal(last, rel))
+    decision = _decide(plan, chosen.target, float(chosen.costs[chosen.target]), state)
+    if state.give_way and decision.kind == "blocked":
+        decision = _give_way(plan, decision)
+    return dataclasses.replace(decision, costs=chosen.costs)
+
+
+def look_closer(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanState) -> Decision:
+    """A step towards a closer look at the corner `seen` takes for the column's, while north is not
+    known (its heading is the tracker's `worth_a_look`, not believed): to LOOK_DISTANCE from that
+    corner's object on the diagonal into the room, where one scan tells the column from a look-alike.
+    Driving needs no north: the walls, the returns and the cars are where they are in any of the four
+    frames the walls allow, and the step is checked as every other."""
+    rel = np.array([(n.x, n.y) for n in seen.neighbours], dtype=float).reshape(-1, 2)
+    column = np.asarray(seen.column, dtype=float)
+    goal = column - LOOK_DISTANCE * np.array([1.0, 1.0]) / math.sqrt(2.0)  # the column's corner is the north-east
+    if np.hypot(*column) < LOOK_NEAR or np.hypot(*goal) < car.controller.min_step:
+        return Decision("blocked", None, None, None, 0.0, None, "close enough to the column for a look at it", rel)
+    heading = float(seen.heading or 0.0)
+    plan = _Plan(car, seen, rel, heading, _clear(seen, returns, car, state), None)
+    way = float(reach(np.array([[0.0, 0.0, heading]]), goal, car.bicycle.tightest_circle(), car.reverse)[0])
+    wanted = min(car.params.speed, state.speed + car.params.accel_limit)
+    found = _step_towards(plan, goal, min(car.controller.max_step, way), way)
+    if isinstance(found, str):
+        blocked = Decision("blocked", None, None, None, 0.0, None, f"looking closer at the column: {found}", rel)
+        return _give_way(plan, blocked) if state.give_way else blocked
+    step, reason, manoeuvre = found
+    return Decision("step", None, None, None, wanted, step, f"looking closer at the column: {reason}", rel,
+                    manoeuvre=manoeuvre)
+
+
+def _clear(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanState) -> Clear:
+    """What each step would come too close to, from this perception and these returns."""
+    heading = float(seen.heading or 0.0)
     # A car in motion keeps its margin on its side of every dividing line: the buffer grows by two.
     safety = car.safety if not state.margin else dataclasses.replace(car.safety,
                                                                      body_gap=car.safety.body_gap + 2 * state.margin)
@@ -153,11 +191,7 @@ def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanStat
             why = [w or ("a corner with no way on" if s else None) for w, s in zip(why, stuck)]
         return why
 
-    plan = _Plan(car, seen, rel, heading, clear, chosen, _warm_goal(last, rel))
-    decision = _decide(plan, chosen.target, float(chosen.costs[chosen.target]), state)
-    if state.give_way and decision.kind == "blocked":
-        decision = _give_way(plan, decision)
-    return dataclasses.replace(decision, costs=chosen.costs)
+    return clear
 
 
 def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision:
@@ -171,6 +205,7 @@ def _decide(plan: _Plan, target: int, cost: float, state: PlanState) -> Decision
         return Decision("converged", target, cost, cost, 0.0, None, f"D < {params.delta:g}", rel, goal=np.zeros(2),
                         goal_cars=rel)
     start = plan.warm[0] if plan.warm is not None else None
+    assert plan.chosen is not None  # a formation's plan (`decide`) has its place chosen
     goal, warm = _goal(rel, car.targets, params, plan.chosen, start)
     # The goal goes with the decision: the next plan's search for it may start there.
     return dataclasses.replace(_towards(plan, goal, target, cost, state, threshold), goal=goal,
@@ -197,27 +232,34 @@ def _towards(plan: _Plan, goal: np.ndarray, target: int, cost: float, state: Pla
     if length < controller.min_step:
         return Decision("blocked", target, cost, cost, wanted, None, "the speed law asks for no step", rel)
 
-    def decided(step: CarStep, reason: str, manoeuvre: bool = False) -> Decision:
-        end = np.array([step.end.x, step.end.y])
-        predicted = costs_of_configurations(rel[None] - end, car.targets.views[target], params)
-        return Decision("step", target, cost, float(predicted[0]), wanted * min(1.0, step.length / length),
-                        step, reason, rel, manoeuvre=manoeuvre)
+    found = _step_towards(plan, goal, length, way)
+    if isinstance(found, str):
+        return Decision("blocked", target, cost, cost, 0.0, None, found, rel)
+    step, reason, manoeuvre = found
+    predicted = costs_of_configurations(rel[None] - (step.end.x, step.end.y), car.targets.views[target], params)
+    return Decision("step", target, cost, float(predicted[0]), wanted * min(1.0, step.length / length),
+                    step, reason, rel, manoeuvre=manoeuvre)
 
+
+def _step_towards(plan: _Plan, goal: np.ndarray, length: float, way: float) -> tuple[CarStep, str, bool] | str:
+    """The landing on `goal`, or else the clear step of at most `length` (m) that leaves the least way
+    to it (`way`: left now), with why and whether it is the first of a shuffle; or why there is none."""
+    car = plan.car
     landing = _landing(plan, goal, way)
     if landing is not None:
-        return decided(landing, f"landing on its goal {np.hypot(*goal):.2f} m away", _manoeuvre(landing, goal))
-    candidates = plan.usable(arcs(car.bicycle, heading, length, car.reverse))
+        return landing, f"landing on its goal {np.hypot(*goal):.2f} m away", _manoeuvre(landing, goal)
+    candidates = plan.usable(arcs(car.bicycle, plan.heading, length, car.reverse))
     if not len(candidates):
-        return Decision("blocked", target, cost, cost, 0.0, None, "boxed in by cars", rel)
-    left = reach(candidates.ends, goal, radius, car.reverse)
+        return "boxed in by cars"
+    left = reach(candidates.ends, goal, car.bicycle.tightest_circle(), car.reverse)
     blocked = "no step brings it nearer its goal"
     nearer = np.argsort(left)
-    nearer = nearer[left[nearer] < way - controller.min_step / 2]
+    nearer = nearer[left[nearer] < way - car.controller.min_step / 2]
     for step, why in plan.in_order(candidates, nearer):
         if why is None:
-            return decided(step, f"towards its goal {way:.2f} m away")
+            return step, f"towards its goal {way:.2f} m away", False
         blocked = f"the steps towards its goal are blocked by {why}"
-    return Decision("blocked", target, cost, cost, 0.0, None, blocked, rel)
+    return blocked
 
 
 def _settling(plan: _Plan, goal: np.ndarray, cost: float, threshold: float, target: int, way: float) -> Decision:
