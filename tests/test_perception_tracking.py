@@ -127,3 +127,18 @@ def test_worth_a_look_is_the_corner_whose_object_fits_the_column_not_one_measure
     assert looks[:2] == [None, None] and looks[2:] == [0.4] * 3  # measured in `confirm` scans first
     tracker.update(ok(0.4))
     assert tracker.worth_a_look() is None  # north known: nothing to look at
+
+
+def test_a_first_heading_from_the_corners_alone_is_believed_at_once_unless_another_corner_fits():
+    from carbot.perception.result import ColumnCandidate
+
+    hidden = Perception("ok", heading=0.4, column_seen=False)  # the column behind a car, the other corners empty
+    tracker = HeadingTracker(confirm=3)
+    assert tracker.update(hidden).ok and tracker.heading == 0.4
+    # A bin in another corner has fitted the column (far away, not exactly): the corners alone must
+    # agree scan after scan.
+    tracker = HeadingTracker(confirm=3)
+    bin_ = ColumnCandidate(0.4 + math.pi / 2, (0.01, 0.0), (400.0, 400.0))
+    tracker.update(Perception("walls_ambiguous", candidates=(bin_,), quarters=((0.4 + math.pi / 2, True),)))
+    assert [tracker.update(hidden).status for _ in range(3)] == ["no_column", "no_column", "ok"]
+    assert tracker.heading == 0.4

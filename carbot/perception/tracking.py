@@ -6,8 +6,8 @@ it, plus what the car turned since (a wrong corner taken for the column
 turns the heading by 90° or 180°). A new heading is believed once
 `confirm` scans in a row agree on it, so one bad scan at the start cannot
 lock the tracker out; so is a first heading from the corners alone (the
-column not seen), which a wall misfitted in one scan can put a quarter turn
-off.
+column not seen) where another corner's object has fitted the column: a wall
+misfitted in one scan can put north a quarter turn off.
 
 With no heading yet, a scan that cannot tell north (`walls_ambiguous`: a bin
 or a box like the column in another corner, or a corner the scan cannot see
@@ -98,23 +98,28 @@ class HeadingTracker:
             return result
         if not result.ok or result.heading is None:  # ok means a heading
             return result
-        self._evidence = []
-        if (result.column_seen and self.heading is None) or (
-                self.heading is not None and abs(wrap(result.heading - self.heading)) <= self.max_jump):
-            self.heading, self._candidate, self._agreeing = result.heading, None, 0
+        first = self.heading is None and (result.column_seen or not self._fits_elsewhere(result.heading))
+        if first or (self.heading is not None and abs(wrap(result.heading - self.heading)) <= self.max_jump):
+            self.heading, self._candidate, self._agreeing, self._evidence = result.heading, None, 0, []
             return result
-        # A jump, or a first heading from the corners alone (the column not seen: a wall misfitted in
-        # one scan, a door's recess taken for it, has put a wrong corner last): believe it only when
-        # it comes back, scan after scan.
+        # A jump, or a first heading from the corners alone against another corner whose object fits
+        # the column (a wall misfitted in one scan, a door's recess taken for it, has put the column
+        # in the corner a bin stands in): believe it only when it comes back, scan after scan.
         if self._candidate is not None and abs(wrap(result.heading - self._candidate)) <= self.max_jump:
             self._agreeing += 1
         else:
             self._agreeing = 1
         self._candidate = result.heading
         if self._agreeing >= self.confirm:
-            self.heading, self._candidate, self._agreeing = result.heading, None, 0
+            self.heading, self._candidate, self._agreeing, self._evidence = result.heading, None, 0, []
             return result
         return failed("heading_jump" if self.heading is not None else "no_column", result.points)
+
+    def _fits_elsewhere(self, heading: float) -> bool:
+        """Whether, over the scans so far, a corner other than the one `heading` makes the column's
+        holds an object that fits the column."""
+        return any(abs(wrap(e.heading - heading)) > self.max_jump and e.consistent() and not e.ruled_out()
+                   for e in self._evidence)
 
     def worth_a_look(self) -> float | None:
         """With no heading yet: the heading that makes the column's the corner whose object, fitting
