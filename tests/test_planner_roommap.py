@@ -145,3 +145,30 @@ def test_a_chair_leg_the_lidar_misses_in_some_scans_stays_solid():
         kept = nearest(room_map.solid(), legs) < 0.04
         assert kept[reach & (hits >= 2)].all(), f"scan {seed}: legs seen {hits}, kept {kept}"
     assert (hits[reach] < 30).any()  # the case: some scans miss a leg within reach
+
+
+def test_furniture_once_known_does_not_take_a_hidden_cars_slot():
+    # a looks round; b moves in and is confirmed: the one other car. Then b is out of sight (behind
+    # something, gone): the bin and the box that passed for cars are still furniture, never planned with.
+    scene = Scene.from_dict({**ROOM, "cars": [{"name": "a", "pose": [3.0, 2.5, 0.3]},
+                                              {"name": "b", "pose": [1.5, 3.0, 1.0]}]})
+    room_map = RoomMap(others=1)
+    t = 0.0
+    for step, (dx, dy) in enumerate([(0, 0), (0.4, 0), (0.4, 0.4), (0, 0.4)]):
+        scene.set_pose("a", (3.0 + dx, 2.5 + dy, 0.3))
+        seen, angle, distance = look(scene, step)
+        room_map.update(seen, angle, distance, t)
+        t += 0.2
+    scene.set_pose("b", (4.5, 1.2, 0.0))
+    for seed in range(3):
+        seen, angle, distance = look(scene, 100 + seed)
+        room_map.update(seen, angle, distance, t)
+        t += 0.2
+    assert room_map.belief.cars == 1
+    alone = Scene.from_dict({**ROOM, "cars": [{"name": "a", "pose": scene.pose("a")}]})
+    for seed in range(3):
+        seen, angle, distance = look(alone, 200 + seed)
+        planned = room_map.update(seen, angle, distance, t)
+        t += 0.2
+        assert planned.neighbours == () and room_map.belief.unconfirmed == 0
+        assert kind_near(room_map, alone, "a", (0.5, 4.5)) in ("static", None)

@@ -17,7 +17,9 @@ perception fits a car's outline to apart:
   furniture (a box, a bin: its fit's centre is inside it) look alike. Those
   are "unconfirmed": kept while the cars that moved in are fewer than the
   formation's others (N - 1), the ones seen in the most scans first; once
-  N - 1 cars are confirmed, the rest are furniture, and left out.
+  N - 1 cars are confirmed in one scan, the rest are furniture, and left
+  out, where they stand, for good (a car hidden later does not leave its
+  slot to a bin that passes for a car).
 
 Positions are relative to this car in the global frame, as perception gives
 them; the map itself is in the room frame, so the car's own moves do not
@@ -89,6 +91,7 @@ class RoomMap:
         self._where = np.full((cells * cells, 2), np.nan, dtype=np.float32)  # the last return in each cell (room frame)
         self._here: np.ndarray | None = None
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
+        self._static: list[np.ndarray] = []  # room-frame places: unmoved once every other car was confirmed
         self.belief: Belief | None = None
         # The last scan's things fitted as cars, each with what it is believed to be: "car",
         # "unconfirmed" (kept), "static" or "see_through" (left out).
@@ -138,6 +141,13 @@ class RoomMap:
         self._where[cells] = points[first[at]]
         self._here = here
         scratch[empty] = False
+        if len(cars) >= self.others:
+            # Every other car is confirmed in this scan: what else stands unmoved is furniture, for good
+            # (a car hidden later must not leave its slot to a bin that passes for one).
+            self._static += [place for _, place in unconfirmed if not self._is_static(place)]
+        furniture = [(n, place) for n, place in unconfirmed if self._is_static(place)]
+        unconfirmed = [(n, place) for n, place in unconfirmed if not self._is_static(place)]
+        kinds += [(n, "static") for n, _ in furniture]
         counted = self._count(unconfirmed)
         room = max(self.others - len(cars), 0)
         # The ones seen in the most scans first; ties by distance, so that the order of the neighbours
@@ -165,6 +175,9 @@ class RoomMap:
         flat = (rows * size + cols).ravel()
         flat = flat[(self._evidence[flat] >= SOLID_LEVEL) & np.isfinite(self._where[flat, 0])]
         return self._where[flat].astype(float) - self._here
+
+    def _is_static(self, place: np.ndarray) -> bool:
+        return any(np.hypot(*(place - p)) < SAME_PLACE for p in self._static)
 
     def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
         """How many scans each unconfirmed thing has been seen in, at about its place (this one too)."""
