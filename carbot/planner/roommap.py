@@ -19,7 +19,8 @@ perception fits a car's outline to apart:
   formation's others (N - 1), the ones seen in the most scans first; once
   N - 1 cars are confirmed in one scan, the rest are furniture, and left
   out, where they stand, for good (a car hidden later does not leave its
-  slot to a bin that passes for a car).
+  slot to a bin that passes for a car); so is one that has stood UNMOVED_S
+  where it was first seen.
 
 Positions are relative to this car in the global frame, as perception gives
 them; the map itself is in the room frame, so the car's own moves do not
@@ -43,6 +44,11 @@ SURFACE_MARGIN = 0.15  # m short of a return that a ray still counts as passing 
 NOISE_MARGIN = 0.06    # of the distance, if more: 6 sigma of the A1M8 far away (a return 3 sigma behind a
 #                        surface, its ray cut 3 sigma short, still ends before another return 3 sigma in front)
 SAME_PLACE = 0.15     # m: an unconfirmed thing seen again this close is the same thing
+# s an unconfirmed thing stands where it was first seen, scan after scan, before it is furniture: cars move
+# (a car that waits longer, for north say, is left out of the formation's view until it has moved; its
+# returns are solid to the safety rules all along). Where cars hide each other, N - 1 are seldom
+# confirmed in one scan (a furnished T of five: a bin was planned with as a car to the end).
+UNMOVED_S = 30.0
 # Solid for the planner: each cell's evidence that something stands there. A scan's return adds HIT
 # to its cell and the cells about it (the car's place in the room, from the column's fit, moves by
 # 1-3 cm from scan to scan: a leg's returns land in one cell, then in the next); a ray that passes
@@ -91,6 +97,7 @@ class RoomMap:
         self._where = np.full((cells * cells, 2), np.nan, dtype=np.float32)  # the last return in each cell (room frame)
         self._here: np.ndarray | None = None
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
+        self._first_seen: list[tuple[np.ndarray, float]] = []  # room-frame place of an unconfirmed thing, when
         self._static: list[np.ndarray] = []  # room-frame places: unmoved once every other car was confirmed
         self.belief: Belief | None = None
         # The last scan's things fitted as cars, each with what it is believed to be: "car",
@@ -148,7 +155,7 @@ class RoomMap:
         furniture = [(n, place) for n, place in unconfirmed if self._is_static(place)]
         unconfirmed = [(n, place) for n, place in unconfirmed if not self._is_static(place)]
         kinds += [(n, "static") for n, _ in furniture]
-        counted = self._count(unconfirmed)
+        counted = self._count(unconfirmed, now)
         room = max(self.others - len(cars), 0)
         # The ones seen in the most scans first; ties by distance, so that the order of the neighbours
         # does not matter.
@@ -179,13 +186,19 @@ class RoomMap:
     def _is_static(self, place: np.ndarray) -> bool:
         return any(np.hypot(*(place - p)) < SAME_PLACE for p in self._static)
 
-    def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
-        """How many scans each unconfirmed thing has been seen in, at about its place (this one too)."""
+    def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]], now: float) -> list[int]:
+        """How many scans each unconfirmed thing has been seen in, at about its place (this one too).
+        One first seen there UNMOVED_S ago is furniture from the next scan on."""
         previous, self._unconfirmed, counts = self._unconfirmed, [], []
         for _, place in unconfirmed:
             count = 1 + max((k for p, k in previous if np.hypot(*(p - place)) < SAME_PLACE), default=0)
             self._unconfirmed.append((place, count))
             counts.append(count)
+            since = next((t for p, t in self._first_seen if np.hypot(*(p - place)) < SAME_PLACE), None)
+            if since is None:
+                self._first_seen.append((place, now))
+            elif now - since >= UNMOVED_S:
+                self._static.append(place)
         return counts
 
     def _ray_points(self, here: np.ndarray, angle: np.ndarray, distance: np.ndarray) -> np.ndarray:
