@@ -123,14 +123,28 @@ class RoomMap:
         scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
         scratch[empty] = True
         scratch[near_hit] = False
+        # What stood unmoved at a place a ray now passes through, and nothing is fitted at now, has gone.
+        places = [here + (n.x, n.y) for n in seen.neighbours]
+
+        def gone(place: np.ndarray) -> bool:
+            return (scratch[self._cells(place[None])].any()  # its very centre: a far fit's disk jitters off it
+                    and not any(np.hypot(*(place - p)) < SAME_PLACE for p in places))
+
+        self._static = [p for p in self._static if not gone(p)]
+        self._first_seen = [(p, t) for p, t in self._first_seen if not gone(p)]
         cars, unconfirmed, kinds = [], [], []
         for n in seen.neighbours:
             place = here + (n.x, n.y)
             if scratch[self._cells(self._disk(place))].any():
                 kinds.append((n, "see_through"))
                 continue
+            if self._is_static(place):
+                kinds.append((n, "static"))
+                continue
             moved_in = np.isfinite(self._seen_empty.ravel()[self._cells(here + self._surface(n, returns))])
-            if len(moved_in) and moved_in.mean() >= MOVED_IN:
+            # Seen standing there unmoved before, it has not moved in, whatever ray grazed its far side
+            # since: a bin seen from one side, then from the other, where rays passed beside it.
+            if len(moved_in) and moved_in.mean() >= MOVED_IN and not self._seen_there(place):
                 cars.append(n)
                 kinds.append((n, "car"))
             else:
@@ -152,9 +166,6 @@ class RoomMap:
             # Every other car is confirmed in this scan: what else stands unmoved is furniture, for good
             # (a car hidden later must not leave its slot to a bin that passes for one).
             self._static += [place for _, place in unconfirmed if not self._is_static(place)]
-        furniture = [(n, place) for n, place in unconfirmed if self._is_static(place)]
-        unconfirmed = [(n, place) for n, place in unconfirmed if not self._is_static(place)]
-        kinds += [(n, "static") for n, _ in furniture]
         counted = self._count(unconfirmed, now)
         room = max(self.others - len(cars), 0)
         # The ones seen in the most scans first; ties by distance, so that the order of the neighbours
@@ -185,6 +196,9 @@ class RoomMap:
 
     def _is_static(self, place: np.ndarray) -> bool:
         return any(np.hypot(*(place - p)) < SAME_PLACE for p in self._static)
+
+    def _seen_there(self, place: np.ndarray) -> bool:
+        return any(np.hypot(*(place - p)) < SAME_PLACE for p, _ in self._first_seen)
 
     def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]], now: float) -> list[int]:
         """How many scans each unconfirmed thing has been seen in, at about its place (this one too).
