@@ -95,6 +95,8 @@ class Controller:
         self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
         self._driven_blind = math.inf  # s driven since a scan last showed the column (inf: lost)
         self._headless = 0  # plans in a row with no heading believed (never had one)
+        self._look_heading: float | None = None  # the heading the last closer look was driven in
+        self._look_map: RoomMap | None = None  # what stood solid on the way, in that heading's frame
         self._random = random.Random(seed)
         self._blocked = 0  # plans in a row that found no step
         self._patience = self._random.randint(*self.config.controller.give_way_after)
@@ -377,7 +379,15 @@ class Controller:
             looked = perceive(scan.angle, scan.distance, scan.quality, self.config.perception, heading_hint=look)
             if looked.ok and looked.column is not None:
                 seen = looked
-                decision = look_closer(seen, _returns(scan, seen.heading), self.car,
+                # Thin legs a scan misses stay solid on the way too, in a map of that corner's frame (a
+                # car drove into a chair's leg looking closer without it); another corner, another map.
+                if (self._look_map is None or self._look_heading is None
+                        or abs(wrap(look - self._look_heading)) > math.pi / 4):
+                    self._look_map = RoomMap(len(self._formation) - 1, self.footprint.length, self.footprint.width)
+                self._look_heading = look
+                self._look_map.update(seen, scan.angle, scan.distance, _now())
+                returns = np.vstack([_returns(scan, seen.heading), self._look_map.solid()])
+                decision = look_closer(seen, returns, self.car,
                                        PlanState(self.speed, give_way=self._blocked >= self._patience, margin=margin))
                 self._note_blocked(decision.kind == "blocked")
         cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end, fresh)
