@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from carbot.perception import Neighbour, perceive
-from carbot.planner.roommap import UNMOVED_S, RoomMap
+from carbot.planner.roommap import RoomMap
 from carbot.world import A1M8, Scene, ground_truth
 
 SENSOR = A1M8()
@@ -172,18 +172,3 @@ def test_furniture_once_known_does_not_take_a_hidden_cars_slot():
         t += 0.2
         assert planned.neighbours == () and room_map.belief.unconfirmed == 0
         assert kind_near(room_map, alone, "a", (0.5, 4.5)) in ("static", None)
-
-
-def test_a_thing_that_never_moves_is_furniture_after_a_while():
-    # No other car is ever confirmed (none moves in): one of the bin and the box that pass for cars is
-    # kept as a car not yet seen to move at first; both are furniture once they have stood UNMOVED_S
-    # where they were first seen.
-    scene = Scene.from_dict({**ROOM, "cars": [{"name": "a", "pose": [3.0, 2.5, 0.3]}]})
-    room_map = RoomMap(others=1)
-    planned_with = []
-    for k in range(20):
-        seen, angle, distance = look(scene, k)
-        planned_with.append((2.0 * k, len(room_map.update(seen, angle, distance, 2.0 * k).neighbours)))
-    assert all(n == 1 for t, n in planned_with if t < UNMOVED_S)  # the one slot, given to one of them
-    assert all(n == 0 for t, n in planned_with if t > UNMOVED_S + 2.0)
-    assert room_map.belief.static >= 1 and room_map.belief.unconfirmed == 0

@@ -19,8 +19,7 @@ perception fits a car's outline to apart:
   formation's others (N - 1), the ones seen in the most scans first; once
   N - 1 cars are confirmed in one scan, the rest are furniture, and left
   out, where they stand, for good (a car hidden later does not leave its
-  slot to a bin that passes for a car); so is one that has stood UNMOVED_S
-  where it was first seen.
+  slot to a bin that passes for a car).
 
 Positions are relative to this car in the global frame, as perception gives
 them; the map itself is in the room frame, so the car's own moves do not
@@ -44,11 +43,6 @@ SURFACE_MARGIN = 0.15  # m short of a return that a ray still counts as passing 
 NOISE_MARGIN = 0.06    # of the distance, if more: 6 sigma of the A1M8 far away (a return 3 sigma behind a
 #                        surface, its ray cut 3 sigma short, still ends before another return 3 sigma in front)
 SAME_PLACE = 0.15     # m: an unconfirmed thing seen again this close is the same thing
-# s an unconfirmed thing stands where it was first seen, scan after scan, before it is furniture: cars move
-# (a car that waits longer, for north say, is left out of the formation's view until it has moved; its
-# returns are solid to the safety rules all along). Where cars hide each other, N - 1 are seldom
-# confirmed in one scan (a furnished T of five: a bin was planned with as a car to the end).
-UNMOVED_S = 30.0
 # Solid for the planner: each cell's evidence that something stands there. A scan's return adds HIT
 # to its cell and the cells about it (the car's place in the room, from the column's fit, moves by
 # 1-3 cm from scan to scan: a leg's returns land in one cell, then in the next); a ray that passes
@@ -97,7 +91,7 @@ class RoomMap:
         self._where = np.full((cells * cells, 2), np.nan, dtype=np.float32)  # the last return in each cell (room frame)
         self._here: np.ndarray | None = None
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
-        self._first_seen: list[tuple[np.ndarray, float]] = []  # room-frame place of an unconfirmed thing, when
+        self._stood: list[np.ndarray] = []  # room-frame places where an unconfirmed thing stood (not gone since)
         self._static: list[np.ndarray] = []  # room-frame places: unmoved once every other car was confirmed
         self.belief: Belief | None = None
         # The last scan's things fitted as cars, each with what it is believed to be: "car",
@@ -131,7 +125,7 @@ class RoomMap:
                     and not any(np.hypot(*(place - p)) < SAME_PLACE for p in places))
 
         self._static = [p for p in self._static if not gone(p)]
-        self._first_seen = [(p, t) for p, t in self._first_seen if not gone(p)]
+        self._stood = [p for p in self._stood if not gone(p)]
         cars, unconfirmed, kinds = [], [], []
         for n in seen.neighbours:
             place = here + (n.x, n.y)
@@ -166,7 +160,7 @@ class RoomMap:
             # Every other car is confirmed in this scan: what else stands unmoved is furniture, for good
             # (a car hidden later must not leave its slot to a bin that passes for one).
             self._static += [place for _, place in unconfirmed if not self._is_static(place)]
-        counted = self._count(unconfirmed, now)
+        counted = self._count(unconfirmed)
         room = max(self.others - len(cars), 0)
         # The ones seen in the most scans first; ties by distance, so that the order of the neighbours
         # does not matter.
@@ -198,21 +192,18 @@ class RoomMap:
         return any(np.hypot(*(place - p)) < SAME_PLACE for p in self._static)
 
     def _seen_there(self, place: np.ndarray) -> bool:
-        return any(np.hypot(*(place - p)) < SAME_PLACE for p, _ in self._first_seen)
+        return any(np.hypot(*(place - p)) < SAME_PLACE for p in self._stood)
 
-    def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]], now: float) -> list[int]:
-        """How many scans each unconfirmed thing has been seen in, at about its place (this one too).
-        One first seen there UNMOVED_S ago is furniture from the next scan on."""
+    def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
+        """How many scans each unconfirmed thing has been seen in, at about its place (this one too);
+        where each stands noted (`_seen_there`)."""
         previous, self._unconfirmed, counts = self._unconfirmed, [], []
         for _, place in unconfirmed:
             count = 1 + max((k for p, k in previous if np.hypot(*(p - place)) < SAME_PLACE), default=0)
             self._unconfirmed.append((place, count))
             counts.append(count)
-            since = next((t for p, t in self._first_seen if np.hypot(*(p - place)) < SAME_PLACE), None)
-            if since is None:
-                self._first_seen.append((place, now))
-            elif now - since >= UNMOVED_S:
-                self._static.append(place)
+            if not self._seen_there(place):
+                self._stood.append(place)
         return counts
 
     def _ray_points(self, here: np.ndarray, angle: np.ndarray, distance: np.ndarray) -> np.ndarray:
