@@ -362,6 +362,7 @@ class Controller:
         fresh = len(seen.neighbours)
         self._headless = 0 if self.tracker.heading is not None else self._headless + 1
         if seen.ok:
+            self._look_map = self._look_heading = None  # north known: the look's map is done with
             # Furniture out first (it stands where no ray has passed, cars move in), then the cars
             # the scan shows hidden back in.
             seen = self.room_map.update(seen, scan.angle, scan.distance, _now())

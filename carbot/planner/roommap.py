@@ -88,7 +88,8 @@ class RoomMap:
         self._seen_empty = np.full((cells, cells), -np.inf)  # when a ray last passed through each cell
         self._scratch = np.zeros(cells * cells, dtype=bool)
         self._evidence = np.zeros(cells * cells, dtype=np.int16)  # that something stands there (HIT, PASS)
-        self._where = np.full((cells * cells, 2), np.nan, dtype=np.float32)  # the last return in each cell (room frame)
+        # The nearest return of the last scan with one in each cell (room frame).
+        self._where = np.full((cells * cells, 2), np.nan, dtype=np.float32)
         self._here: np.ndarray | None = None
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
         self._stood: list[np.ndarray] = []  # room-frame places where an unconfirmed thing stood (not gone since)
@@ -175,7 +176,7 @@ class RoomMap:
 
     def solid(self, radius: float = SOLID_RADIUS) -> np.ndarray:
         """Where something is believed to stand (evidence SOLID_LEVEL or more, a return landed
-        there), within `radius` (m) of the car: the last return in each such cell, relative to the car
+        there), within `radius` (m) of the car: each such cell's `_where`, relative to the car
         (global frame), as of the last update. A chair's leg or a post 3 cm thick gets a return in
         some scans only; the planner keeps clear of it in every one."""
         if self._here is None:
