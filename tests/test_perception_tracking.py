@@ -142,3 +142,17 @@ def test_a_first_heading_from_the_corners_alone_is_believed_at_once_unless_anoth
     tracker.update(Perception("walls_ambiguous", candidates=(bin_,), quarters=((0.4 + math.pi / 2, True),)))
     assert [tracker.update(hidden).status for _ in range(3)] == ["no_column", "no_column", "ok"]
     assert tracker.heading == 0.4
+
+
+def test_a_forgotten_heading_is_told_again_over_scans():
+    # The daemon stopped trusting the heading (driven blind, or the walls contradict it): ambiguous
+    # scans are weighed again as at the start, where a tracker holding the old one let them pass.
+    from carbot.perception.result import ColumnCandidate
+
+    tracker = HeadingTracker(confirm=3)
+    tracker.update(ok(1.0))
+    tracker.forget()
+    column = ColumnCandidate(0.4, (0.0, 0.0), (400.0, 400.0))
+    for _ in range(3):
+        tracker.update(Perception("walls_ambiguous", candidates=(column,), quarters=((0.4, True),)))
+    assert tracker.heading is None and tracker.worth_a_look() == 0.4

@@ -344,6 +344,10 @@ class Controller:
         hint = None
         if self.tracker.heading is not None and self._driven_blind <= self.config.safety.column_hidden_s:
             hint = wrap(self.tracker.heading + self._turned)
+        elif self.tracker.heading is not None:
+            # Not trusted any more: north is told again, over scans too (one scan may not tell it, and
+            # a tracker still holding the old heading would not weigh them: a car held for good so).
+            self.tracker.forget()
         seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception,
                         heading_hint=hint, by_corners=hint is None)
         raw = as_published(seen)

@@ -115,6 +115,11 @@ class HeadingTracker:
             return result
         return failed("heading_jump" if self.heading is not None else "no_column", result.points)
 
+    def forget(self) -> None:
+        """Drop the heading (the daemon no longer trusts it: driven blind too long, or the walls
+        contradict it): the next scans tell north again, over scans as at the start."""
+        self.heading, self._candidate, self._agreeing, self._evidence = None, None, 0, []
+
     def _fits_elsewhere(self, heading: float) -> bool:
         """Whether, over the scans so far, a corner other than the one `heading` makes the column's
         holds an object that fits the column."""
