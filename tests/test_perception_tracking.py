@@ -160,10 +160,14 @@ def test_a_forgotten_heading_is_told_again_over_scans():
 
 def test_after_a_heading_is_dropped_the_corners_alone_must_agree_scan_after_scan():
     # Turned by hand, the column hidden: the daemon drops the heading; one scan's corners alone may be
-    # a wall's misfit off, so a new heading from them is believed only once `confirm` scans agree.
+    # a wall's misfit off, so a new heading from them as far off as a jump is believed only once
+    # `confirm` scans agree.
     tracker = HeadingTracker(confirm=3)
     tracker.update(ok(1.0))
     tracker.forget()
     hidden = Perception("ok", heading=1.25, column_seen=False)
     assert [tracker.update(hidden).status for _ in range(3)] == ["no_column", "no_column", "ok"]
     assert tracker.heading == 1.25
+    # Dropped for having been driven blind too long, and the corners agree with it: believed at once.
+    tracker.forget()
+    assert tracker.update(Perception("ok", heading=1.3, column_seen=False)).ok and tracker.heading == 1.3

@@ -84,11 +84,11 @@ class HeadingTracker:
         self._candidate: float | None = None
         self._agreeing = 0
         self._evidence: list[_Evidence] = []
-        self._again = False  # the heading was dropped (`forget`): a new one from the corners alone must agree
+        self._forgotten: float | None = None  # the heading dropped (`forget`), turned with the car since
 
     def update(self, result: Perception, turned: float = 0.0) -> Perception:
         """`result` of the latest scan, `turned` the car's rotation (rad, CCW) since the previous scan."""
-        for attribute in ("heading", "_candidate"):
+        for attribute in ("heading", "_candidate", "_forgotten"):
             if getattr(self, attribute) is not None:
                 setattr(self, attribute, float(wrap(getattr(self, attribute) + turned)))
         for evidence in self._evidence:  # offsets are from the walls: where the car stands does not matter
@@ -99,12 +99,14 @@ class HeadingTracker:
             return result
         if not result.ok or result.heading is None:  # ok means a heading
             return result
-        # Once a heading was dropped (`forget`), the corners alone must agree scan after scan, as for a jump.
-        must_agree = self._again or self._fits_elsewhere(result.heading)
+        # Off the heading dropped (`forget`) by as much as a jump, the corners alone must agree scan after
+        # scan, as they did for a jump.
+        off = self._forgotten is not None and abs(wrap(result.heading - self._forgotten)) > self.max_jump
+        must_agree = off or self._fits_elsewhere(result.heading)
         first = self.heading is None and (result.column_seen or not must_agree)
         if first or (self.heading is not None and abs(wrap(result.heading - self.heading)) <= self.max_jump):
             self.heading, self._candidate, self._agreeing, self._evidence = result.heading, None, 0, []
-            self._again = False
+            self._forgotten = None
             return result
         # A jump, or a first heading from the corners alone against another corner whose object fits
         # the column (a wall misfitted in one scan, a door's recess taken for it, has put the column
@@ -116,15 +118,15 @@ class HeadingTracker:
         self._candidate = result.heading
         if self._agreeing >= self.confirm:
             self.heading, self._candidate, self._agreeing, self._evidence = result.heading, None, 0, []
-            self._again = False
+            self._forgotten = None
             return result
         return failed("heading_jump" if self.heading is not None else "no_column", result.points)
 
     def forget(self) -> None:
         """Drop the heading (the daemon no longer trusts it: driven blind too long, or the walls
         contradict it): the next scans tell north again, over scans as at the start."""
+        self._forgotten = self.heading
         self.heading, self._candidate, self._agreeing, self._evidence = None, None, 0, []
-        self._again = True
 
     def _fits_elsewhere(self, heading: float) -> bool:
         """Whether, over the scans so far, a corner other than the one `heading` makes the column's
@@ -174,4 +176,4 @@ class HeadingTracker:
         return self._evidence[-1]
 
     def _believe(self, evidence: _Evidence) -> None:
-        self.heading, self._evidence, self._again = evidence.heading, [], False
+        self.heading, self._evidence, self._forgotten = evidence.heading, [], None
