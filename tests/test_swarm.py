@@ -79,7 +79,7 @@ def test_json_output_has_every_field(capsys):
     assert code == (0 if out["converged"] else 1)
     assert set(out) == {"formation", "cars", "seed", "converged", "ended", "steps", "sim_time", "min_body_distance",
                         "collisions", "fixed_contacts", "shape_error", "in_place", "mode", "distance",
-                        "time_to_form"}
+                        "people_contacts", "time_to_form"}
     assert out["mode"] == "stepwise" and out["distance"] > 0
     assert out["formation"] == "square4" and out["cars"] == 4 and out["seed"] == 2
     assert out["sim_time"] > 0
@@ -119,9 +119,27 @@ def test_trials_print_a_table_and_stream_each_trial(capsys, tmp_path):
     header, *records = map(json.loads, out.read_text().splitlines())
     assert header == {"table": "carbot swarm", "settings": {"max_steps": 3}}
     assert [{k: v for k, v in record.items() if k != "result"} for record in records] == [
-        {"formation": "square4", "seed": 0, "reverse": "disabled", "mode": mode} for mode in ("stepwise", "continuous")]
+        {"formation": "square4", "seed": 0, "reverse": "disabled", "mode": mode, "furniture": "none"}
+        for mode in ("stepwise", "continuous")]
     assert all(record["result"]["cars"] == 4 for record in records)
     assert records[0]["result"]["steps"] <= 4
+
+
+def test_trials_have_a_furniture_column(capsys):
+    assert main(["swarm", "--trials", "1", "--formations", "square4", "--reverse-list", "disabled",
+                 "--furniture", "none,random", "--max-steps", "2", "--jobs", "1", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [row["furniture"] for row in rows] == ["none", "random"]
+    assert all(row["trials_with_contact"] >= row["trials_with_collision"] for row in rows)
+
+
+def test_a_furnished_room_is_driven_in_without_touching_anything(tmp_path):
+    config = tmp_path / "car.yaml"
+    loaded = write_config(config, "square4")
+    scene = swarm_scene("lab6x5", check_cars(loaded, None), 2, "random")
+    assert scene.config.boxes  # furniture there
+    result, _ = run_swarm(scene, config, 30, 2)
+    assert result.collisions == 0 and result.fixed_contacts == 0 and result.people_contacts == 0
 
 
 def test_four_daemons_in_their_own_processes_form_the_square(capsys):

@@ -1,9 +1,10 @@
 """Perception's accuracy on random scenes: the figures of issue 4.
 
-    python tools/eval_perception.py [--scans 1000] [--first-seed 0] [--json] [--failures N]
+    python tools/eval_perception.py [--scans 1000] [--first-seed 0] [--corners] [--json] [--failures N]
 
 Each scan is a random room (4x4 to 10x8 m, the column in the NE corner,
-1-7 other cars, random clutter; `carbot.world.generate`) seen by the A1M8
+1-7 other cars, random clutter; with --corners, round bins and boxes near the
+column's size in the other corners too; `carbot.world.generate`) seen by the A1M8
 model with its noise. Prints the heading error (median, 99th percentile) over
 the scans whose status is ok, how often ok came although the column was
 completely hidden, the recall of cars within 6 m and at least half visible,
@@ -25,6 +26,7 @@ TARGETS = {  # issue 4
     "recall": (">=", 0.98),
     "ghost_scan_rate": ("<=", 0.01),
     "centre_error_median_m": ("<=", 0.05),
+    "wrong_heading_rate": ("<=", 0.001),  # issue 25: a heading more than 5 deg off, of the ok scans
 }
 
 
@@ -32,12 +34,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scans", type=int, default=1000)
     parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--corners", action="store_true",
+                        help="furniture in the corners without the column: round bins, boxes near its size")
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     parser.add_argument("--failures", type=int, default=0, metavar="N",
                         help="also list the first N bad cases (a ghost with the object nearest to it)")
     args = parser.parse_args()
 
-    figures = evaluate(args.scans, args.first_seed)
+    figures = evaluate(args.scans, args.first_seed, corners=args.corners)
     summary = figures.summary()
     if args.json:
         print(json.dumps(summary))

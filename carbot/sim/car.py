@@ -90,6 +90,7 @@ class SimWorld:
             c.state = self.bicycle.drive(c.state, c.steering, c.speed / max_speed, now - t)
             self.scene.set_pose(name, c.state.pose)
             c.trajectory.append((now, c.state.x, c.state.y, c.state.yaw))
+        self.scene.walk(now - self._time)
         self._time = now
 
 

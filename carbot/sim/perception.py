@@ -32,6 +32,7 @@ from carbot.world.generate import SENSING_CAR, random_scene
 
 RECALL_RANGE = 6.0   # m
 MATCH_DISTANCE = 0.3  # m
+WRONG_HEADING_DEG = 5.0  # a heading further off than this is a wrong one (a wrong corner is 90 or 180 off)
 
 
 @dataclass
@@ -63,6 +64,7 @@ class Figures:
             "heading_median_deg": float(np.median(h)) if len(h) else None,
             "heading_p99_deg": float(np.percentile(h, 99)) if len(h) else None,
             "heading_max_deg": float(h.max()) if len(h) else None,
+            "wrong_heading_rate": float(np.mean(h > WRONG_HEADING_DEG)) if len(h) else None,
             "column_hidden_scans": self.hidden,
             "ok_rate_column_half_visible": self.ok_when_seen / self.column_seen if self.column_seen else None,
             "ok_while_column_hidden": self.ok_while_hidden,
@@ -77,12 +79,13 @@ class Figures:
 
 
 def evaluate(scans: int, first_seed: int = 0, config: PerceptionConfig | None = None,
-             sensor: A1M8 | None = None) -> Figures:
-    """Perception on `scans` random scenes, seeds first_seed, first_seed + 1, ..."""
+             sensor: A1M8 | None = None, corners: bool = False) -> Figures:
+    """Perception on `scans` random scenes, seeds first_seed, first_seed + 1, ...; `corners`: with
+    furniture in the corners (`random_scene`)."""
     sensor = sensor or A1M8()
     figures = Figures()
     for seed in range(first_seed, first_seed + scans):
-        scene, scan = seen_scene(seed, sensor)
+        scene, scan = seen_scene(seed, sensor, corners)
         angle, distance = sensor.config.body_frame(scan.angle_deg, scan.distance_mm)
         result = perceive(angle, distance, scan.quality, config)
         truth = ground_truth(scene, SENSING_CAR)
@@ -94,9 +97,9 @@ def evaluate(scans: int, first_seed: int = 0, config: PerceptionConfig | None = 
     return figures
 
 
-def seen_scene(seed: int, sensor: A1M8) -> tuple[Scene, RawScan]:
+def seen_scene(seed: int, sensor: A1M8, corners: bool = False) -> tuple[Scene, RawScan]:
     """The random scene of `seed` and its sensing car's scan of it, with noise drawn from the seed."""
-    scene = random_scene(seed)
+    scene = random_scene(seed, corners)
     return scene, sensor.revolution(scene, SENSING_CAR, np.random.default_rng(seed))
 
 

@@ -23,6 +23,9 @@ def register(sub) -> None:
     p.add_argument("--cars", type=int, help="number of cars (default and only choice: one per place)")
     p.add_argument("--scene", help="the room (scene YAML or name; its cars and clutter are left out); "
                                    "default lab6x5 for square4, room10x8 otherwise")
+    p.add_argument("--furniture", default="none", help="none: the room empty (the default); keep: the scene "
+                   "file's clutter kept; random: furniture drawn from the seed (carbot/world/furniture.py); "
+                   "trials: a comma-separated list, one column each")
     p.add_argument("--seed", type=int, default=0, help="seed of the start poses and the lidar noise")
     p.add_argument("--reverse", choices=REVERSE, default="double_tap", help="the ESC's reverse mode (default: the "
                    "daemon's default)")
@@ -63,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         config = Path(tmp) / "car.yaml"
         loaded = write_config(config, args.formation, args.reverse, args.arm_s if args.hil else None, args.mode)
         cars = check_cars(loaded, args.cars)
-        scene = swarm_scene(args.scene or room_for(args.formation), cars, args.seed)
+        scene = swarm_scene(args.scene or room_for(args.formation), cars, args.seed, args.furniture)
         if args.hil:
             from carbot.swarm.hil import run_hil_swarm
 
@@ -82,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_trials(args: argparse.Namespace) -> int:
     from carbot.swarm.trials import format_table, run_trials
+    from carbot.swarm.world import FURNITURE
 
     if args.trials < 1:
         raise UserError(f"--trials: expected a positive number, got {args.trials}")
@@ -94,8 +98,11 @@ def _run_trials(args: argparse.Namespace) -> int:
     modes = [m.strip() for m in (args.modes or args.mode).split(",") if m.strip()]
     if not modes or any(m not in MODES for m in modes):
         raise UserError(f"--modes: expected a comma-separated list of {', '.join(MODES)}, got {args.modes!r}")
+    furniture = [f.strip() for f in args.furniture.split(",") if f.strip()]
+    if not furniture or any(f not in FURNITURE for f in furniture):
+        raise UserError(f"--furniture: expected a comma-separated list of {', '.join(FURNITURE)}")
     runner = trials_cli.runner(args)
-    rows = run_trials(args.trials, formations, {"reverse": reverses, "mode": list(dict.fromkeys(modes))},
-                      args.max_steps, runner)
+    rows = run_trials(args.trials, formations, {"reverse": reverses, "mode": list(dict.fromkeys(modes)),
+                                                "furniture": list(dict.fromkeys(furniture))}, args.max_steps, runner)
     print(json.dumps(rows, indent=2) if args.json else format_table(rows, args.max_steps))
     return 0

@@ -20,6 +20,7 @@ from carbot.daemon.notify import Notifier
 from carbot.daemon.service import Service
 from carbot.fakes.hil import Clearances
 from carbot.formation import CollisionError, converged, cost_matrix, shape_error, view
+from carbot.kinematics.geometry import contains, edges, point_segment_distances
 from carbot.sim import virtual_time
 from carbot.sim.car import SimDrive, SimLidar, SimWorld
 from carbot.telemetry import NullTelemetry
@@ -52,6 +53,7 @@ class SwarmResult:
     in_place: int              # cars whose controller was in place at the end
     mode: str = "stepwise"     # the controllers' mode (controller.mode)
     distance: float = 0.0      # m, the farthest any car drove (its body's centre, on the ground truth)
+    people_contacts: int = 0   # samples in which a car touched a person's leg (people move: sampled, not exact)
 
     @property
     def time_to_form(self) -> float | None:
@@ -63,7 +65,8 @@ class SwarmResult:
         steps = f"{self.steps} steps, " if self.mode == "stepwise" else ""
         return (f"{self.formation}, {self.cars} cars, seed {self.seed}, {self.mode}: {verdict} after {steps}"
                 f"{self.sim_time:.1f} s, {self.distance:.2f} m driven at most; shape error {self.shape_error:.3f} m; "
-                f"closest bodies {self.min_body_distance:.3f} m; collisions {self.collisions}; "
+                f"closest bodies {self.min_body_distance:.3f} m; collisions {self.collisions}; contacts with the "
+                f"room, the column and furniture {self.fixed_contacts}, with people {self.people_contacts}; "
                 f"{self.in_place}/{self.cars} cars in place")
 
     def to_json(self) -> dict:
@@ -135,11 +138,13 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
     for c in controllers:
         c.listeners.append(check)
     clearances = Clearances(scene, loop.time())
+    people_contacts = [0]
 
     async def sample() -> None:
         while True:
             world.advance()
             clearances.update(loop.time(), names)
+            people_contacts[0] += touching_people(scene)
             await asyncio.sleep(SAMPLE_S)
 
     started = loop.time()
@@ -159,7 +164,23 @@ async def _swarm(world: SimWorld, cars: list[Loaded], max_steps: int, seed: int)
                        collisions, len(contacts) - collisions,
                        shape_error(positions(scene), cars[0].formation.positions),
                        sum(c.in_place for c in controllers), cars[0].config.controller.mode,
-                       max(driven(world.trajectory(name)) for name in names))
+                       max(driven(world.trajectory(name)) for name in names), people_contacts[0])
+
+
+def touching_people(scene: Scene) -> int:
+    """How many (car, leg) pairs touch now: people walk, so Clearances (fixed solids) does not see them."""
+    legs = scene.legs()
+    if not legs:
+        return 0
+    centres = np.array([c for _, c, _ in legs])
+    radii = np.array([r for _, _, r in legs])
+    touching = 0
+    for name in scene.car_names:
+        outline = scene.outline(name)
+        starts, vectors = edges(outline)
+        gap = point_segment_distances(centres, starts, vectors).min(axis=1) - radii
+        touching += int(np.count_nonzero((gap <= 0) | contains(outline, centres)))
+    return touching
 
 
 async def _watch(done: asyncio.Event, world: SimWorld, tasks, started: float, limit: float) -> str:

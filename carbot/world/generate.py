@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from carbot.kinematics.geometry import contains, convex_overlap, rectangle
+from carbot.world.furniture import corner_objects
 from carbot.world.scene import Scene
 
 SENSING_CAR = "me"
@@ -28,8 +29,11 @@ _UNLIKE_MARGIN = 0.10  # a box side is at least this far from both car dimension
 _ATTEMPTS = 200  # placements tried per object before leaving it out
 
 
-def random_scene(seed: int) -> Scene:
-    """A random room with cars and clutter; the sensing car is named `SENSING_CAR`."""
+def random_scene(seed: int, corners: bool = False) -> Scene:
+    """A random room with cars and clutter; the sensing car is named `SENSING_CAR`. `corners`: also
+    furniture in the corners without the column (`furniture.corner_objects`: round bins, boxes near
+    the column's size, about where the column would stand), drawn after the rest, so that the rest
+    of the scene is the same as without."""
     rng = np.random.default_rng(seed)
     width, height = rng.uniform(4.0, 10.0), rng.uniform(4.0, 8.0)
     placer = _Placer(width, height)
@@ -66,6 +70,10 @@ def random_scene(seed: int) -> Scene:
         if spot is not None:
             posts.append({"centre": spot[0], "radius": radius})
 
+    if corners:
+        for kind, entry, outline in corner_objects(width, height, rng):
+            if placer.put(outline):
+                (boxes if kind == "boxes" else posts).append(entry)
     return Scene.from_dict({"room": {"size": [width, height]}, "cars": cars, "boxes": boxes,
                             "posts": posts, "chairs": chairs}, source=f"random_scene({seed})")
 
@@ -99,6 +107,15 @@ class _Placer:
         pad = 2 * CAR_CLEARANCE
         spot = self.place(rng, lambda c, yaw: rectangle(c, CAR_LENGTH + pad, CAR_WIDTH + pad, yaw), car=True)
         return None if spot is None else [spot[0][0], spot[0][1], spot[1]]
+
+    def put(self, shape: np.ndarray) -> bool:
+        """Place this outline if it is inside the room and clear of the others."""
+        if not contains(self.room, shape).all():
+            return False
+        if any(convex_overlap(_grown(shape, shape.mean(axis=0), CLUTTER_CLEARANCE), o) for o in self.taken):
+            return False
+        self.taken.append(shape)
+        return True
 
     def place(self, rng: np.random.Generator, outline, car: bool = False):
         """A random (centre, yaw) whose outline is inside the room and clear of the others, or None."""

@@ -18,7 +18,16 @@ from typing import Literal
 import numpy as np
 
 from carbot.config import ConfigError, load, read_yaml, setting
-from carbot.kinematics.geometry import Pose, contains, convex_overlap, edges, is_simple, rectangle, signed_area
+from carbot.kinematics.geometry import (
+    Pose,
+    contains,
+    convex_overlap,
+    edges,
+    is_simple,
+    point_segment_distances,
+    rectangle,
+    signed_area,
+)
 from carbot.shipped import is_path, scene_path
 from carbot.world.raycast import Obstacles
 
@@ -99,6 +108,27 @@ class ChairConfig:
 
 
 @dataclass(frozen=True)
+class PersonConfig:
+    path: list[tuple[float, float]] = setting(doc="where the person stands (one point) or walks to and fro "
+                                                  "(two or more points, m)")
+    speed: float = setting(0.0, minimum=0.0, doc="walking speed (m/s); 0 stands at the path's first point")
+    leg_radius: float = setting(0.07, above=0.0, doc="radius of a leg (m)")
+    apart: float = setting(0.25, above=0.0, doc="distance between the legs' centres, across the way (m)")
+
+    def __post_init__(self) -> None:
+        if not self.path:
+            raise ValueError("path must have at least one point")
+
+
+@dataclass(frozen=True)
+class DoorConfig:
+    wall: Literal["north", "east", "south", "west"] = setting(doc="the wall of a rectangular room it is in")
+    at: float = setting(doc="its centre along the wall: x for north/south, y for east/west (m)")
+    width: float = setting(0.9, above=0.0, doc="the opening (m)")
+    depth: float = setting(1.5, above=0.0, doc="how far beyond it the corridor's far wall stands (m)")
+
+
+@dataclass(frozen=True)
 class SceneConfig:
     room: RoomConfig = setting(doc="the walls")
     column: ColumnConfig = setting(default_factory=ColumnConfig, doc="the reference column")
@@ -106,6 +136,9 @@ class SceneConfig:
     boxes: list[BoxConfig] = setting(default_factory=list, doc="clutter: boxes (oriented rectangles)")
     posts: list[PostConfig] = setting(default_factory=list, doc="clutter: round posts, bins, single legs")
     chairs: list[ChairConfig] = setting(default_factory=list, doc="clutter: chairs, seen as their four legs")
+    people: list[PersonConfig] = setting(default_factory=list, doc="people: two legs, standing or walking")
+    doors: list[DoorConfig] = setting(default_factory=list, doc="open doors: gaps in the walls of a rectangular "
+                                                                "room, a corridor's wall beyond")
 
 
 @dataclass(frozen=True)
@@ -132,7 +165,9 @@ class Scene:
         ] + square_legs
         self._circles = [(f"posts[{i}]", np.array(p.centre, dtype=float), p.radius)
                          for i, p in enumerate(config.posts)] + round_legs
+        self._walked = [0.0] * len(config.people)  # m each person has walked along their path
         self._check_placement(source)
+        self._walls = _walls(self.room, config.doors, source)
         self._static = self._static_obstacles()
 
     @classmethod
@@ -178,13 +213,39 @@ class Scene:
         """The fixed round solids (posts, round chair legs) as (scene-file key, centre, radius)."""
         return list(self._circles)
 
+    def legs(self) -> list[tuple[str, np.ndarray, float]]:
+        """The people's legs where they are now, as (scene-file key, centre, radius): they move."""
+        out = []
+        for i, (person, walked) in enumerate(zip(self.config.people, self._walked)):
+            centre, direction = _along(np.array(person.path, dtype=float), walked)
+            across = np.array([-direction[1], direction[0]]) * person.apart / 2
+            out += [(f"people[{i}]", centre + across, person.leg_radius),
+                    (f"people[{i}]", centre - across, person.leg_radius)]
+        return out
+
+    def walk(self, dt: float, keep_off: float = 0.3) -> None:
+        """The walking people go on for `dt` s, each unless a leg would come within `keep_off` (m) of
+        a car: a person waits for a car in the way, as people do, rather than walk into it."""
+        outlines = [self.outline(n) for n in self.cars]
+        for i, person in enumerate(self.config.people):
+            if person.speed <= 0 or len(person.path) < 2:
+                continue
+            before = self._walked[i]
+            self._walked[i] = before + person.speed * dt
+            mine = [(c, r) for key, c, r in self.legs() if key == f"people[{i}]"]
+            if any(_circle_near(c, r + keep_off, outline) for outline in outlines for c, r in mine):
+                self._walked[i] = before
+
     def obstacles(self, exclude: str | None = None) -> Obstacles:
         """Everything a ray can hit now, without the car named `exclude` (the sensing car's own body)."""
         others = [self.outline(n) for n in self.cars if n != exclude]
-        if not others:
+        legs = self.legs()
+        if not others and not legs:
             return self._static
-        starts, vectors = zip(*(edges(o) for o in others))
-        return self._static + Obstacles(np.vstack(starts), np.vstack(vectors), np.empty((0, 2)), np.empty(0))
+        starts, vectors = zip(*(edges(o) for o in others)) if others else ((np.empty((0, 2)),), (np.empty((0, 2)),))
+        centres = np.array([c for _, c, _ in legs], dtype=float).reshape(-1, 2)
+        radii = np.array([r for _, _, r in legs], dtype=float)
+        return self._static + Obstacles(np.vstack(starts), np.vstack(vectors), centres, radii)
 
     def _known(self, name: str) -> str:
         if name not in self.cars:
@@ -192,7 +253,7 @@ class Scene:
         return name
 
     def _static_obstacles(self) -> Obstacles:
-        parts = [edges(self.room)] + [edges(block) for _, block in self._blocks]
+        parts = [self._walls] + [edges(block) for _, block in self._blocks]
         starts, vectors = zip(*parts)
         centres = np.array([c for _, c, _ in self._circles], dtype=float).reshape(-1, 2)
         radii = np.array([r for _, _, r in self._circles], dtype=float)
@@ -206,7 +267,7 @@ class Scene:
             if not contains(self.room, rectangle(centre, 2 * radius, 2 * radius, 0.0)).all():
                 raise ConfigError(source, key, "not inside the room")
         # A circle counts as its bounding square here: a little strict, never lenient.
-        solids = self._blocks + [(key, rectangle(c, 2 * r, 2 * r, 0.0)) for key, c, r in self._circles]
+        solids = self._blocks + [(key, rectangle(c, 2 * r, 2 * r, 0.0)) for key, c, r in self._circles + self.legs()]
         placed: list[tuple[str, np.ndarray]] = []
         for i, car in enumerate(self.config.cars):
             key = f"cars[{i}]"
@@ -230,6 +291,64 @@ def _column(config: ColumnConfig, room: np.ndarray, source: str) -> tuple[np.nda
     if not contains(room, corners).all():
         raise ConfigError(source, "column", f"the column at {centre.round(3).tolist()} is not inside the room")
     return centre, corners
+
+
+def _walls(room: np.ndarray, doors: list[DoorConfig], source: str) -> tuple[np.ndarray, np.ndarray]:
+    """The walls as (starts, vectors): the room's sides, each door cut out of its wall and a corridor
+    behind it (its far wall `depth` beyond, running a metre past the door each way, and its ends)."""
+    starts, vectors = edges(room)
+    if not doors:
+        return starts, vectors
+    if len(room) != 4 or not np.allclose(room[0], 0.0):
+        raise ConfigError(source, "doors", "doors need a rectangular room (room.size)")
+    w, h = room[2]
+    # Each wall: a point on it, the direction along it, the outward normal, its length.
+    frames = {"south": ((0, 0), (1, 0), (0, -1), w), "east": ((w, 0), (0, 1), (1, 0), h),
+              "north": ((0, h), (1, 0), (0, 1), w), "west": ((0, 0), (0, 1), (-1, 0), h)}
+    cuts: dict[str, list[tuple[float, float]]] = {side: [] for side in frames}
+    extra = []
+    for i, door in enumerate(doors):
+        origin, along, out, length = (np.array(v, dtype=float) if k < 3 else v
+                                      for k, v in enumerate(frames[door.wall]))
+        lo, hi = door.at - door.width / 2, door.at + door.width / 2
+        if lo < 0.05 or hi > length - 0.05:
+            raise ConfigError(source, f"doors[{i}]", "the door does not fit in its wall")
+        cuts[door.wall].append((lo, hi))
+        a, b = origin + along * (lo - 1.0), origin + along * (hi + 1.0)
+        back = out * door.depth
+        extra += [(a + back, b - a), (a, back), (b, back)]
+    segments = []
+    for side, (origin, along, _, length) in frames.items():
+        origin, along = np.array(origin, dtype=float), np.array(along, dtype=float)
+        at = 0.0
+        for lo, hi in sorted(cuts[side]) + [(length, length)]:
+            if lo > at:
+                segments.append((origin + along * at, along * (lo - at)))
+            at = max(at, hi)
+    segments += extra
+    return np.array([s for s, _ in segments]), np.array([v for _, v in segments])
+
+
+def _along(path: np.ndarray, walked: float) -> tuple[np.ndarray, np.ndarray]:
+    """Where a person is who has walked `walked` m to and fro along `path`, and which way they face."""
+    if len(path) < 2:
+        return path[0], np.array([1.0, 0.0])
+    legs = np.diff(path, axis=0)
+    lengths = np.hypot(legs[:, 0], legs[:, 1])
+    total = float(lengths.sum())
+    at = walked % (2 * total) if total > 0 else 0.0
+    backwards = at > total
+    if backwards:
+        at = 2 * total - at
+    k = min(int(np.searchsorted(np.cumsum(lengths), at)), len(legs) - 1)
+    start = float(np.cumsum(lengths)[k] - lengths[k])
+    direction = legs[k] / max(lengths[k], 1e-9)
+    return path[k] + direction * (at - start), -direction if backwards else direction
+
+
+def _circle_near(centre: np.ndarray, reach: float, polygon: np.ndarray) -> bool:
+    starts, vectors = edges(polygon)
+    return bool(contains(polygon, centre[None])[0] or point_segment_distances(centre, starts, vectors).min() < reach)
 
 
 def _chair_legs(chairs: list[ChairConfig]) -> tuple[list, list]:
