@@ -23,7 +23,8 @@ def test_furniture_is_drawn_from_the_seed_apart_and_clear_of_the_column(seed):
 
 @pytest.mark.parametrize("formation, room, cars", [("square4", "lab6x5", 4), ("wedge7", "room10x8", 7)])
 def test_the_swarm_s_cars_start_clear_of_the_furniture(formation, room, cars):
-    for seed in range(5):
+    # Seeds 26 (square4) and 25 (wedge7) drew a car where a person starts walking.
+    for seed in [*range(5), 25, 26]:
         scene = swarm_scene(room, cars, seed, "random")  # Scene checks cars against every solid
         assert len(scene.car_names) == cars
         for _, centre, radius in scene.legs():

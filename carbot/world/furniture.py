@@ -56,7 +56,8 @@ def furnish(width: float, height: float, rng: np.random.Generator,
             entries["people"].append(person)
     if rng.random() < 0.5:  # a person walking through, to and fro; they wait for a car in the way
         path = [_anywhere(width, height, rng, 0.6), _anywhere(width, height, rng, 0.6)]
-        if np.hypot(*np.subtract(path[1], path[0])) > 1.5:
+        # Where they start is taken: the cars start clear of it (a car drawn there overlapped them).
+        if np.hypot(*np.subtract(path[1], path[0])) > 1.5 and room.put(rectangle(path[0], 0.4, 0.4, 0.0)):
             entries["people"].append({"path": path, "speed": float(rng.uniform(0.3, 0.8))})
     return entries, room.taken
 
