@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from carbot.config import ConfigError
+from carbot.fakes.hil import Clearances
 from carbot.kinematics.geometry import convex_overlap, rectangle
 from carbot.swarm.world import swarm_scene
 from carbot.world import A1M8, Scene
@@ -61,3 +62,13 @@ def test_an_open_door_lets_the_lidar_see_into_the_corridor_beyond():
     assert abs(ahead(closed) - 2000) < 100 and abs(ahead(opened) - 3500) < 150
     with pytest.raises(ConfigError):
         Scene.from_dict({**room, "doors": [{"wall": "south", "at": 0.2}]})
+
+
+def test_a_car_in_an_open_doorway_touches_nothing_and_one_beside_it_touches_the_wall():
+    room = {"room": {"size": [6.0, 5.0]}, "doors": [{"wall": "east", "at": 3.0, "width": 0.9, "depth": 1.5}]}
+    for pose, touching in (((5.9, 3.0, 0.0), False), ((5.9, 1.5, 0.0), True), ((6.6, 3.0, 0.0), False)):
+        scene = Scene.from_dict({**room, "cars": [{"name": "a", "pose": [3.0, 2.0, 0.0]}]})
+        clearances = Clearances(scene, 0.0)
+        scene.set_pose("a", pose)  # across the wall's line: in the door's gap, beside it, in the corridor
+        clearances.update(1.0, ["a"])
+        assert bool(clearances.contacts) == touching, pose

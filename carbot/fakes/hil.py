@@ -48,7 +48,7 @@ from carbot.drivers.calibration import steering_angle, throttle_speed
 from carbot.fakes.pigpiod import FakePigpiod, PulseChange
 from carbot.fakes.rplidar import FakeRPLidar
 from carbot.kinematics import Bicycle, BicycleConfig, CarState, Pose
-from carbot.kinematics.geometry import contains, edges, line_sides, point_segment_distances, segment_distances
+from carbot.kinematics.geometry import edges, line_sides, point_segment_distances, segment_distances
 from carbot.world import A1M8, RawScan, Scene, WorldScanSource
 
 TOUCHING = 1e-9  # m: nearer is contact; sides that lie along each other meet at rounding noise, not at 0
@@ -308,7 +308,7 @@ class Clearances:
         self._circle_centres = np.array([c for _, c, _ in scene.circles], dtype=float).reshape(-1, 2)
         self._circle_radii = np.array([r for _, _, r in scene.circles], dtype=float)
         self._fixed_keys = ["walls"] + self._block_keys + self._circle_keys
-        room_starts, room_vectors = edges(scene.room)
+        room_starts, room_vectors = scene.walls  # a door's gap is no wall: a car may stand in it
         block_edges = [edges(b) for b in blocks]
         self._block_starts = np.vstack([np.empty((0, 2))] + [s for s, _ in block_edges])
         self._block_vectors = np.vstack([np.empty((0, 2))] + [v for _, v in block_edges])
@@ -350,7 +350,7 @@ class Clearances:
         nearest = segment_distances(own_starts, own_vectors, np.vstack([self._room_starts, polygon_starts]),
                                     np.vstack([self._room_vectors, polygon_vectors]))
         per_outline = np.minimum.reduceat(nearest.reshape(k, 4, -1).min(axis=1), self._segment_offsets, axis=1)
-        walls = np.where(contains(self._scene.room, own_starts).reshape(k, 4).all(axis=1), per_outline[:, 0], 0.0)
+        walls = np.where(self._scene.on_the_floor(own_starts).reshape(k, 4).all(axis=1), per_outline[:, 0], 0.0)
 
         # Overlap with no sides crossing: a corner of a block or car, or a circle's centre, inside a moved
         # car, or a moved car's centre inside a block or car (all of them convex, counter-clockwise).

@@ -167,12 +167,24 @@ class Scene:
                          for i, p in enumerate(config.posts)] + round_legs
         self._walked = [0.0] * len(config.people)  # m each person has walked along their path
         self._check_placement(source)
-        self._walls = _walls(self.room, config.doors, source)
+        self._walls, self._corridors = _walls(self.room, config.doors, source)
         self._static = self._static_obstacles()
 
     @classmethod
     def from_dict(cls, data: object, source: str = "<scene>") -> Scene:
         return cls(load(SceneConfig, data, source=source), source)
+
+    @property
+    def walls(self) -> tuple[np.ndarray, np.ndarray]:
+        """The walls as (starts, vectors): the room's sides with the doors cut out, and the corridors'."""
+        return self._walls
+
+    def on_the_floor(self, points: np.ndarray) -> np.ndarray:
+        """Which points (k x 2) are inside the room, or in a corridor behind one of its open doors."""
+        inside = contains(self.room, points)
+        for corridor in self._corridors:
+            inside |= contains(corridor, points)
+        return inside
 
     @property
     def car_names(self) -> list[str]:
@@ -293,12 +305,14 @@ def _column(config: ColumnConfig, room: np.ndarray, source: str) -> tuple[np.nda
     return centre, corners
 
 
-def _walls(room: np.ndarray, doors: list[DoorConfig], source: str) -> tuple[np.ndarray, np.ndarray]:
+def _walls(room: np.ndarray, doors: list[DoorConfig],
+           source: str) -> tuple[tuple[np.ndarray, np.ndarray], list[np.ndarray]]:
     """The walls as (starts, vectors): the room's sides, each door cut out of its wall and a corridor
-    behind it (its far wall `depth` beyond, running a metre past the door each way, and its ends)."""
+    behind it (its far wall `depth` beyond, running a metre past the door each way, and its ends);
+    and the corridors' outlines."""
     starts, vectors = edges(room)
     if not doors:
-        return starts, vectors
+        return (starts, vectors), []
     if len(room) != 4 or not np.allclose(room[0], 0.0):
         raise ConfigError(source, "doors", "doors need a rectangular room (room.size)")
     w, h = room[2]
@@ -306,7 +320,7 @@ def _walls(room: np.ndarray, doors: list[DoorConfig], source: str) -> tuple[np.n
     frames = {"south": ((0, 0), (1, 0), (0, -1), w), "east": ((w, 0), (0, 1), (1, 0), h),
               "north": ((0, h), (1, 0), (0, 1), w), "west": ((0, 0), (0, 1), (-1, 0), h)}
     cuts: dict[str, list[tuple[float, float]]] = {side: [] for side in frames}
-    extra = []
+    extra, corridors = [], []
     for i, door in enumerate(doors):
         origin, along, out, length = (np.array(v, dtype=float) if k < 3 else v
                                       for k, v in enumerate(frames[door.wall]))
@@ -317,6 +331,7 @@ def _walls(room: np.ndarray, doors: list[DoorConfig], source: str) -> tuple[np.n
         a, b = origin + along * (lo - 1.0), origin + along * (hi + 1.0)
         back = out * door.depth
         extra += [(a + back, b - a), (a, back), (b, back)]
+        corridors.append(np.array([a, b, b + back, a + back]))
     segments = []
     for side, (origin, along, _, length) in frames.items():
         origin, along = np.array(origin, dtype=float), np.array(along, dtype=float)
@@ -326,7 +341,7 @@ def _walls(room: np.ndarray, doors: list[DoorConfig], source: str) -> tuple[np.n
                 segments.append((origin + along * at, along * (lo - at)))
             at = max(at, hi)
     segments += extra
-    return np.array([s for s, _ in segments]), np.array([v for _, v in segments])
+    return (np.array([s for s, _ in segments]), np.array([v for _, v in segments])), corridors
 
 
 def _along(path: np.ndarray, walked: float) -> tuple[np.ndarray, np.ndarray]:
