@@ -82,6 +82,15 @@ class NeighbourMemory:
                 self._cars = []
         self._column, self._moved = seen.column, False
         kept = [_Remembered(n, now) for n in seen.neighbours]
+        if len(kept) < self.others:  # most scans see every other car: then none remembered is looked at
+            self._add_hidden(kept, seen, scan_angle, scan_distance, now)
+        self._cars = kept
+        return replace(seen, neighbours=tuple(c.neighbour for c in kept))
+
+    def _add_hidden(self, kept: list[_Remembered], seen: Perception, scan_angle: np.ndarray,
+                    scan_distance: np.ndarray, now: float) -> None:
+        """Add to `kept` (the cars seen) the remembered ones, latest seen first, that are not seen again
+        but that the scan shows still there, until there are as many as the other cars."""
         if len(seen.neighbours):
             here = np.array([(n.x, n.y) for n in seen.neighbours])
         else:
@@ -99,8 +108,6 @@ class NeighbourMemory:
             if can_stand and now - old.seen_at <= self.keep_s and \
                     self._still_there(n, body_bearing, np.asarray(scan_distance)):
                 kept.append(old)
-        self._cars = kept
-        return replace(seen, neighbours=tuple(c.neighbour for c in kept))
 
     def _still_there(self, n: Neighbour, bearing: np.ndarray, distance: np.ndarray) -> bool:
         """Within the car's width as the scan sees it: is every return nearer than the car (it is
