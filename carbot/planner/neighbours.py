@@ -85,6 +85,8 @@ class NeighbourMemory:
         if len(kept) < self.others:  # most scans see every other car: then none remembered is looked at
             self._add_hidden(kept, seen, scan_angle, scan_distance, now)
         self._cars = kept
+        if len(kept) == len(seen.neighbours):
+            return seen  # none remembered added: the perception as it is (dataclasses.replace costs more)
         return replace(seen, neighbours=tuple(c.neighbour for c in kept))
 
     def _add_hidden(self, kept: list[_Remembered], seen: Perception, scan_angle: np.ndarray,
