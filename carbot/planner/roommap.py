@@ -216,7 +216,8 @@ class RoomMap:
         along = steps[None, :] < reach[:, None]
         rays, k = np.nonzero(along)
         s = steps[k]
-        return np.column_stack([here[0] + s * np.cos(angle[rays]), here[1] + s * np.sin(angle[rays])])
+        # Each ray's direction once, not once for each of its points (~60k a scan).
+        return np.column_stack([here[0] + s * np.cos(angle)[rays], here[1] + s * np.sin(angle)[rays]])
 
     def _surface(self, n: Neighbour, returns: np.ndarray) -> np.ndarray:
         """The returns (relative, global frame) within a car's outline fitted at `n`: what it was fitted to."""
