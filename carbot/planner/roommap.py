@@ -123,7 +123,7 @@ class RoomMap:
 
         def gone(place: np.ndarray) -> bool:
             return (scratch[self._cells(place[None])].any()  # its very centre: a far fit's disk jitters off it
-                    and not any(np.hypot(*(place - p)) < SAME_PLACE for p in places))
+                    and not _near(place, places))
 
         self._static = [p for p in self._static if not gone(p)]
         self._stood = [p for p in self._stood if not gone(p)]
@@ -190,10 +190,10 @@ class RoomMap:
         return self._where[flat].astype(float) - self._here
 
     def _is_static(self, place: np.ndarray) -> bool:
-        return any(np.hypot(*(place - p)) < SAME_PLACE for p in self._static)
+        return _near(place, self._static)
 
     def _seen_there(self, place: np.ndarray) -> bool:
-        return any(np.hypot(*(place - p)) < SAME_PLACE for p in self._stood)
+        return _near(place, self._stood)
 
     def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
         """How many scans each unconfirmed thing has been seen in, at about its place (this one too);
@@ -241,3 +241,8 @@ class RoomMap:
         """Which points (room frame) are inside the map, a cell's neighbours too."""
         index = np.floor((points + EXTENT) / CELL)
         return np.all((index >= 1) & (index < self._seen_empty.shape[0] - 1), axis=1)
+
+
+def _near(place: np.ndarray, places: list[np.ndarray]) -> bool:
+    """Whether one of `places` is within SAME_PLACE of `place`: the same thing."""
+    return any(np.hypot(*(place - p)) < SAME_PLACE for p in places)
