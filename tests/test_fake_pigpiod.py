@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import socket
 import struct
+import threading
 import time
 
 import pigpio
 import pytest
 from pigpio_helpers import client
 
+from carbot.drivers.servos import _discard
 from carbot.fakes.pigpiod import FakePigpiod
 
 pytestmark = pytest.mark.slow  # real time, processes or the fakes' I/O
@@ -135,7 +137,8 @@ def test_hang_holds_replies_until_resumed(fake, pi):
     assert time.monotonic() - start < 0.5
 
 
-def test_refuse_crash_and_restart(fake, pi):
+def test_refuse_crash_and_restart(fake):
+    pi = client(fake.port)
     pi.set_servo_pulsewidth(18, 1600)
     fake.crash()
     assert fake.pulse(18) == 0 and fake.history(18)[-1].width == 0
@@ -147,6 +150,30 @@ def test_refuse_crash_and_restart(fake, pi):
     again = client(fake.port)
     assert again.get_current_tick() >= 0
     again.stop()
+    # Not pi.stop(): with its daemon gone, pigpio's notification thread spins on end-of-stream and
+    # closes its socket as soon as stop() clears `go`, so stop()'s NC can hit a closed socket (EBADF).
+    _discard(pi)
+
+
+def test_an_exited_pigpiod_s_scripts_and_held_requests_change_no_pulse(fake):
+    pi = client(fake.port)
+    sid = pi.store_script(b"tag 0 s 18 1600 mils 20 s 18 1700 mils 20 jmp 0")
+    fake.wait_for(lambda: pi.script_status(sid)[0] == pigpio.PI_SCRIPT_HALTED, 1.0)
+    pi.run_script(sid)
+    assert fake.wait_for(lambda: len(fake.history(18)) >= 3, 1.0)
+    held = client(fake.port)
+    fake.freeze()  # SIGSTOP
+    time.sleep(0.05)  # the script's delay ends: it waits before its next instruction
+    short_reply = (OSError, struct.error)
+    request = threading.Thread(target=lambda: pytest.raises(short_reply, held.set_servo_pulsewidth, 18, 1500))
+    request.start()  # read by the frozen daemon, never answered
+    fake.crash()  # SIGTERM's handler: every pulse stops
+    fake.resume()  # what close() does too: nothing of the ended run may act now
+    request.join(2.0)
+    time.sleep(0.1)  # longer than the script's delays
+    assert fake.pulse(18) == 0 and fake.history(18)[-1].width == 0
+    _discard(pi)
+    _discard(held)
 
 
 def test_refuse_takes_no_more_connections_and_accept_gets_the_port_back_at_once(fake):

@@ -31,6 +31,7 @@ import struct
 import threading
 import time
 from dataclasses import dataclass
+from functools import partial
 
 from carbot.fakes import pigpio_script
 from carbot.fakes.pigpio_script import Script, ScriptError
@@ -90,6 +91,9 @@ class FakePigpiod:
         self._clients: set[socket.socket] = set()
         self._notify_handles: dict[int, socket.socket] = {}
         self._next_handle = 0
+        # Each run of the daemon: crash() starts another, and a command of a run that has ended (read
+        # before the crash, or from one of its scripts) changes no pulse: an exited pigpiod does nothing.
+        self._run = object()
         self._reset_gpio()
         self.changes: list[PulseChange] = []
         self.accepted: list[float] = []  # monotonic times of accepted connections
@@ -157,6 +161,7 @@ class FakePigpiod:
         self.refuse()
         self.drop()
         with self._lock:
+            self._run = object()
             scripts = list(self._scripts.values())
             self._scripts = {}
             for gpio, width in self._servo.items():
@@ -228,9 +233,10 @@ class FakePigpiod:
             with self._lock:
                 self._clients.add(sock)
                 self.accepted.append(time.monotonic())
-            self._spawn(self._serve, sock)
+                run = self._run
+            self._spawn(self._serve, sock, run)
 
-    def _serve(self, sock: socket.socket) -> None:
+    def _serve(self, sock: socket.socket, run: object) -> None:
         try:
             while True:
                 request = _recv_exactly(sock, 16)
@@ -250,7 +256,7 @@ class FakePigpiod:
                         return  # dropped while the request was held
                     # NC on an in-band handle ends its stream: pigpiod closes that socket.
                     closing = cmd == NC and self._notify_handles.get(p1) is sock
-                result, payload = self._dispatch(sock, cmd, p1, p2, ext)
+                result, payload = self._dispatch(sock, cmd, p1, p2, ext, run)
                 sock.sendall(struct.pack("<3Ii", cmd, p1, p2, result) + payload)
                 if closing:
                     return
@@ -264,7 +270,8 @@ class FakePigpiod:
                         del self._notify_handles[handle]
             sock.close()
 
-    def _dispatch(self, sock: socket.socket, cmd: int, p1: int, p2: int, ext: bytes) -> tuple[int, bytes]:
+    def _dispatch(self, sock: socket.socket, cmd: int, p1: int, p2: int, ext: bytes,
+                  run: object) -> tuple[int, bytes]:
         if cmd == NOIB:
             with self._lock:
                 handle = self._next_handle
@@ -277,19 +284,19 @@ class FakePigpiod:
         if cmd == NB:
             return (0 if p1 in self._notify_handles else PI_BAD_HANDLE), b""
         if cmd == PROC:
-            return self._store_script(ext.split(b"\0", 1)[0].decode("latin-1")), b""
+            return self._store_script(ext.split(b"\0", 1)[0].decode("latin-1"), run), b""
         if cmd in (PROCR, PROCU):
             return self._run_or_update(cmd, p1, ext), b""
         if cmd == PROCP:
             return self._script_status(p1)
         if cmd in (PROCS, PROCD):
             return self._stop_script(p1, delete=cmd == PROCD), b""
-        return self.do_command(cmd, p1, p2), b""
+        return self.do_command(cmd, p1, p2, run), b""
 
-    def do_command(self, cmd: int, p1: int, p2: int) -> int:
-        """The commands a client or a script can issue that need no extension."""
+    def do_command(self, cmd: int, p1: int, p2: int, run: object) -> int:
+        """The commands a client or a script of the daemon's `run` can issue that need no extension."""
         if cmd == SERVO:
-            return self._set_servo(p1, p2)
+            return self._set_servo(p1, p2, run)
         if cmd == GPW:
             with self._lock:
                 if p1 > MAX_USER_GPIO:
@@ -303,7 +310,8 @@ class FakePigpiod:
             if p2 > 7:
                 return PI_BAD_MODE
             with self._lock:
-                self._modes[p1] = p2
+                if run is self._run:
+                    self._modes[p1] = p2
             return 0
         if cmd == MODEG:
             if p1 > MAX_GPIO:
@@ -326,13 +334,15 @@ class FakePigpiod:
             return 0
         return PI_UNKNOWN_COMMAND
 
-    def _set_servo(self, gpio: int, width: int) -> int:
+    def _set_servo(self, gpio: int, width: int, run: object) -> int:
         # gpioServo: user GPIO only, 0 (off) or 500-2500 µs.
         if gpio > MAX_USER_GPIO:
             return PI_BAD_USER_GPIO
         if width != 0 and not 500 <= width <= 2500:
             return PI_BAD_PULSEWIDTH
         with self._lock:
+            if run is not self._run:
+                return 0  # no one is left to read the reply
             if width:
                 self._modes[gpio] = MODE_OUTPUT
             if self._servo.get(gpio, 0) != width:
@@ -348,7 +358,7 @@ class FakePigpiod:
 
     # -- scripts (gpioStoreScript and friends) ----------------------------------------
 
-    def _store_script(self, text: str) -> int:
+    def _store_script(self, text: str, run: object) -> int:
         with self._lock:
             free = [i for i in range(MAX_SCRIPTS) if i not in self._scripts]
             if not free:
@@ -357,7 +367,7 @@ class FakePigpiod:
                 instrs = pigpio_script.parse(text)
             except ScriptError as exc:
                 return exc.code
-            self._scripts[free[0]] = Script(instrs, self.do_command, self._scripts_may_run)
+            self._scripts[free[0]] = Script(instrs, partial(self.do_command, run=run), self._scripts_may_run)
             return free[0]
 
     def _run_or_update(self, cmd: int, script_id: int, ext: bytes) -> int:
