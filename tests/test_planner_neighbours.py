@@ -94,6 +94,40 @@ def test_with_more_remembered_than_missing_the_latest_seen_are_kept():
     assert _positions(later) == {(1.0, 0.0), (-3.0, 0.0)}  # the one seen at 1 s, not the one from 0 s
 
 
+def test_a_hidden_car_takes_its_slot_back_from_a_thing_not_known_to_be_a_car():
+    # Two others, both seen (3 m east, and 1 m east: known cars). Then the far one is hidden behind
+    # the near one, and a bin 2 m north, never seen to move (the room map kept it unconfirmed, one
+    # slot being free), is fitted as a car: the hidden car keeps the slot.
+    memory = NeighbourMemory(others=2)
+    hidden = _scan((0.0, 1.0), (math.pi / 2, 2.0))
+    memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0)), ANGLES, hidden, now=0.0)
+    bin_ = _car(0.0, 2.0)
+    later = memory.update(_seen(_car(1.0, 0.0), bin_), ANGLES, hidden, now=1.0, unconfirmed=[bin_])
+    assert _positions(later) == {(1.0, 0.0), (3.0, 0.0)} and memory.added == 1
+    # Hidden past KEEP_S, it is let go, and the unconfirmed thing takes the free slot.
+    gone = memory.update(_seen(_car(1.0, 0.0), bin_), ANGLES, hidden, now=KEEP_S + 1.0, unconfirmed=[bin_])
+    assert _positions(gone) == {(1.0, 0.0), (0.0, 2.0)} and memory.added == 0
+
+
+def test_a_car_once_known_stays_known_and_an_unconfirmed_thing_seen_comes_before_one_remembered():
+    memory = NeighbourMemory(others=2)
+    hidden = _scan((0.0, 1.0), (math.pi / 2, 2.0), (math.pi, 1.0))  # the far car behind the near one
+    memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0)), ANGLES, hidden, now=0.0)
+    # Seen again, the far one only as unconfirmed (the room map's cells about it grazed since): it is
+    # still a car, and hidden next, it keeps its slot from a bin seen now.
+    far = _car(3.02, 0.0)
+    memory.update(_seen(_car(1.0, 0.0), far), ANGLES, hidden, now=1.0, unconfirmed=[far])
+    bin_ = _car(0.0, 2.0)
+    later = memory.update(_seen(_car(1.0, 0.0), bin_), ANGLES, hidden, now=2.0, unconfirmed=[bin_])
+    assert _positions(later) == {(1.0, 0.0), (3.02, 0.0)}
+    # Two unconfirmed things for one slot: the one seen now, not the one remembered (still there).
+    memory = NeighbourMemory(others=2)
+    memory.update(_seen(_car(1.0, 0.0), bin_), ANGLES, hidden, now=0.0, unconfirmed=[bin_])
+    box = _car(-3.0, 0.0)
+    later = memory.update(_seen(_car(1.0, 0.0), box), ANGLES, hidden, now=1.0, unconfirmed=[box])
+    assert _positions(later) == {(1.0, 0.0), (-3.0, 0.0)} and memory.added == 0
+
+
 def test_the_cars_own_step_shifts_the_remembered_ones():
     memory = NeighbourMemory(others=2)
     memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0)), ANGLES, _scan((0.0, 1.0)), now=0.0)

@@ -368,9 +368,10 @@ class Controller:
         if seen.ok:
             self._look_map = self._look_heading = None  # north known: the look's map is done with
             # Furniture out first (it stands where no ray has passed, cars move in), then the cars
-            # the scan shows hidden back in.
+            # the scan shows hidden back in, a car known before a thing unconfirmed.
             seen = self.room_map.update(seen, scan.angle, scan.distance, _now())
-            seen = self.memory.update(seen, scan.angle, scan.distance, _now())
+            seen = self.memory.update(seen, scan.angle, scan.distance, _now(), self.room_map.unconfirmed)
+            fresh = len(seen.neighbours) - self.memory.added
             # And what stood still in earlier scans: a thin leg this scan missed is still there.
             returns = np.vstack([_returns(scan, seen.heading), self.room_map.solid()])
             decision = self.planner.plan(seen, returns, PlanState(self.speed, self.in_place,

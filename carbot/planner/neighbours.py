@@ -18,10 +18,19 @@ scan finds it against where odometry put it is how far odometry was off
 A car hidden for longer than KEEP_S is let go: behind the car that hides it,
 it may have stepped on, and where the cars seen put its place (hidden.py) is
 a better guess than where it once was.
+
+Not all that is planned with is known to be a car: the room map keeps things
+never seen to move in ("unconfirmed": a car that has not moved yet, or a bin
+that passes for one) while fewer cars are confirmed than there are others.
+A car once confirmed stays so in memory, and a hidden one that the scan shows
+still there takes its slot before any unconfirmed thing does: otherwise the
+bin in a corner stands in for every car hidden behind another.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -43,6 +52,7 @@ _NORMALS = {"north": (0.0, 1.0), "east": (1.0, 0.0), "south": (0.0, -1.0), "west
 class _Remembered:
     neighbour: Neighbour
     seen_at: float
+    confirmed: bool = True  # known to be a car (the room map saw it move in), not only kept as one
 
 
 class NeighbourMemory:
@@ -55,6 +65,7 @@ class NeighbourMemory:
         self._cars: list[_Remembered] = []
         self._column: tuple[float, float] | None = None  # where the last update saw it, moved since
         self._moved = False
+        self.added = 0  # remembered cars the last update added (after the scan's own)
 
     def moved(self, displacement: tuple[float, float]) -> None:
         """This car moved by `displacement` (global frame, m): everything else shifts the other way."""
@@ -71,9 +82,12 @@ class NeighbourMemory:
         self._cars = [replace(c, neighbour=_at(c.neighbour, c.neighbour.x + dx, c.neighbour.y + dy))
                       for c in self._cars]
 
-    def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
+    def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float,
+               unconfirmed: Sequence[Neighbour] = ()) -> Perception:
         """`seen` with the remembered cars that the scan shows hidden added (`seen` must be ok);
-        scan_angle/distance: the scan in the body frame."""
+        scan_angle/distance: the scan in the body frame; `unconfirmed`: those of seen.neighbours not
+        known to be cars, the likeliest first (RoomMap.unconfirmed): a hidden car takes the place of
+        the last of them."""
         if self._moved and self._column is not None and seen.column is not None:
             error = (seen.column[0] - self._column[0], seen.column[1] - self._column[1])
             if np.hypot(*error) < MATCH_RADIUS:
@@ -81,35 +95,48 @@ class NeighbourMemory:
             else:  # the step went far off its plan (or the column is not the one seen before)
                 self._cars = []
         self._column, self._moved = seen.column, False
-        kept = [_Remembered(n, now) for n in seen.neighbours]
-        if len(kept) < self.others:  # most scans see every other car: then none remembered is looked at
-            self._add_hidden(kept, seen, scan_angle, scan_distance, now)
+        confirmed = [n for n in seen.neighbours if n not in unconfirmed]
+        # A car confirmed before is one still, where no car confirmed now accounts for it.
+        known = [c.neighbour for c in self._cars if c.confirmed and not _matches(c.neighbour, confirmed)]
+        doubtful = [n for n in unconfirmed if not _matches(n, known)]
+        sure = [_Remembered(n, now) for n in seen.neighbours if n not in doubtful]
+        kept = sure + [_Remembered(n, now, confirmed=False) for n in doubtful]
+        self.added = 0
+        # Most scans see every other car and none is unconfirmed: then none remembered is looked at.
+        if len(kept) < self.others or doubtful:
+            hidden = self._hidden(kept, seen, scan_angle, scan_distance, now)
+            # The cars known, seen or hidden, first; then the unconfirmed things, seen before remembered.
+            cars = [c for c in hidden if c.confirmed][:max(self.others - len(sure), 0)]
+            room = max(self.others - len(sure) - len(cars), 0)
+            seen_doubtful = kept[len(sure):][:room]
+            rest = [c for c in hidden if not c.confirmed][:room - len(seen_doubtful)]
+            kept = sure + seen_doubtful + cars + rest
+            self.added = len(cars) + len(rest)
         self._cars = kept
-        if len(kept) == len(seen.neighbours):
+        if self.added == 0 and len(kept) == len(seen.neighbours):
             return seen  # none remembered added: the perception as it is (dataclasses.replace costs more)
         return replace(seen, neighbours=tuple(c.neighbour for c in kept))
 
-    def _add_hidden(self, kept: list[_Remembered], seen: Perception, scan_angle: np.ndarray,
-                    scan_distance: np.ndarray, now: float) -> None:
-        """Add to `kept` (the cars seen) the remembered ones, latest seen first, that are not seen again
-        but that the scan shows still there, until there are as many as the other cars."""
-        if len(seen.neighbours):
-            here = np.array([(n.x, n.y) for n in seen.neighbours])
-        else:
-            here = np.empty((0, 2))
+    def _hidden(self, kept: list[_Remembered], seen: Perception, scan_angle: np.ndarray,
+                scan_distance: np.ndarray, now: float) -> list[_Remembered]:
+        """The remembered cars, latest seen first, that are not in `kept` (the scan's) but that the scan
+        shows still there, as many as there are other cars at most."""
         body_bearing = wrap(np.asarray(scan_angle) + seen.heading)  # scan angles in the global frame
         remembered = sorted(self._cars, key=lambda c: -c.seen_at)
         poses = np.array([(c.neighbour.x, c.neighbour.y, c.neighbour.yaw) for c in remembered]).reshape(-1, 3)
         possible = ~off_the_floor(poses, self.footprint, seen, self.column_size)
+        scan = [c.neighbour for c in kept]  # this scan's
+        hidden: list[_Remembered] = []
         for old, can_stand in zip(remembered, possible):
-            if len(kept) >= self.others:
+            if len(hidden) >= self.others:
                 break
             n = old.neighbour
-            if len(here) and np.hypot(*(here - (n.x, n.y)).T).min() < MATCH_RADIUS:
+            if _matches(n, scan):
                 continue  # seen again: the fresh measurement is in `kept`
             if can_stand and now - old.seen_at <= self.keep_s and \
                     self._still_there(n, body_bearing, np.asarray(scan_distance)):
-                kept.append(old)
+                hidden.append(old)
+        return hidden
 
     def _still_there(self, n: Neighbour, bearing: np.ndarray, distance: np.ndarray) -> bool:
         """Within the car's width as the scan sees it: is every return nearer than the car (it is
@@ -121,6 +148,11 @@ class NeighbourMemory:
         hidden = (distance[within] < n.range - SHADE_MARGIN).all()
         on_it = (np.abs(distance[within] - n.range) < self.footprint.length / 2 + 0.05).any()
         return bool(hidden or on_it)
+
+
+def _matches(n: Neighbour, others: Sequence[Neighbour]) -> bool:
+    """Whether one of `others` stands within MATCH_RADIUS of `n`: the same car."""
+    return any(math.hypot(o.x - n.x, o.y - n.y) < MATCH_RADIUS for o in others)
 
 
 def off_the_floor(poses: np.ndarray, footprint: Footprint, seen: Perception, column_size: float) -> np.ndarray:

@@ -98,11 +98,13 @@ class RoomMap:
         # The last scan's things fitted as cars, each with what it is believed to be: "car",
         # "unconfirmed" (kept), "static" or "see_through" (left out).
         self.kinds: list[tuple[Neighbour, str]] = []
+        self.unconfirmed: list[Neighbour] = []  # the last scan's unconfirmed things kept, likeliest first
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
         """`seen` (ok, with the column's place) with its neighbours sorted out; the scan (body frame)
         laid into the map. Without the column's place the car's position is not known: unchanged."""
         if not seen.ok or seen.column is None or seen.heading is None:
+            self.unconfirmed = []
             return seen
         here = -np.asarray(seen.column, dtype=float)  # the lidar in the room frame
         angle = np.asarray(scan_angle, dtype=float) + seen.heading
@@ -145,7 +147,10 @@ class RoomMap:
             else:
                 unconfirmed.append((n, place))
         passed = empty[scratch[empty]]
-        self._seen_empty.ravel()[passed] = now
+        # Not where something has stood in earlier scans: a ray grazing a box's face (its place 1-3 cm
+        # off from scan to scan, a far one's more with the heading's error) would make the face room seen
+        # empty, and the box, seen from the front next, a car that moved in (seed 2 of the furnished T).
+        self._seen_empty.ravel()[passed[self._evidence[passed] < SOLID_LEVEL]] = now
         # Fancy-indexed, so once a scan however many rays or returns share a cell.
         self._evidence[passed] = np.maximum(self._evidence[passed] - PASS, 0)
         self._evidence[near_hit] = np.minimum(self._evidence[near_hit] + HIT, EVIDENCE_CAP)
@@ -167,7 +172,7 @@ class RoomMap:
         # does not matter.
         ranked = [n for (n, _), _ in sorted(zip(unconfirmed, counted),
                                             key=lambda x: (-x[1], x[0][0].range, x[0][0].bearing))]
-        kept = ranked[:room]
+        kept = self.unconfirmed = ranked[:room]
         kinds += [(n, "unconfirmed") for n in kept] + [(n, "static") for n in ranked[room:]]
         self.kinds = kinds
         counts = Counter(kind for _, kind in kinds)
