@@ -81,7 +81,7 @@ class Controller:
         self.tracker = HeadingTracker()
         self.memory = NeighbourMemory(len(loaded.formation) - 1, footprint=self.footprint,
                                       column_size=self.config.perception.column_size)
-        self.room_map = RoomMap(len(loaded.formation) - 1, self.footprint.length, self.footprint.width)
+        self.room_map = self._new_room_map()
         self.state: State = "starting"
         self.reason = ""
         self.steps = 0
@@ -389,7 +389,7 @@ class Controller:
                 # car drove into a chair's leg looking closer without it); another corner, another map.
                 if (self._look_map is None or self._look_heading is None
                         or abs(wrap(look - self._look_heading)) > math.pi / 4):
-                    self._look_map = RoomMap(len(self._formation) - 1, self.footprint.length, self.footprint.width)
+                    self._look_map = self._new_room_map()
                 self._look_heading = look
                 self._look_map.update(seen, scan.angle, scan.distance, _now())
                 returns = np.vstack([_returns(scan, seen.heading), self._look_map.solid()])
@@ -407,6 +407,11 @@ class Controller:
                 log.info("%s", line)
             self._gist = gist
         return cycle
+
+    def _new_room_map(self) -> RoomMap:
+        perception = self.config.perception
+        return RoomMap(len(self._formation) - 1, self.footprint.length, self.footprint.width,
+                       (perception.column_from_east, perception.column_from_north))
 
     def _note_blocked(self, blocked: bool) -> None:
         """Count plans blocked in a row; once the car drives again, draw how many it waits next time.

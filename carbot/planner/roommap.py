@@ -58,6 +58,7 @@ SOLID_RADIUS = 2.0    # m around the car that solid cells are given to the plann
 RAY_STEP = CELL       # m between the points marked along a ray
 MOVED_IN = 0.8        # the least share of a thing's returns on cells once seen empty that makes it a car
 SURFACE_REACH = 0.04  # m beyond the fitted outline a return may lie and still be the thing's (noise, fit)
+WALL_AGREE = 0.35     # m: the column's fit and a wall placing the car further apart than this: one is grossly off
 
 
 _OFFSETS = np.arange(-BODY_RADIUS, BODY_RADIUS + 1e-9, CELL / 2)
@@ -79,11 +80,13 @@ class Belief:
 
 
 class RoomMap:
-    def __init__(self, others: int, length: float = 0.45, width: float = 0.30):
+    def __init__(self, others: int, length: float = 0.45, width: float = 0.30,
+                 column_from: tuple[float, float] = (0.50, 0.50)):
         """`others`: how many other cars there are (the formation's places less one); `length`,
-        `width`: the cars' outline."""
+        `width`: the cars' outline; `column_from`: the column's centre from the east and the north wall."""
         self.others = others
         self.length, self.width = length, width
+        self.column_from = column_from
         cells = int(round(2 * EXTENT / CELL))
         self._seen_empty = np.full((cells, cells), -np.inf)  # when a ray last passed through each cell
         self._scratch = np.zeros(cells * cells, dtype=bool)
@@ -103,10 +106,10 @@ class RoomMap:
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
         """`seen` (ok, with the column's place) with its neighbours sorted out; the scan (body frame)
         laid into the map. Without the column's place the car's position is not known: unchanged."""
-        if not seen.ok or seen.column is None or seen.heading is None:
+        here = None if not seen.ok or seen.column is None or seen.heading is None else self._position(seen)
+        if here is None:
             self.unconfirmed = []
             return seen
-        here = -np.asarray(seen.column, dtype=float)  # the lidar in the room frame
         angle = np.asarray(scan_angle, dtype=float) + seen.heading
         distance = np.asarray(scan_distance, dtype=float)
         valid = np.isfinite(distance) & (distance > 0)
@@ -178,6 +181,22 @@ class RoomMap:
         counts = Counter(kind for _, kind in kinds)
         self.belief = Belief(counts["car"], counts["unconfirmed"], counts["static"], counts["see_through"])
         return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
+
+    def _position(self, seen: Perception) -> np.ndarray | None:
+        """The lidar in the room frame: on each axis from the wall that places the column (east, north)
+        where one was found, else from the column's fit; None where the two disagree by more than
+        WALL_AGREE. A far column's fit rests on two or three returns (one of them may be a mixed pixel:
+        25 cm off at 8 m), a wall's on dozens; laid down that far off, a box's returns fall where rays
+        passed, a car that moved in. A wall grossly off is a shelf's face or a corridor through a door."""
+        here = -np.asarray(seen.column, dtype=float)
+        walls = {wall.side: wall.distance for wall in seen.walls}
+        for axis, side in enumerate(("east", "north")):
+            if side in walls:
+                by_wall = self.column_from[axis] - walls[side]
+                if abs(by_wall - here[axis]) > WALL_AGREE:
+                    return None
+                here[axis] = by_wall
+        return here
 
     def solid(self, radius: float = SOLID_RADIUS) -> np.ndarray:
         """Where something is believed to stand (evidence SOLID_LEVEL or more, a return landed
