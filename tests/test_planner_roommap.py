@@ -3,6 +3,7 @@
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -65,6 +66,44 @@ def test_furniture_is_never_a_car_and_a_car_that_moves_in_is():
     me = ground_truth(scene, "a").position
     assert [(round(me[0] + n.x, 1), round(me[1] + n.y, 1)) for n in planned.neighbours] == [(4.5, 1.2)]
     assert room_map.belief.cars == 1 and room_map.belief.unconfirmed == 0
+
+
+# Walk 1 met a face grazed by rays, then seen from the front (scan 111); walk 2 a scan laid down 25 cm
+# off, its far column's fit resting on two or three returns (scan 4).
+@pytest.mark.parametrize("walk, scans", [(1, 120), (2, 40)])
+def test_a_corner_box_seen_from_a_car_wandering_about_is_never_a_car(walk, scans):
+    # The furnished T's seed 2: a box 0.335 m square in the north-west corner, and a smaller one in
+    # the south-west corner, 2-8 m from a car that wanders 0.2 m a scan: neither ever moved in.
+    boxes = [((0.34, 7.30), 0.335), ((0.5, 0.6), 0.26)]
+    scene = Scene.from_dict({"room": {"size": [10.0, 8.0]},
+                             "boxes": [{"centre": list(c), "size": [side, side]} for c, side in boxes],
+                             "cars": [{"name": "a", "pose": [2.5, 5.0, 0.3]}]})
+    rng = np.random.default_rng(walk)
+    room_map = RoomMap(others=4)
+    x, y = 2.5, 5.0
+    for step in range(scans):
+        x, y = float(np.clip(x + rng.normal(0, 0.2), 1, 4)), float(np.clip(y + rng.normal(0, 0.2), 3.5, 6.5))
+        scene.set_pose("a", (x, y, float(rng.uniform(-3, 3))))
+        seen, angle, distance = look(scene, 1000 * walk + step)
+        if seen.ok:
+            room_map.update(seen, angle, distance, 0.2 * step)
+            assert "car" not in [kind_near(room_map, scene, "a", c) for c, _ in boxes], f"scan {step}"
+
+
+def test_the_walls_place_the_car_and_a_scan_they_and_the_column_disagree_on_is_not_laid_down():
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [3.0, 2.5, 0.0]}]})
+    seen, angle, distance = look(scene, 0)
+    truth = np.asarray(ground_truth(scene, "a").position) - scene.column_centre
+
+    def column_off(error: float):  # the column's fit `error` m off to the east
+        return replace(seen, column=(seen.column[0] + error, seen.column[1]))
+
+    room_map = RoomMap(others=1)
+    assert np.allclose(room_map._position(column_off(0.25)), truth, atol=0.03)
+    far_off = column_off(0.5)
+    assert room_map.update(far_off, angle, distance, 0.0) is far_off and room_map.belief is None
+    room_map.update(column_off(0.0), angle, distance, 0.2)
+    assert room_map.belief is not None
 
 
 def test_a_ray_through_a_fitted_centre_is_no_car():
