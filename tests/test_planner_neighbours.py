@@ -128,6 +128,19 @@ def test_a_car_once_known_stays_known_and_an_unconfirmed_thing_seen_comes_before
     assert _positions(later) == {(1.0, 0.0), (-3.0, 0.0)} and memory.added == 0
 
 
+def test_what_a_scan_not_sorted_saw_is_not_known_to_be_a_car_for_it():
+    # The room map sorts a scan only where it places the car (the column's place): a bin seen in one
+    # it could not sort is not a car it knows, and seen again, then hidden, it does not keep a slot.
+    memory = NeighbourMemory(others=2)
+    hidden = _scan((0.0, 1.0), (math.pi / 2, 2.0), (math.pi, 1.0))
+    bin_, box = _car(0.0, 2.0), _car(-3.0, 0.0)
+    assert _positions(memory.update(_seen(_car(1.0, 0.0), bin_), ANGLES, hidden, now=0.0, unconfirmed=None)) == \
+        {(1.0, 0.0), (0.0, 2.0)}  # not sorted: every one seen is kept
+    memory.update(_seen(_car(1.0, 0.0), bin_), ANGLES, hidden, now=1.0, unconfirmed=[bin_])
+    later = memory.update(_seen(_car(1.0, 0.0), box), ANGLES, hidden, now=2.0, unconfirmed=[box])
+    assert _positions(later) == {(1.0, 0.0), (-3.0, 0.0)}
+
+
 def test_the_cars_own_step_shifts_the_remembered_ones():
     memory = NeighbourMemory(others=2)
     memory.update(_seen(_car(1.0, 0.0), _car(3.0, 0.0)), ANGLES, _scan((0.0, 1.0)), now=0.0)

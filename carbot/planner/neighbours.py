@@ -83,11 +83,12 @@ class NeighbourMemory:
                       for c in self._cars]
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float,
-               unconfirmed: Sequence[Neighbour] = ()) -> Perception:
+               unconfirmed: Sequence[Neighbour] | None = ()) -> Perception:
         """`seen` with the remembered cars that the scan shows hidden added (`seen` must be ok);
         scan_angle/distance: the scan in the body frame; `unconfirmed`: those of seen.neighbours not
         known to be cars, the likeliest first (RoomMap.unconfirmed): a hidden car takes the place of
-        the last of them."""
+        the last of them. None: the scan was not sorted (the room map had no place for the car):
+        what it remembers as a car is one, the rest is unconfirmed, and every one seen is kept."""
         if self._moved and self._column is not None and seen.column is not None:
             error = (seen.column[0] - self._column[0], seen.column[1] - self._column[1])
             if np.hypot(*error) < MATCH_RADIUS:
@@ -95,21 +96,24 @@ class NeighbourMemory:
             else:  # the step went far off its plan (or the column is not the one seen before)
                 self._cars = []
         self._column, self._moved = seen.column, False
-        confirmed = [n for n in seen.neighbours if n not in unconfirmed]
+        sorted_out = unconfirmed is not None
+        candidates = seen.neighbours if unconfirmed is None else unconfirmed  # may not be cars
+        confirmed = [n for n in seen.neighbours if n not in candidates]
         # A car confirmed before is one still, where no car confirmed now accounts for it.
         known = [c.neighbour for c in self._cars if c.confirmed and not _matches(c.neighbour, confirmed)]
-        doubtful = [n for n in unconfirmed if not _matches(n, known)]
+        doubtful = [n for n in candidates if not _matches(n, known)]
         sure = [_Remembered(n, now) for n in seen.neighbours if n not in doubtful]
         kept = sure + [_Remembered(n, now, confirmed=False) for n in doubtful]
         self.added = 0
         # Most scans see every other car and none is unconfirmed: then none remembered is looked at.
-        if len(kept) < self.others or doubtful:
+        if len(kept) < self.others or (doubtful and sorted_out):
             hidden = self._hidden(kept, seen, scan_angle, scan_distance, now)
             # The cars known, seen or hidden, first; then the unconfirmed things, seen before remembered.
-            cars = [c for c in hidden if c.confirmed][:max(self.others - len(sure), 0)]
+            # A scan not sorted keeps every one it sees: which of them are cars it cannot tell.
+            cars = [c for c in hidden if c.confirmed][:max(self.others - len(sure if sorted_out else kept), 0)]
             room = max(self.others - len(sure) - len(cars), 0)
-            seen_doubtful = kept[len(sure):][:room]
-            rest = [c for c in hidden if not c.confirmed][:room - len(seen_doubtful)]
+            seen_doubtful = kept[len(sure):][:room] if sorted_out else kept[len(sure):]
+            rest = [c for c in hidden if not c.confirmed][:max(room - len(seen_doubtful), 0)]
             kept = sure + seen_doubtful + cars + rest
             self.added = len(cars) + len(rest)
         self._cars = kept

@@ -101,14 +101,15 @@ class RoomMap:
         # The last scan's things fitted as cars, each with what it is believed to be: "car",
         # "unconfirmed" (kept), "static" or "see_through" (left out).
         self.kinds: list[tuple[Neighbour, str]] = []
-        self.unconfirmed: list[Neighbour] = []  # the last scan's unconfirmed things kept, likeliest first
+        # The last scan's unconfirmed things kept, likeliest first; None if it was not sorted (no place).
+        self.unconfirmed: list[Neighbour] | None = None
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
         """`seen` (ok, with the column's place) with its neighbours sorted out; the scan (body frame)
         laid into the map. Without the column's place the car's position is not known: unchanged."""
         here = None if not seen.ok or seen.column is None or seen.heading is None else self._position(seen)
         if here is None:
-            self.unconfirmed = []
+            self.unconfirmed = None
             return seen
         angle = np.asarray(scan_angle, dtype=float) + seen.heading
         distance = np.asarray(scan_distance, dtype=float)
