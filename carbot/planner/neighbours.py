@@ -109,11 +109,14 @@ class NeighbourMemory:
         if len(kept) < self.others or (doubtful and sorted_out):
             hidden = self._hidden(kept, seen, scan_angle, scan_distance, now)
             # The cars known, seen or hidden, first; then the unconfirmed things, seen before remembered.
-            # A scan not sorted keeps every one it sees: which of them are cars it cannot tell.
-            cars = [c for c in hidden if c.confirmed][:max(self.others - len(sure if sorted_out else kept), 0)]
-            room = max(self.others - len(sure) - len(cars), 0)
-            seen_doubtful = kept[len(sure):][:room] if sorted_out else kept[len(sure):]
-            rest = [c for c in hidden if not c.confirmed][:max(room - len(seen_doubtful), 0)]
+            # A scan not sorted keeps every one it sees (which of them are cars it cannot tell).
+            staying = sure if sorted_out else kept
+            cars = [c for c in hidden if c.confirmed][:max(self.others - len(staying), 0)]
+            seen_doubtful = kept[len(sure):]
+            if sorted_out:
+                seen_doubtful = seen_doubtful[:max(self.others - len(sure) - len(cars), 0)]
+            free = max(self.others - len(sure) - len(cars) - len(seen_doubtful), 0)
+            rest = [c for c in hidden if not c.confirmed][:free]
             kept = sure + seen_doubtful + cars + rest
             self.added = len(cars) + len(rest)
         self._cars = kept
