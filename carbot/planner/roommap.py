@@ -115,42 +115,40 @@ class RoomMap:
         distance = np.asarray(scan_distance, dtype=float)
         valid = np.isfinite(distance) & (distance > 0)
         returns = np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])[valid]  # relative
-        empty = self._cells(self._ray_points(here, angle[valid], distance[valid]))
         # A cell that holds a return, or is next to one, is not empty, whatever ray grazed it: the
         # surface of a bin or a box seen from one side and then another is never marked empty.
         size = self._seen_empty.shape[0]
         near_hit = (self._cells(here + returns)[:, None] + (np.arange(-1, 2)[:, None] * size
                                                            + np.arange(-1, 2)).ravel()).ravel()
         scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
-        scratch[empty] = True
+        window = self._mark_rays(here, angle[valid], distance[valid])
         scratch[near_hit] = False
-        # What stood unmoved at a place a ray now passes through, and nothing is fitted at now, has gone.
-        places = [here + (n.x, n.y) for n in seen.neighbours]
-
-        def gone(place: np.ndarray) -> bool:
-            return (scratch[self._cells(place[None])].any()  # its very centre: a far fit's disk jitters off it
-                    and not _near(place, places))
-
-        self._static = [p for p in self._static if not gone(p)]
-        self._stood = [p for p in self._stood if not gone(p)]
+        places = np.array([here + (n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
+        # What stood unmoved at a place a ray now passes through (its very centre: a far fit's disk
+        # jitters off it), and nothing is fitted at now, has gone.
+        self._static = [p for p, gone in zip(self._static, self._gone(self._static, places)) if not gone]
+        self._stood = [p for p, gone in zip(self._stood, self._gone(self._stood, places)) if not gone]
+        see_through: np.ndarray = self._passed_at(places[:, None, :] + _DISK).any(axis=1)
+        static, stood = _near_each(places, self._static), _near_each(places, self._stood)
+        # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
+        surface = self._surface(seen.neighbours, returns) & self._inside(here + returns)
+        seen_empty = np.isfinite(self._seen_empty.ravel()[self._flat(here + returns)])
         cars, unconfirmed, kinds = [], [], []
-        for n in seen.neighbours:
-            place = here + (n.x, n.y)
-            if scratch[self._cells(self._disk(place))].any():
+        for n, place, through, on_static, fitted, there in zip(seen.neighbours, places, see_through, static,
+                                                              surface, stood):
+            if through:
                 kinds.append((n, "see_through"))
-                continue
-            if self._is_static(place):
+            elif on_static:
                 kinds.append((n, "static"))
-                continue
-            moved_in = np.isfinite(self._seen_empty.ravel()[self._cells(here + self._surface(n, returns))])
             # Seen standing there unmoved before, it has not moved in, whatever ray grazed its far side
             # since: a bin seen from one side, then from the other, where rays passed beside it.
-            if len(moved_in) and moved_in.mean() >= MOVED_IN and not self._seen_there(place):
+            elif fitted.any() and seen_empty[fitted].mean() >= MOVED_IN and not there:
                 cars.append(n)
                 kinds.append((n, "car"))
             else:
                 unconfirmed.append((n, place))
-        passed = empty[scratch[empty]]
+        rows, cols = np.nonzero(scratch.reshape(size, size)[window])
+        passed = (rows + window[0].start) * size + cols + window[1].start  # each cell once
         # Not where something has stood in earlier scans: a ray grazing a box's face (its place 1-3 cm
         # off from scan to scan, a far one's more with the heading's error) would make the face room seen
         # empty, and the box, seen from the front next, a car that moved in (seed 2 of the furnished T).
@@ -165,7 +163,7 @@ class RoomMap:
         cells, at = np.unique(cells[first], return_index=True)
         self._where[cells] = points[first[at]]
         self._here = here
-        scratch[empty] = False
+        scratch.reshape(size, size)[window] = False
         if len(cars) >= self.others:
             # Every other car is confirmed in this scan: what else stands unmoved is furniture, for good
             # (a car hidden later must not leave its slot to a bin that passes for one).
@@ -215,10 +213,10 @@ class RoomMap:
         return self._where[flat].astype(float) - self._here
 
     def _is_static(self, place: np.ndarray) -> bool:
-        return _near(place, self._static)
+        return bool(_near_each(place[None], self._static)[0])
 
     def _seen_there(self, place: np.ndarray) -> bool:
-        return _near(place, self._stood)
+        return bool(_near_each(place[None], self._stood)[0])
 
     def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
         """How many scans each unconfirmed thing has been seen in, at about its place (this one too);
@@ -232,30 +230,48 @@ class RoomMap:
                 self._stood.append(place)
         return counts
 
-    def _ray_points(self, here: np.ndarray, angle: np.ndarray, distance: np.ndarray) -> np.ndarray:
-        """Points along every ray, from the lidar to a margin short of its return (room frame)."""
-        if not len(distance):
-            return np.empty((0, 2))
+    def _mark_rays(self, here: np.ndarray, angle: np.ndarray, distance: np.ndarray) -> tuple[slice, slice]:
+        """Mark in the scratch grid the cells of points every RAY_STEP along every ray, from the lidar
+        to a margin short of its return (room frame, inside the map); the rows and columns that hold them."""
         reach = distance - np.maximum(SURFACE_MARGIN, NOISE_MARGIN * distance)
-        steps = np.arange(RAY_STEP, max(float(reach.max()), RAY_STEP) + RAY_STEP / 2, RAY_STEP)
+        if not len(reach) or reach.max() < RAY_STEP:
+            return slice(0, 0), slice(0, 0)
+        steps = np.arange(RAY_STEP, float(reach.max()) + RAY_STEP / 2, RAY_STEP)
         along = steps[None, :] < reach[:, None]
-        rays, k = np.nonzero(along)
-        s = steps[k]
-        # Each ray's direction once, not once for each of its points (~60k a scan).
-        return np.column_stack([here[0] + s * np.cos(angle)[rays], here[1] + s * np.sin(angle)[rays]])
+        # Cell indices straight from each ray's direction and the steps (~60k points a scan).
+        rows = np.floor((here[0] + steps[None, :] * np.cos(angle)[:, None] + EXTENT) / CELL)[along]
+        cols = np.floor((here[1] + steps[None, :] * np.sin(angle)[:, None] + EXTENT) / CELL)[along]
+        size = self._seen_empty.shape[0]
+        inside = (rows >= 1) & (rows < size - 1) & (cols >= 1) & (cols < size - 1)
+        if not inside.any():
+            return slice(0, 0), slice(0, 0)
+        rows, cols = rows[inside].astype(int), cols[inside].astype(int)
+        self._scratch.reshape(size, size)[rows, cols] = True
+        return slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1)
 
-    def _surface(self, n: Neighbour, returns: np.ndarray) -> np.ndarray:
-        """The returns (relative, global frame) within a car's outline fitted at `n`: what it was fitted to."""
-        c, s = np.cos(n.yaw), np.sin(n.yaw)
-        dx, dy = returns[:, 0] - n.x, returns[:, 1] - n.y
+    def _surface(self, neighbours: tuple[Neighbour, ...], returns: np.ndarray) -> np.ndarray:
+        """Which returns (relative, global frame) lie within a car's outline fitted at each neighbour:
+        what it was fitted to (neighbour x return)."""
+        yaw = np.array([n.yaw for n in neighbours])[:, None]
+        dx = returns[None, :, 0] - np.array([n.x for n in neighbours])[:, None]
+        dy = returns[None, :, 1] - np.array([n.y for n in neighbours])[:, None]
+        c, s = np.cos(yaw), np.sin(yaw)
         along, across = np.abs(c * dx + s * dy), np.abs(c * dy - s * dx)
-        inside = (along <= self.length / 2 + SURFACE_REACH) & (across <= self.width / 2 + SURFACE_REACH)
-        return returns[inside]
+        return (along <= self.length / 2 + SURFACE_REACH) & (across <= self.width / 2 + SURFACE_REACH)
 
-    @staticmethod
-    def _disk(place: np.ndarray) -> np.ndarray:
-        return place + _DISK
+    def _gone(self, stood: list[np.ndarray], places: np.ndarray) -> np.ndarray:
+        """Which of the room-frame places `stood` a ray of this scan passed through, none of `places` near."""
+        at = np.array(stood).reshape(-1, 2)
+        return self._passed_at(at) & ~_near_each(at, places)
 
+    def _passed_at(self, points: np.ndarray) -> np.ndarray:
+        """Whether a ray of this scan passed through each point's cell (room frame; False outside the map)."""
+        return self._scratch[self._flat(points)] & self._inside(points)
+
+    def _flat(self, points: np.ndarray) -> np.ndarray:
+        """Flat grid indices of points (room frame), of the map's edge cells where outside it."""
+        index = np.floor((points + EXTENT) / CELL).astype(int).clip(0, self._seen_empty.shape[0] - 1)
+        return index[..., 0] * self._seen_empty.shape[0] + index[..., 1]
 
     def _cells(self, points: np.ndarray) -> np.ndarray:
         """Flat grid indices of points (room frame) inside the map (repeated where points share a cell)."""
@@ -265,9 +281,10 @@ class RoomMap:
     def _inside(self, points: np.ndarray) -> np.ndarray:
         """Which points (room frame) are inside the map, a cell's neighbours too."""
         index = np.floor((points + EXTENT) / CELL)
-        return np.all((index >= 1) & (index < self._seen_empty.shape[0] - 1), axis=1)
+        return np.all((index >= 1) & (index < self._seen_empty.shape[0] - 1), axis=-1)
 
 
-def _near(place: np.ndarray, places: list[np.ndarray]) -> bool:
-    """Whether one of `places` is within SAME_PLACE of `place`: the same thing."""
-    return any(np.hypot(*(place - p)) < SAME_PLACE for p in places)
+def _near_each(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
+    """Whether one of `places` is within SAME_PLACE of each of `points`: the same thing."""
+    offset = points[:, None, :] - np.array(places).reshape(-1, 2)[None, :, :]
+    return (np.hypot(offset[..., 0], offset[..., 1]) < SAME_PLACE).any(axis=1)
