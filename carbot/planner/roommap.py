@@ -128,7 +128,7 @@ class RoomMap:
         # jitters off it), and nothing is fitted at now, has gone.
         self._static = [p for p, gone in zip(self._static, self._gone(self._static, places)) if not gone]
         self._stood = [p for p, gone in zip(self._stood, self._gone(self._stood, places)) if not gone]
-        see_through: np.ndarray = self._passed_at(places[:, None, :] + _DISK).any(axis=1)
+        see_through = np.any(self._passed_at(places[:, None, :] + _DISK), axis=1)
         static, stood = _near_each(places, self._static), _near_each(places, self._stood)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
         surface = self._surface(seen.neighbours, returns) & self._inside(here + returns)
