@@ -275,8 +275,7 @@ class RoomMap:
 
     def _cells(self, points: np.ndarray) -> np.ndarray:
         """Flat grid indices of points (room frame) inside the map (repeated where points share a cell)."""
-        index = np.floor((points[self._inside(points)] + EXTENT) / CELL).astype(int)
-        return index[:, 0] * self._seen_empty.shape[0] + index[:, 1]
+        return self._flat(points[self._inside(points)])
 
     def _inside(self, points: np.ndarray) -> np.ndarray:
         """Which points (room frame) are inside the map, a cell's neighbours too."""
