@@ -115,10 +115,12 @@ class RoomMap:
         distance = np.asarray(scan_distance, dtype=float)
         valid = np.isfinite(distance) & (distance > 0)
         returns = np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])[valid]  # relative
+        landed = here + returns  # room frame
+        in_map = self._inside(landed)
         # A cell that holds a return, or is next to one, is not empty, whatever ray grazed it: the
         # surface of a bin or a box seen from one side and then another is never marked empty.
         size = self._seen_empty.shape[0]
-        near_hit = (self._cells(here + returns)[:, None] + (np.arange(-1, 2)[:, None] * size
+        near_hit = (self._flat(landed[in_map])[:, None] + (np.arange(-1, 2)[:, None] * size
                                                            + np.arange(-1, 2)).ravel()).ravel()
         scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
         window = self._mark_rays(here, angle[valid], distance[valid])
@@ -131,8 +133,8 @@ class RoomMap:
         see_through = np.any(self._passed_at(places[:, None, :] + _DISK), axis=1)
         static, stood = _near_each(places, self._static), _near_each(places, self._stood)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
-        surface = self._surface(seen.neighbours, returns) & self._inside(here + returns)
-        seen_empty = np.isfinite(self._seen_empty.ravel()[self._flat(here + returns)])
+        surface = self._surface(seen.neighbours, returns) & in_map
+        seen_empty = np.isfinite(self._seen_empty.ravel()[self._flat(landed)])
         cars, unconfirmed, kinds = [], [], []
         for n, place, through, on_static, fitted, there in zip(seen.neighbours, places, see_through, static,
                                                               surface, stood):
@@ -156,8 +158,8 @@ class RoomMap:
         # Fancy-indexed, so once a scan however many rays or returns share a cell.
         self._evidence[passed] = np.maximum(self._evidence[passed] - PASS, 0)
         self._evidence[near_hit] = np.minimum(self._evidence[near_hit] + HIT, EVIDENCE_CAP)
-        points = (here + returns)[self._inside(here + returns)]
-        cells = self._cells(points)
+        points = landed[in_map]
+        cells = self._flat(points)
         # The nearest return in each cell, whatever the order of the returns.
         first = np.lexsort((points[:, 1], points[:, 0], np.hypot(*(points - here).T), cells))
         cells, at = np.unique(cells[first], return_index=True)
@@ -272,10 +274,6 @@ class RoomMap:
         """Flat grid indices of points (room frame), of the map's edge cells where outside it."""
         index = np.floor((points + EXTENT) / CELL).astype(int).clip(0, self._seen_empty.shape[0] - 1)
         return index[..., 0] * self._seen_empty.shape[0] + index[..., 1]
-
-    def _cells(self, points: np.ndarray) -> np.ndarray:
-        """Flat grid indices of points (room frame) inside the map (repeated where points share a cell)."""
-        return self._flat(points[self._inside(points)])
 
     def _inside(self, points: np.ndarray) -> np.ndarray:
         """Which points (room frame) are inside the map, a cell's neighbours too."""
