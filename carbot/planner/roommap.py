@@ -128,10 +128,15 @@ class RoomMap:
         places = np.array([here + (n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
         # What stood unmoved at a place a ray now passes through (its very centre: a far fit's disk
         # jitters off it), and nothing is fitted at now, has gone.
-        self._static = [p for p, gone in zip(self._static, self._gone(self._static, places)) if not gone]
-        self._stood = [p for p, gone in zip(self._stood, self._gone(self._stood, places)) if not gone]
+        # (Both lists at once: a handful of places each, numpy's calls cost more than the work.)
+        remembered = np.array(self._static + self._stood).reshape(-1, 2)
+        gone = self._passed_at(remembered) & ~_near_each(remembered, places)
+        count = len(self._static)
+        self._static = [p for p, left in zip(self._static, gone[:count]) if not left]
+        self._stood = [p for p, left in zip(self._stood, gone[count:]) if not left]
         see_through = np.any(self._passed_at(places[:, None, :] + _DISK), axis=1)
-        static, stood = _near_each(places, self._static), _near_each(places, self._stood)
+        near = _close(places, self._static + self._stood)
+        static, stood = near[:, :len(self._static)].any(axis=1), near[:, len(self._static):].any(axis=1)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
         surface = self._surface(seen.neighbours, returns) & in_map
         seen_empty = np.isfinite(self._seen_empty.ravel()[self._flat(landed)])
@@ -239,17 +244,22 @@ class RoomMap:
         if not len(reach) or reach.max() < RAY_STEP:
             return slice(0, 0), slice(0, 0)
         steps = np.arange(RAY_STEP, float(reach.max()) + RAY_STEP / 2, RAY_STEP)
-        along = steps[None, :] < reach[:, None]
-        # Cell indices straight from each ray's direction and the steps (~60k points a scan).
-        rows = np.floor((here[0] + steps[None, :] * np.cos(angle)[:, None] + EXTENT) / CELL)[along]
-        cols = np.floor((here[1] + steps[None, :] * np.sin(angle)[:, None] + EXTENT) / CELL)[along]
+        # Grid coordinates straight from each ray's direction and the steps (~60k points a scan), in
+        # place; a point is marked if its ray reaches it and its cell is inside the map, neighbours too.
         size = self._seen_empty.shape[0]
-        inside = (rows >= 1) & (rows < size - 1) & (cols >= 1) & (cols < size - 1)
-        if not inside.any():
+        rows, cols = np.multiply.outer(np.cos(angle), steps), np.multiply.outer(np.sin(angle), steps)
+        for grid, at in ((rows, here[0]), (cols, here[1])):
+            grid += at
+            grid += EXTENT
+            grid /= CELL
+        keep = steps[None, :] < reach[:, None]
+        keep &= (rows >= 1) & (rows < size - 1) & (cols >= 1) & (cols < size - 1)
+        rows, cols = rows[keep], cols[keep]
+        if not len(rows):
             return slice(0, 0), slice(0, 0)
-        rows, cols = rows[inside].astype(int), cols[inside].astype(int)
-        self._scratch.reshape(size, size)[rows, cols] = True
-        return slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1)
+        # Positive: truncating is flooring.
+        self._scratch[rows.astype(int) * size + cols.astype(int)] = True
+        return slice(int(rows.min()), int(rows.max()) + 1), slice(int(cols.min()), int(cols.max()) + 1)
 
     def _surface(self, neighbours: tuple[Neighbour, ...], returns: np.ndarray) -> np.ndarray:
         """Which returns (relative, global frame) lie within a car's outline fitted at each neighbour:
@@ -260,11 +270,6 @@ class RoomMap:
         c, s = np.cos(yaw), np.sin(yaw)
         along, across = np.abs(c * dx + s * dy), np.abs(c * dy - s * dx)
         return (along <= self.length / 2 + SURFACE_REACH) & (across <= self.width / 2 + SURFACE_REACH)
-
-    def _gone(self, stood: list[np.ndarray], places: np.ndarray) -> np.ndarray:
-        """Which of the room-frame places `stood` a ray of this scan passed through, none of `places` near."""
-        at = np.array(stood).reshape(-1, 2)
-        return self._passed_at(at) & ~_near_each(at, places)
 
     def _passed_at(self, points: np.ndarray) -> np.ndarray:
         """Whether a ray of this scan passed through each point's cell (room frame; False outside the map)."""
@@ -283,5 +288,10 @@ class RoomMap:
 
 def _near_each(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
     """Whether one of `places` is within SAME_PLACE of each of `points`: the same thing."""
-    offset = points[:, None, :] - np.array(places).reshape(-1, 2)[None, :, :]
-    return (np.hypot(offset[..., 0], offset[..., 1]) < SAME_PLACE).any(axis=1)
+    return _close(points, places).any(axis=1)
+
+
+def _close(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
+    """Which of `places` are within SAME_PLACE of each of `points` (points x places): the same thing."""
+    offset = points[:, None, :] - np.array(places).reshape(1, -1, 2)
+    return np.hypot(offset[..., 0], offset[..., 1]) < SAME_PLACE
