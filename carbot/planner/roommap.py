@@ -214,10 +214,9 @@ class RoomMap:
         size = self._seen_empty.shape[0]
         lo = np.floor((self._here - radius + EXTENT) / CELL).astype(int).clip(0, size - 1)
         hi = np.floor((self._here + radius + EXTENT) / CELL).astype(int).clip(0, size - 1) + 1
-        rows, cols = np.meshgrid(np.arange(lo[0], hi[0]), np.arange(lo[1], hi[1]), indexing="ij")
-        flat = (rows * size + cols).ravel()
-        flat = flat[(self._evidence[flat] >= SOLID_LEVEL) & np.isfinite(self._where[flat, 0])]
-        return self._where[flat].astype(float) - self._here
+        evidence = self._evidence.reshape(size, size)[lo[0]:hi[0], lo[1]:hi[1]]
+        where = self._where.reshape(size, size, 2)[lo[0]:hi[0], lo[1]:hi[1]]
+        return where[(evidence >= SOLID_LEVEL) & np.isfinite(where[..., 0])].astype(float) - self._here
 
     def _is_static(self, place: np.ndarray) -> bool:
         return bool(_near_each(place[None], self._static)[0])
