@@ -106,10 +106,12 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     # Unseen agents are at least the sensing radius away.
     nearest = min(closest, sensing_radius or np.inf)
     # D here and around here, by the same formula as every candidate, so comparisons are exact;
-    # the stencil shrinks so that it never reaches a neighbour's r_d.
+    # the stencil shrinks so that it never reaches a neighbour's r_d. All of it in one batch (its
+    # centre, rel - 0.0, is rel), though the rest is needed only if the agent moves: cheaper than two.
     spacing = min(_STENCIL, (nearest - params.r_d) / 4.0)
-    here = costs_of_configurations(rel[None], target, params)  # the stencil's centre: the rest only if it moves
-    now = float(here[0])
+    offsets = _STENCIL_OFFSETS if params.line_search else _STENCIL_OFFSETS[:1]
+    stencil = costs_of_configurations(rel[None] - spacing * offsets[:, None, :], target, params)
+    now = float(stencil[0])
     safe = (nearest - params.r_d) / 2.0 * _SAFETY_MARGIN / params.step_time
     wanted = radial_speed(now, params)
     lo = 0.0
@@ -135,8 +137,7 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
         if farthest_now + hi * params.step_time <= farthest:
             farthest = None  # no step this short can break cohesion
     if params.line_search:
-        around = costs_of_configurations(rel[None] - spacing * _STENCIL_OFFSETS[1:, None, :], target, params)
-        probed = _modelled_costs(np.concatenate([here, around]), spacing, unit, min(hi, _PROBE / params.step_time))
+        probed = _modelled_costs(stencil, spacing, unit, min(hi, _PROBE / params.step_time))
     else:  # the paper's rule: every candidate direction evaluated for the full step
         probed = _costs_after(rel, directions, np.full(len(directions), hi), target, params)
     if farthest is not None:
@@ -192,7 +193,9 @@ def _cohesive(rel, unit, speeds, params: Params, farthest: float) -> np.ndarray:
     `farthest`: |rel_j - s u|^2 <= farthest^2 for all j."""
     s = np.reshape(speeds * params.step_time, (-1, 1))
     sq = np.sum(rel**2, axis=1)[None, :] - 2.0 * s * (unit @ rel.T) + s**2
-    return sq.max(axis=1) <= farthest**2
+    # The farthest neighbour of each step, column by column: numpy's reduction along rows this short
+    # costs several times as much.
+    return functools.reduce(np.maximum, sq.T) <= farthest**2
 
 
 def _modelled_costs(stencil, h, unit, length) -> np.ndarray:

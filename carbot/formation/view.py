@@ -35,7 +35,8 @@ def kappa(r, params: Params):
 def collision_weights(r, params: Params):
     """alpha_j of eq. (6); r must be greater than r_d everywhere."""
     r = np.asarray(r, dtype=float)
-    if not ((r > params.r_d) & (r < np.inf)).all():  # one test for the usual case (NaN fails it too)
+    feasible = (r > params.r_d) & (r < np.inf)  # one test for the usual case (NaN fails it too)
+    if np.count_nonzero(feasible) < feasible.size:  # cheaper than .all() on a planning step's few distances
         if not np.isfinite(r).all():
             raise ValueError("neighbour distances must be finite numbers")
         raise CollisionError(f"a neighbour is within r_d = {params.r_d} m (closest at {r.min():.3f} m)")
