@@ -12,6 +12,9 @@ from carbot.formation.params import Params
 from carbot.formation.shape import Targets
 from carbot.formation.view import CollisionError, cost_matrix, view, views_of
 
+_ORIGIN = np.zeros((1, 2))  # this agent: where its relative positions start from
+_ORIGIN.setflags(write=False)
+
 
 @dataclass(frozen=True)
 class Assignment:
@@ -44,11 +47,11 @@ def _joint(rel: np.ndarray, targets: Targets, params: Params) -> Assignment:
     they all solve the same problem; ordering the points by their position about
     the centroid (not by how they were sensed) makes ties break alike everywhere.
     """
-    points = np.vstack([np.zeros(2), rel])
-    centred = points - points.mean(axis=0)
+    points = np.concatenate([_ORIGIN, rel])
+    centred = points - points.sum(axis=0) / len(points)  # the mean, as np.mean takes it, at less cost
     order = np.lexsort((centred[:, 1], centred[:, 0]))
     points = points[order]
-    self_row = int(np.flatnonzero(order == 0)[0])
+    self_row = int(order.argmin())  # where point 0, this agent, went
     count = len(points)
     if targets.sensing_radius is None:
         # All views in one batch: row k holds the others as seen from point k (row

@@ -95,8 +95,8 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     rel = np.asarray(relative_positions, dtype=float).reshape(-1, 2)
     if not np.isfinite(rel).all():
         raise ValueError("relative positions must be finite numbers")
-    dist = np.hypot(rel[:, 0], rel[:, 1])
-    closest, farthest_now = (float(dist.min()), float(dist.max())) if dist.size else (np.inf, None)
+    dist = np.hypot(rel[:, 0], rel[:, 1]).tolist()  # a few: Python's min and max cost less than numpy's
+    closest, farthest_now = (min(dist), max(dist)) if dist else (np.inf, None)
     if closest <= params.r_d:
         return _escape(rel, params)
 
@@ -145,7 +145,7 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
     if not np.isfinite(probed).any():
         return Plan(chosen.target, now, now, lo, motion.direction, "hold" if lo == 0.0 else "move",
                     params.step_time)
-    best = int(np.argmin(probed))
+    best = int(probed.argmin())
     direction = float(directions[best])
     if not params.line_search:
         return Plan(chosen.target, now, float(probed[best]), hi, direction, "move", params.step_time)
@@ -158,14 +158,17 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
         tried[~_cohesive(rel, along, speeds, params, farthest)] = np.inf
     if lo == 0.0:  # standing still is allowed; listed first, it wins unless a step lowers D
         speeds, tried = np.append(0.0, speeds), np.append(now, tried)
-    pick = int(np.argmin(tried))
+    pick = int(tried.argmin())
     speed = float(speeds[pick])
     return Plan(chosen.target, now, float(tried[pick]), speed, direction,
                 "move" if speed > 0.0 else "hold", params.step_time)
 
 
 def _unit(directions: np.ndarray) -> np.ndarray:
-    return np.stack([np.cos(directions), np.sin(directions)], axis=1)
+    unit = np.empty((len(directions), 2))  # filled column by column: cheaper than np.stack for a few
+    unit[:, 0] = np.cos(directions)
+    unit[:, 1] = np.sin(directions)
+    return unit
 
 
 @functools.lru_cache(maxsize=8)
@@ -205,7 +208,7 @@ def _modelled_costs(stencil, h, unit, length) -> np.ndarray:
     candidate direction: for a probe step this short the quadratic model is
     exact to third order, and the line search then evaluates D exactly.
     """
-    now, dxp, dxm, dyp, dym, dpp, dmm = stencil
+    now, dxp, dxm, dyp, dym, dpp, dmm = stencil.tolist()  # Python floats: the same arithmetic, cheaper
     gradient = np.array([dxp - dxm, dyp - dym]) / (2 * h)
     hxx = (dxp - 2 * now + dxm) / h**2
     hyy = (dyp - 2 * now + dym) / h**2
