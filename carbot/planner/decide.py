@@ -296,7 +296,9 @@ def _away_from_cars(ends: np.ndarray, rel: np.ndarray, params: Params) -> np.nda
     defined nearer)."""
     if not len(rel):
         return np.ones(len(ends), dtype=bool)
-    return np.hypot(rel[:, 0] - ends[:, :1], rel[:, 1] - ends[:, 1:2]).min(axis=1) > params.r_d * 1.01
+    to_cars = np.hypot(rel[:, 0] - ends[:, :1], rel[:, 1] - ends[:, 1:2])  # K x cars
+    # The nearest car column by column: numpy's reduction along rows this short costs several times as much.
+    return functools.reduce(np.minimum, to_cars.T) > params.r_d * 1.01
 
 
 def _landing(plan: _Plan, goal: np.ndarray, way: float) -> CarStep | None:

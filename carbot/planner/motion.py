@@ -16,6 +16,7 @@ and the column keep their own clearances.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -28,6 +29,8 @@ from carbot.perception import Perception
 from carbot.planner.config import SafetyConfig
 
 _PATH_SAMPLES = 8  # poses along an arc at which clearance is checked, its end included
+_PATH_FRACTIONS = np.linspace(0.0, 1.0, _PATH_SAMPLES + 1)  # of its length: where those poses are, its start first
+_PATH_FRACTIONS.setflags(write=False)
 WALL_BAND = 0.05  # m: a return this close to a wall's line is the wall's (it stands still)
 REVERSE_PENALTY = 1.2  # reversing (a double tap, and back) counts this much longer than driving forward
 
@@ -76,11 +79,18 @@ def arcs(bicycle: Bicycle, heading: float, length: float, reverse: bool, steerin
          fractions: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125)) -> Arcs:
     """The steps to choose from: `steerings` angles across the lock, each driven for these
     fractions of `length`, forward and (if allowed) backwards."""
-    limit = bicycle.config.max_steering
     distances = [f * length for f in fractions] + ([-f * length for f in fractions] if reverse else [])
-    angles = np.linspace(-limit, limit, steerings)
+    angles = _steerings(bicycle.config.max_steering, steerings)
     ends = bicycle.along_arcs(Pose(0.0, 0.0, heading), angles.tolist(), np.array(distances))  # S x D x 3
     return Arcs(np.repeat(angles, len(distances)), np.tile(distances, steerings), ends.reshape(-1, 3))
+
+
+@functools.lru_cache(maxsize=8)
+def _steerings(limit: float, count: int) -> np.ndarray:
+    """`count` steering angles evenly across the lock (read-only): the same for every plan, made once."""
+    angles = np.linspace(-limit, limit, count)
+    angles.setflags(write=False)
+    return angles
 
 
 def reach(poses: np.ndarray, goal: np.ndarray, radius: float, reverse: bool) -> np.ndarray:
@@ -117,8 +127,7 @@ def paths(bicycle: Bicycle, heading: float, steps: list[CarStep]) -> np.ndarray:
     """Poses (x, y, yaw) of the body along each step relative to where it starts (steps x poses x 3):
     that first, the end last."""
     start = Pose(0.0, 0.0, heading)
-    fractions = np.linspace(0.0, 1.0, _PATH_SAMPLES + 1)
-    distances = np.array([step.distance for step in steps]).reshape(-1, 1) * fractions
+    distances = np.array([step.distance for step in steps]).reshape(-1, 1) * _PATH_FRACTIONS
     return bicycle.along_arcs(start, [step.steering for step in steps], distances)
 
 
@@ -270,10 +279,12 @@ def obstructions(paths: np.ndarray, seen: Perception, returns: np.ndarray, safet
                                           safety.point_gap + (now - safety.point_gap) / 2))
         near = footprint.distance(returns[outside], poses).reshape(count, samples, -1).min(axis=1)
         blame((near < needed).any(axis=1), "something the lidar sees")
-    corners = footprint.corners(poses)
+    # Each step's corners along its path in one row: one maximum per step over all of them costs a
+    # fraction of one per pose over its four corners, and it is the same (a maximum of maxima).
+    corners = footprint.corners(poses).reshape(count, samples * 4, 2)
     for wall in seen.walls:
-        toward = (corners @ np.array(_WALL_NORMALS[wall.side])).max(axis=1).reshape(count, samples)
-        blame(toward.max(axis=1) > max(wall.distance - safety.wall_gap, toward[0, 0]), f"the {wall.side} wall")
+        toward = corners @ np.array(_WALL_NORMALS[wall.side])  # steps x (poses x corners)
+        blame(toward.max(axis=1) > max(wall.distance - safety.wall_gap, toward[0, :4].max()), f"the {wall.side} wall")
     if seen.column is not None:
         away = np.hypot(poses[:, 0] - seen.column[0], poses[:, 1] - seen.column[1]).reshape(count, samples)
         blame(away.min(axis=1) < min(safety.column_clearance, away[0, 0]), "the column")
