@@ -40,9 +40,12 @@ def collision_weights(r, params: Params):
         if not np.isfinite(r).all():
             raise ValueError("neighbour distances must be finite numbers")
         raise CollisionError(f"a neighbour is within r_d = {params.r_d} m (closest at {r.min():.3f} m)")
+    far = r > params.r_s
+    if np.count_nonzero(far) == far.size:  # the usual case: every neighbour beyond r_s
+        return np.full(r.shape, params.alpha)
     # r_d < r means the denominator is positive; np.maximum keeps it so under rounding.
     near = r / np.maximum(r - params.r_d, _TINY)
-    return np.where(r > params.r_s, params.alpha, near)
+    return np.where(far, params.alpha, near)
 
 
 def bin_angles(params: Params) -> np.ndarray:
