@@ -40,9 +40,10 @@ from carbot.kinematics.geometry import UNIT_SQUARE
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.segment import Segments
 
-YAW_STEP = np.radians(5.0)
+YAW_STEP = math.radians(5.0)
 _YAW = np.arange(0.0, np.pi, YAW_STEP)
 _COS, _SIN = np.cos(_YAW), np.sin(_YAW)
+_YAW_FLOAT, _COS_FLOAT, _SIN_FLOAT = _YAW.tolist(), _COS.tolist(), _SIN.tolist()
 FIT_FLOOR = 0.01       # m added to the noise: the yaw grid and a car's rounded corners
 OUTLIER = 3.0          # returns farther than this many sigmas from the outline count no more (mixed pixels)
 MAX_RESIDUAL = 1.2     # mean squared distance to the outline, in sigmas^2, of a car
@@ -79,20 +80,8 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     # and the centre moves along the same parabola.
     cost, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, owner, first, sizes, sigma, size)
     rows = np.arange(len(candidates))
-    best = np.argmin(cost, axis=1)
-    around = (best[:, None] + np.arange(-1, 2)) % len(_YAW)
-    below, here, above = cost[rows[:, None], around].T
-    curvature = below - 2 * here + above
-    convex = curvature > 0
-    # Clipped to +-0.5 by minimum and maximum: np.clip's own overhead is several times theirs.
-    shift = np.minimum(np.maximum(np.where(convex, 0.5 * (below - above) / np.where(convex, curvature, 1.0), 0.0),
-                                  -0.5), 0.5)
-    c, s = _COS[around], _SIN[around]
-    u, v = centre[0][rows[:, None], around], centre[1][rows[:, None], around]
-    # The weighted sum written out: np.stack and einsum cost more than the arithmetic on a handful of numbers.
-    body = np.array([c * u - s * v, s * u + c * v])  # 2 x candidates x 3 yaws
-    weights = np.array([shift * (shift - 1) / 2, 1 - shift ** 2, shift * (shift + 1) / 2])  # 3 x candidates
-    centres = (weights[0] * body[:, :, 0] + weights[1] * body[:, :, 1] + weights[2] * body[:, :, 2]).T
+    best = cost.argmin(axis=1)
+    centres, yaws = _interpolated(cost, centre, best)
 
     fitted = residual[rows, best]
     seen_past, hidden = _ends(segs, candidates, sigma)
@@ -102,11 +91,31 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     # With an end hidden, a piece of anything of a car's size fits the outline there (a box's face behind
     # something nearer): only how closely the returns lie on it tells, and it must tell more.
     car &= ~hidden | (fitted <= MAX_RESIDUAL_HIDDEN)
-    yaws = wrap(_YAW[best] + shift * YAW_STEP)
     # Nearby, three returns are too few to tell a car from clutter; a car at least half visible shows more.
     car &= (sizes >= CLOSE_MIN_POINTS) | (np.hypot(*centres.T) > CLOSE_RANGE)
-    cars = [CarFit(centres[row], float(yaws[row]), int(sizes[row])) for row in np.flatnonzero(car)]
+    cars = [CarFit(centres[row], yaws[row], int(sizes[row])) for row in car.nonzero()[0]]
     return _merge_duplicates(cars, config)
+
+
+def _interpolated(cost: np.ndarray, centre: np.ndarray, best: np.ndarray) -> tuple[np.ndarray, list[float]]:
+    """Each segment's centre (body frame, segments x 2) and yaw between the grid's yaws: the parabola
+    through the cost at its best yaw (`best`) and the two beside it, and the centre moved along it.
+    Plain floats: a handful of segments, three yaws each, where numpy's per-call cost is all of it."""
+    costs, along, across = cost.tolist(), centre[0].tolist(), centre[1].tolist()
+    centres: list[tuple[float, float]] = []
+    yaws: list[float] = []
+    for row, k in enumerate(best.tolist()):
+        around = ((k - 1) % len(_YAW), k, (k + 1) % len(_YAW))
+        below, here, above = (costs[row][j] for j in around)
+        curvature = below - 2 * here + above
+        shift = min(max(0.5 * (below - above) / curvature, -0.5), 0.5) if curvature > 0 else 0.0
+        w0, w1, w2 = shift * (shift - 1) / 2, 1 - shift * shift, shift * (shift + 1) / 2
+        (x0, y0), (x1, y1), (x2, y2) = ((_COS_FLOAT[j] * along[row][j] - _SIN_FLOAT[j] * across[row][j],
+                                         _SIN_FLOAT[j] * along[row][j] + _COS_FLOAT[j] * across[row][j])
+                                        for j in around)
+        centres.append((w0 * x0 + w1 * x1 + w2 * x2, w0 * y0 + w1 * y1 + w2 * y2))
+        yaws.append(wrap(_YAW_FLOAT[k] + shift * YAW_STEP))
+    return np.array(centres).reshape(-1, 2), yaws
 
 
 def _fit(segs, candidates, xy, owner, first, sizes, sigma, size):
