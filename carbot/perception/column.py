@@ -103,10 +103,11 @@ def column_candidates(segs: Segments, room: Room, config: PerceptionConfig) -> l
 def is_exact(offset: np.ndarray, weight: np.ndarray, limit: float = EXACT_LIMIT) -> bool:
     """Whether a fit `offset` (m, per axis) from where the walls put the column, measured with `weight`
     (1/variance per axis), is exact: both faces measured, within the bound, the bound within `limit`."""
-    if np.any(weight <= 0):
+    weights = weight.tolist()  # two numbers: plain floats
+    if any(w <= 0 for w in weights):
         return False
-    bound = EXACT_SIGMAS / np.sqrt(weight) + WALLS_BIAS
-    return bool(np.all(np.abs(offset) <= bound) and np.all(bound <= limit))
+    bounds = [EXACT_SIGMAS / math.sqrt(w) + WALLS_BIAS for w in weights]
+    return all(abs(o) <= b for o, b in zip(offset.tolist(), bounds)) and all(b <= limit for b in bounds)
 
 
 def choose(found: list[Column], segs: Segments, room: Room, config: PerceptionConfig,

@@ -72,14 +72,13 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
     pieces, candidates = _car_candidates(segs, room, column, config)
     cars = find_cars(pieces, candidates, config)
     c, s = math.cos(heading), math.sin(heading)
-    yaws = wrap(np.array([car.yaw for car in cars]) + heading)
     neighbours = []
-    for car, inside, yaw in zip(cars, _inside(room, cars, config), yaws):  # a handful: plain floats
+    for car, inside in zip(cars, _inside(room, cars, config)):  # a handful: plain floats
         u, v = float(car.centre[0]), float(car.centre[1])
         x, y = c * u - s * v, s * u + c * v
         distance = math.hypot(x, y)
         if inside and distance <= config.neighbour_range and not _on_the_column(car, room, column, config):
-            neighbours.append(Neighbour(x, y, distance, math.atan2(y, x), float(yaw), car.points))
+            neighbours.append(Neighbour(x, y, distance, math.atan2(y, x), wrap(car.yaw + heading), car.points))
     counts = np.bincount(room.wall, minlength=4).tolist()  # four walls: plain numbers
     walls = tuple(Wall(_SIDES[(k - column.north) % 4], offset, counts[k])
                   for k, offset in enumerate(room.offsets.tolist()) if math.isfinite(offset))
