@@ -74,11 +74,11 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
 
     if cut.any():
         # Roll so that the first point starts a segment; angles past the wrap go on above 2 pi.
-        first = int(np.flatnonzero(cut)[-1] + 1) % n
-        order = (np.arange(n) + first) % n
-        angle = np.where(order < first, angle[order] + TWO_PI, angle[order])
-        distance, xy, cut, missing = distance[order], xy[order], cut[order], missing[order]
-        ends = np.flatnonzero(cut) + 1
+        # A rotation is two slices' copies: cheaper than an index array.
+        first = int(cut.nonzero()[0][-1] + 1) % n
+        angle = np.concatenate([angle[first:], angle[:first] + TWO_PI])
+        distance, xy, cut, missing = (np.concatenate([a[first:], a[:first]]) for a in (distance, xy, cut, missing))
+        ends = cut.nonzero()[0] + 1
     else:  # one surface all round: a single segment
         ends = np.array([n])
     starts = np.concatenate([[0], ends[:-1]])
