@@ -30,7 +30,6 @@ _SMOOTH = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
 ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
 WALL_BIN = 0.10         # m: histogram bin of line offsets
 MIN_WALL_LENGTH = 0.5   # m of wall seen, at least
-_KIND = np.array([1, 0, 1, 0])  # the aligned windows (0: along u, 1: along v) a wall in direction k is made of
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,15 +72,15 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
     width = n + size + 1
     first = start[aligned] + along[aligned] * width
     count = np.bincount(first, minlength=2 * width) - np.bincount(first + size, minlength=2 * width)
-    covered = np.cumsum(count.reshape(2, width), axis=1)[:, :n + size] > 0
+    covered = count.reshape(2, width).cumsum(axis=1)[:, :n + size] > 0
     ring = covered[:, :n].copy()
     ring[:, :size] |= covered[:, n:]  # windows running past the last return wrap round to the first
-    member = np.where(ring[1], 1, np.where(ring[0], 0, -1))  # a return in windows of both kinds: 1
+    along_v, along_u = ring[1], ring[0] & ~ring[1]  # a return in windows of both kinds is along v
 
     room: Room | None = None
     # What does not depend on the orientation, once for both steps: each direction's kind of return
-    # (directions x returns) and three sigmas of each return's noise.
-    kind, sigma3 = member == _KIND[:, None], 3 * segs.sigma
+    # (directions x returns: a wall across +u runs along v, and so on) and three sigmas of each return's noise.
+    kind, sigma3 = np.array([along_v, along_u, along_v, along_u]), 3 * segs.sigma
     for _ in range(2):  # least-squares steps from the vote's orientation, the inliers again in each frame
         room = _outer_walls(segs, kind, sigma3, orientation, config)
         if room is None:
@@ -155,12 +154,13 @@ def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientati
     c, s = math.cos(orientation), math.sin(orientation)
     uv = segs.xy @ np.array([[c, -s], [s, c]])
     # Row k: each return's coordinate towards direction k (+u, +v, -u, -v). A wall across +u runs along v
-    # (member 1), and so on; its candidates, (k, index) sorted by k, are the aligned returns on its side.
+    # (`kind`), and so on; its candidates, (k, index) sorted by k, are the aligned returns on its side.
     coordinate = np.concatenate([uv.T, -uv.T])  # contiguous rows: numpy is slower on strided ones
-    wall, index = np.nonzero(kind & (coordinate > 0))
+    candidate = kind & (coordinate > 0)
+    wall, index = candidate.nonzero()
     if len(index) == 0:
         return None
-    value, noise3 = coordinate[wall, index], sigma3[index]
+    value, noise3 = coordinate[candidate], sigma3[index]  # a mask picks them in nonzero's order, faster
     found = _outermost_lines(wall, value, config.wall_min_points)
     close = np.abs(value - found[wall]) < WALL_BIN + noise3
     offset = np.bincount(wall, weights=np.where(close, value, 0.0), minlength=4) / np.maximum(
@@ -170,7 +170,7 @@ def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientati
     count = np.bincount(wall, minlength=4)
     # The extent along each wall seen: its inliers are one run (sorted by wall), from count[:k].sum() on.
     along, seen = uv[index, 1 - wall % 2], count > 0
-    first = (np.cumsum(count) - count)[seen]
+    first = (count.cumsum() - count)[seen]
     length = np.zeros(4)
     length[seen] = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
     # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
