@@ -300,7 +300,7 @@ def _looks_like_the_column(segs: Segments, uv: np.ndarray, inside: np.ndarray, c
     # past the column's end by more than a sample's spacing.
     along = np.abs(points[rows, 1 - face] - centre[1 - face])
     spacing = float(segs.distance[inside].mean()) * segs.step
-    if np.any(along > half + 0.03 + spacing + sigma):  # the walls place the column to about sigma
+    if (along > half + 0.03 + spacing + sigma).any():  # the walls place the column to about sigma
         return False
     # Nor is a face's run of returns longer than the column (the noise and an edge's precision allowed:
     # the returns lie on the face, whatever their spacing), wherever the walls put it: a car's side
@@ -309,10 +309,8 @@ def _looks_like_the_column(segs: Segments, uv: np.ndarray, inside: np.ndarray, c
         run = points[face == axis, 1 - axis]
         if len(run) > 1 and run.max() - run.min() > config.column_size + ANGLE_SIGMA * spacing + 2 * sigma:
             return False
-    points = points[:len(inside)]
-    gaps, face, rows = gaps[:len(inside)], face[:len(inside)], rows[:len(inside)]
-    on_faces = np.count_nonzero(gaps[rows, face] <= 2.5 * sigma + 0.01)
-    if on_faces < max(config.column_min_points, 0.8 * len(points)):
+    on_faces = np.count_nonzero(gaps[:len(inside)].min(axis=1) <= 2.5 * sigma + 0.01)  # to the nearer face
+    if on_faces < max(config.column_min_points, 0.8 * len(inside)):
         return False
     # The corners' bearings from the first one's (the column spans less than half a turn); plain floats.
     x, y = float(centre[0]), float(centre[1])
