@@ -96,14 +96,15 @@ def _mixed_edges(distance: np.ndarray, off: np.ndarray, cut: np.ndarray, missing
     from each point to the next). Its beam fell on both surfaces; kept at the end of a car's
     returns, it moves the side the fit places (by a car's width, at the edge of a car half hidden)."""
     n = len(distance)
-    edge = np.flatnonzero(cut & ~missing)  # a depth edge between edge and edge + 1
+    edge = (cut & ~missing).nonzero()[0]  # a depth edge between edge and edge + 1
     more = np.zeros(n, dtype=bool)
     if not len(edge):
         return more
     # Indices, not np.roll: a scan has a few dozen edges, and rolling every array costs more.
-    # The return after each edge and the one before it; `link`: the gap between it and its surface's.
-    for point, inner, link in ((edge + 1) % n, (edge + 2) % n, (edge + 1) % n), (edge, edge - 1, edge - 1):
-        outer = (2 * point - inner) % n  # the return across the edge
+    # The return after each edge and the one before it, its surface's next return (`inner`), the return
+    # across the edge (`outer`) and the gap between it and its surface's (`link`).
+    after = (edge + 1) % n
+    for point, inner, outer, link in (after, (edge + 2) % n, edge, after), (edge, edge - 1, after, edge - 1):
         between = (distance[outer] - distance[point]) * (distance[point] - distance[inner]) > 0
         more[link[between & off[link] & ~cut[link]]] = True
     return more
