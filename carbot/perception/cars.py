@@ -70,9 +70,9 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
         return []
     starts, ends = segs.starts[candidates], segs.ends[candidates]
     sizes = ends - starts
-    first = np.cumsum(sizes) - sizes  # each segment's first row among the candidates' returns
-    xy = segs.xy[np.arange(sizes.sum()) + np.repeat(starts - first, sizes)]
-    owner = np.repeat(np.arange(len(candidates)), sizes)
+    first = sizes.cumsum() - sizes  # each segment's first row among the candidates' returns
+    xy = segs.xy[np.arange(sizes.sum()) + (starts - first).repeat(sizes)]
+    owner = np.arange(len(candidates)).repeat(sizes)
     sigma = segs.sigma[starts + sizes // 2] + FIT_FLOOR  # per segment
     size = np.array([config.car_length, config.car_width])
 
@@ -233,12 +233,12 @@ def _one_long_face(xy, first, sizes, sigma, residual, length: float) -> np.ndarr
     """
     # The line through each segment's returns (total least squares: the 2 x 2 scatter's eigenvectors).
     mean = np.add.reduceat(xy, first) / sizes[:, None]
-    d = xy - np.repeat(mean, sizes, axis=0)
+    d = xy - mean.repeat(sizes, axis=0)
     sxx, syy = np.add.reduceat(d * d, first).T
     sxy = np.add.reduceat(d[:, 0] * d[:, 1], first)
     across = (sxx + syy) / 2 - np.sqrt(((sxx - syy) / 2) ** 2 + sxy ** 2)  # the smaller eigenvalue
     line_residual = across / (sigma ** 2 * sizes)
-    direction = np.repeat(np.arctan2(2 * sxy, sxx - syy) / 2, sizes)
+    direction = (np.arctan2(2 * sxy, sxx - syy) / 2).repeat(sizes)
     along = d[:, 0] * np.cos(direction) + d[:, 1] * np.sin(direction)
     extent = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
     return (extent > length + LONG_FACE_NOISE * sigma) & (line_residual <= residual)

@@ -82,7 +82,7 @@ def column_candidates(segs: Segments, room: Room, config: PerceptionConfig) -> l
     u, v = uv.T
     within = (np.abs(u - place[:, :1]) <= reach) & (np.abs(v - place[:, 1:]) <= reach)
     found = []
-    for j in np.flatnonzero(within.sum(axis=1) >= config.column_min_points):
+    for j in (within.sum(axis=1) >= config.column_min_points).nonzero()[0]:
         north, centre, sigma = norths[j], place[j], sigmas[j]
         inside = within[j].nonzero()[0]
         fitted, weight, spread = _fit(uv[inside], segs.sigma[inside], centre, half)
@@ -180,7 +180,7 @@ def _seen_inside(segs: Segments, room: Room, centre: tuple[float, float], config
     if not behind.any():
         return False
     excess, sigma = excess[behind], sigma[behind]
-    if np.any(excess > 4 * sigma + 0.03):
+    if (excess > 4 * sigma + 0.03).any():
         return True
     return bool(len(excess) >= 2 and excess.mean() > 3 * sigma.mean() / math.sqrt(len(excess)) + 0.01)
 
@@ -243,14 +243,14 @@ def _seen_past(segs: Segments, room: Room, centre: tuple[float, float], config: 
     if not beside.any():
         return None
     # Returns on the column's part that shows are at its faces; one beyond its far side sees past it.
-    return bool(np.any(segs.distance[beside] > distance + config.column_size / 2 + PAST_MARGIN))
+    return bool((segs.distance[beside] > distance + config.column_size / 2 + PAST_MARGIN).any())
 
 
 def _placed(segs: Segments, room: Room, north: int, centre: tuple[float, float], config: PerceptionConfig) -> Column:
     """The column where the walls put it, not seen: its returns (if any) kept out of the cars."""
     half = config.column_size / 2 + MAX_TOLERANCE
-    inside = np.all(np.abs(room.to_room(segs.xy) - centre) <= half, axis=1)
-    return Column(north, np.asarray(centre), np.flatnonzero(inside), seen=False)
+    inside = (np.abs(room.to_room(segs.xy) - centre) <= half).all(axis=1)
+    return Column(north, np.asarray(centre), inside.nonzero()[0], seen=False)
 
 
 def _predicted(room: Room, north: int, config: PerceptionConfig) -> tuple[float, float] | None:
@@ -294,7 +294,7 @@ def _looks_like_the_column(segs: Segments, uv: np.ndarray, inside: np.ndarray, c
     points = uv[np.concatenate([inside, ends]).astype(int)]
     side = np.sign(centre)
     gaps = np.abs(points - (centre - side * half))  # to each facing face's line
-    face = np.argmin(gaps, axis=1)
+    face = gaps.argmin(axis=1)
     rows = np.arange(len(points))
     # Across a face the distance noise decides; along it the angle, which is precise: no return lies
     # past the column's end by more than a sample's spacing.
@@ -338,13 +338,14 @@ def _fit(points: np.ndarray, sigma: np.ndarray, predicted: np.ndarray,
     gaps = np.abs(points - (predicted - side * half))
     on_face = [gaps[:, 0] <= gaps[:, 1], gaps[:, 1] < gaps[:, 0]]
     squares, fitted = 0.0, 0
-    for axis in range(2):
-        if on_face[axis].any() and abs(predicted[axis]) > half:
-            face = np.sort(points[on_face[axis], axis])  # its median: np.median's overhead is most of the cost
+    for axis, on in enumerate(on_face):
+        if on.any() and abs(predicted[axis]) > half:
+            returns = points[on, axis]
+            face = np.sort(returns)  # its median: np.median's overhead is most of the cost
             middle = len(face) // 2
             median = face[middle] if len(face) % 2 else (face[middle - 1] + face[middle]) / 2
             centre[axis] = median + side[axis] * half
-            squares += float(np.sum(((points[on_face[axis], axis] - median) / sigma[on_face[axis]]) ** 2))
-            fitted += int(np.count_nonzero(on_face[axis]))
+            squares += float((((returns - median) / sigma[on]) ** 2).sum())
+            fitted += len(returns)
     precision = 1 / sigma ** 2
     return centre, np.array([precision[on_face[0]].sum(), precision[on_face[1]].sum()]), squares / max(fitted, 1)

@@ -121,7 +121,7 @@ def _car_candidates(segs, room, column, config: PerceptionConfig):
     diagonal = np.hypot(config.car_length, config.car_width)
     keep = ((segs.sizes >= config.min_car_points) & (span <= diagonal + 0.2) & (wall_share < 0.5)
             & (closest <= config.neighbour_range + config.car_length))
-    return segs, np.flatnonzero(keep)
+    return segs, keep.nonzero()[0]
 
 
 def _inside(room, cars, config: PerceptionConfig) -> np.ndarray:
@@ -133,7 +133,7 @@ def _inside(room, cars, config: PerceptionConfig) -> np.ndarray:
     uv = room.to_room(corners.reshape(-1, 2)).reshape(len(cars), 4, 2)
     reach = np.concatenate([uv, -uv], axis=2)  # corners x directions 0..3 (+u, +v, -u, -v)
     limit = room.offsets + 3 * config.noise(np.hypot(uv[..., 0], uv[..., 1]))[..., None]
-    return np.all(~np.isfinite(room.offsets) | (reach <= limit), axis=(1, 2))
+    return (~np.isfinite(room.offsets) | (reach <= limit)).all(axis=(1, 2))
 
 
 def _on_the_column(car, room, column, config: PerceptionConfig) -> bool:

@@ -54,7 +54,7 @@ def prepare(angle, distance, quality, config: PerceptionConfig) -> Points | str:
     # comes nearly sorted (two runs, split at the wrap), which a stable sort takes in one pass, ten
     # to twenty times faster than lexsort; equal angles (rare) need lexsort for their distances' order.
     order = np.argsort(angle, kind="stable")
-    if not np.all(angle[order[1:]] != angle[order[:-1]]):
+    if not (angle[order[1:]] != angle[order[:-1]]).all():
         order = np.lexsort((distance, angle))
     angle, distance = angle[order], distance[order]
     xy = np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])

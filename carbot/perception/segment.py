@@ -82,7 +82,7 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     else:  # one surface all round: a single segment
         ends = np.array([n])
     starts = np.concatenate([[0], ends[:-1]])
-    label = np.repeat(np.arange(len(starts)), ends - starts)
+    label = np.arange(len(starts)).repeat(ends - starts)
 
     # The returns just outside each segment, inf across a gap of missing samples.
     after = np.where(missing[ends - 1], np.inf, distance[ends % n])
@@ -125,7 +125,7 @@ def split(segs: Segments, cut: np.ndarray) -> Segments:
     old_end[segs.ends - 1] = True
     ends = (old_end | cut).nonzero()[0] + 1  # the last point always ends a segment
     starts = np.concatenate([[0], ends[:-1]])
-    label = np.repeat(np.arange(len(starts)), ends - starts)
+    label = np.arange(len(starts)).repeat(ends - starts)
     # A new end's outside return is its neighbour on the same surface; an old end keeps its own (inf across
     # a gap). An old start follows an old end (the first point follows the last, an end).
     after = np.where(old_end[ends - 1], segs.after[segs.label[ends - 1]], segs.distance[ends % len(old_end)])

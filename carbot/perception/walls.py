@@ -110,16 +110,19 @@ def _line_windows(segs: Segments, config: PerceptionConfig):
     sx, sy, sxx, syy, sxy = sums[:, size:size + n] - sums[:, :n]
     mx, my = sx / size, sy / size
     cxx, cyy, cxy = sxx / size - mx * mx, syy / size - my * my, sxy / size - mx * my
-    spread = np.hypot(cxx - cyy, 2 * cxy) / 2
-    major, minor = (cxx + cyy) / 2 + spread, (cxx + cyy) / 2 - spread
+    # The scatter's eigenvalues: their mean, plus and minus half their difference.
+    mean, difference, twice_cxy = (cxx + cyy) / 2, cxx - cyy, 2 * cxy
+    spread = np.hypot(difference, twice_cxy) / 2
+    major, minor = mean + spread, mean - spread
     start = np.arange(n)
-    sigma = segs.sigma[(start + size // 2) % n]
+    middle = size // 2  # each window's middle return's noise (the scan wraps round)
+    sigma = np.concatenate([segs.sigma[middle:], segs.sigma[:middle]])
     angle = np.concatenate([segs.angle, segs.angle[:size - 1] + 2 * np.pi])
     contiguous = angle[size - 1:size - 1 + n] - angle[:n] <= (size + 1) * segs.step
     straight = contiguous & (np.sqrt(np.maximum(minor, 0.0)) < 2.5 * sigma) & (major > 0)
     if not straight.any():
         return None
-    direction = 0.5 * np.arctan2(2 * cxy, cxx - cyy)
+    direction = 0.5 * np.arctan2(twice_cxy, difference)
     # Variance of a fitted line's direction: sigma^2 / (n * variance along it).
     precision = size * major / sigma ** 2
     return start[straight], direction[straight], precision[straight], size
@@ -137,7 +140,7 @@ def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
     votes = np.bincount((folded / VOTE_BIN).astype(int) % bins, weights=weight, minlength=bins)
     # Smoothed over +-2 bins, round the circle (the votes are modulo 90°).
     smooth = np.convolve(np.concatenate([votes[-2:], votes, votes[:2]]), _SMOOTH, mode="valid")
-    peak = (np.argmax(smooth) + 0.5) * VOTE_BIN
+    peak = (smooth.argmax() + 0.5) * VOTE_BIN
     apart = np.abs(folded - peak)  # modulo 90°: near 0 or near 90°
     near = (apart < 3 * VOTE_BIN) | (apart > np.pi / 2 - 3 * VOTE_BIN)
     if not near.any():
@@ -192,7 +195,7 @@ def _outermost_lines(wall: np.ndarray, value: np.ndarray, min_points: int) -> np
     width = int(bins.max()) + 2  # bins 0..max, and one past
     counts = np.bincount(wall * width + bins, minlength=4 * width).reshape(4, width)
     enough = counts[:, :-1] + counts[:, 1:] >= min_points  # a wall straddling two bins counts whole
-    last = width - 2 - np.argmax(enough[:, ::-1], axis=1)
+    last = width - 2 - enough[:, ::-1].argmax(axis=1)
     return np.where(enough.any(axis=1), (last + 1) * WALL_BIN, np.nan)  # the middle of the two bins
 
 
