@@ -151,14 +151,16 @@ def _centres(coords: np.ndarray, owner: np.ndarray, first: np.ndarray, half: np.
     the mean of the returns nearer to it than to the other axis' facing side.
     """
     lo, hi = np.minimum.reduceat(coords, first, axis=1), np.maximum.reduceat(coords, first, axis=1)
-    facing = np.where(lo > 0, -1, np.where(hi < 0, 1, 0))
-    near = np.where(facing < 0, lo, hi)
-    gap = np.where(facing[:, owner] != 0, np.abs(coords - near[:, owner]), np.inf)
+    low_facing = lo > 0  # all returns above 0: the low side faces the lidar
+    facing = np.where(low_facing, -1, np.where(hi < 0, 1, 0))
+    has_face = facing != 0
+    near = np.where(low_facing, lo, hi)
+    gap = np.where(has_face[:, owner], np.abs(coords - near[:, owner]), np.inf)
     mine = (gap <= gap[::-1]) & (gap < OUTLIER * sigma[owner, None])
     count = np.add.reduceat(mine.astype(float), first, axis=1)
     side = np.add.reduceat(np.where(mine, coords, 0.0), first, axis=1) / np.maximum(count, 1.0)
     side = np.where(count > 0, side, near)
-    return np.where(facing != 0, side - facing * half, (lo + hi) / 2)
+    return np.where(has_face, side - facing * half, (lo + hi) / 2)
 
 
 def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray):
@@ -166,7 +168,8 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     returns or reaches past a free end, and the share of the silhouette's angle its returns cover."""
     n = len(segs.angle)
     starts, last = segs.starts[candidates], segs.ends[candidates] - 1
-    mid = ((segs.angle[starts] + segs.angle[last]) / 2)[:, None]
+    first, final = segs.angle[starts], segs.angle[last]
+    mid = ((first + final) / 2)[:, None]
     # Corner bearings relative to the segment's middle: the outline's frame turned by yaw - mid, so that
     # no wrapping is needed.
     # Corners first (4 x segments x yaws): numpy is several times slower on a last axis of four.
@@ -177,17 +180,18 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     # The four corners' extremes pairwise: a reduction over an axis of four costs several times more.
     low = np.minimum(np.minimum(relative[0], relative[1]), np.minimum(relative[2], relative[3]))
     high = np.maximum(np.maximum(relative[0], relative[1]), np.maximum(relative[2], relative[3]))
-    first, final = segs.angle[starts, None] - mid, segs.angle[last, None] - mid
+    first, final = first[:, None] - mid, final[:, None] - mid
 
     # Free end: the scan sees past it there, through where the outline would be; or a run of samples
     # without returns (nothing within range) follows, from the next sample's angle on. Row 0: before the
     # first return, row 1: after the last (its angle unwrapped past the scan's ends).
     outside = np.array([starts - 1, last + 1])
     turns = np.array([-(starts == 0).astype(float), last + 1 == n])
+    outside %= n
     gap = np.isinf(np.array([segs.before[candidates], segs.after[candidates]]))[:, :, None]
-    angle = (segs.angle[outside % n] + TWO_PI * turns)[:, :, None] - mid
+    angle = (segs.angle[outside] + TWO_PI * turns)[:, :, None] - mid
     angle = np.where(gap, np.array([first - segs.step, final + segs.step]), angle)
-    free = gap | _free(segs, outside % n, centre, size, sigma)
+    free = gap | _free(segs, outside, centre, size, sigma)
     # The silhouette must hold its own returns' angles (they are precise), and may reach a little past a
     # free end's return (a beam is 0.6° wide and may see the edge's mixed depth), no more.
     short = np.maximum(low - first, final - high)
