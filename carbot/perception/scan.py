@@ -44,8 +44,8 @@ def prepare(angle, distance, quality, config: PerceptionConfig) -> Points | str:
     if not (len(angle) == len(distance) == len(quality)):
         return "bad_scan"
     with np.errstate(invalid="ignore"):
-        valid = (np.isfinite(angle) & np.isfinite(distance) & np.isfinite(quality) & (quality > 0)
-                 & (np.abs(angle) <= 2 * TWO_PI)
+        valid = (np.isfinite(distance) & np.isfinite(quality) & (quality > 0)
+                 & (np.abs(angle) <= 2 * TWO_PI)  # False for NaN and infinities too
                  & (distance >= config.sensor.range_min) & (distance <= config.sensor.range_max))
     if np.count_nonzero(valid) < config.min_points:
         return "too_few_points"
