@@ -249,8 +249,8 @@ def _seen_past(segs: Segments, room: Room, centre: tuple[float, float], config: 
 def _placed(segs: Segments, room: Room, north: int, centre: tuple[float, float], config: PerceptionConfig) -> Column:
     """The column where the walls put it, not seen: its returns (if any) kept out of the cars."""
     half = config.column_size / 2 + MAX_TOLERANCE
-    inside = (np.abs(room.to_room(segs.xy) - centre) <= half).all(axis=1)
-    return Column(north, np.asarray(centre), inside.nonzero()[0], seen=False)
+    inside = np.all(np.abs(room.to_room(segs.xy) - centre) <= half, axis=1)
+    return Column(north, np.asarray(centre), np.flatnonzero(inside), seen=False)
 
 
 def _predicted(room: Room, north: int, config: PerceptionConfig) -> tuple[float, float] | None:
