@@ -72,13 +72,12 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     sizes = ends - starts
     first = sizes.cumsum() - sizes  # each segment's first row among the candidates' returns
     xy = segs.xy[np.arange(sizes.sum()) + (starts - first).repeat(sizes)]
-    owner = np.arange(len(candidates)).repeat(sizes)
     sigma = segs.sigma[starts + sizes // 2] + FIT_FLOOR  # per segment
     size = np.array([config.car_length, config.car_width])
 
     # Every yaw of the grid; a parabola through the best and its two neighbours gives the yaw between,
     # and the centre moves along the same parabola.
-    cost, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, owner, first, sizes, sigma, size)
+    cost, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, first, sizes, sigma, size)
     rows = np.arange(len(candidates))
     best = cost.argmin(axis=1)
     centres, yaws = _interpolated(cost, centre, best)
@@ -118,19 +117,20 @@ def _interpolated(cost: np.ndarray, centre: np.ndarray, best: np.ndarray) -> tup
     return np.array(centres).reshape(-1, 2), yaws
 
 
-def _fit(segs, candidates, xy, owner, first, sizes, sigma, size):
+def _fit(segs, candidates, xy, first, sizes, sigma, size):
     """The outline fitted at each yaw (segments x yaws): cost, and (centre in its frame, residual, overhang)."""
     # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shape: 2 x returns x yaws.
     x, y = xy[:, :1], xy[:, 1:]
     coords = np.array([x * _COS + y * _SIN, y * _COS - x * _SIN])
     half = size[:, None, None] / 2
-    centre = _centres(coords, owner, first, half, sigma)
+    centre = _centres(coords, first, sizes, half, sigma)
 
     # Cost 1: distance of each return to the outline (signed distance to the rectangle), in sigmas.
-    q = np.abs(coords - centre[:, owner]) - half
+    # Each return with its segment's centre and noise: repeated, several times cheaper than indexed by owner.
+    q = np.abs(coords - centre.repeat(sizes, axis=1)) - half
     beyond = np.maximum(q, 0.0)
     outside = np.sqrt(beyond[0] ** 2 + beyond[1] ** 2)  # np.hypot is several times slower
-    distance = (outside + np.minimum(np.maximum(q[0], q[1]), 0.0)) / sigma[owner, None]
+    distance = (outside + np.minimum(np.maximum(q[0], q[1]), 0.0)) / sigma.repeat(sizes)[:, None]
     residual = np.add.reduceat(np.minimum(distance ** 2, OUTLIER ** 2), first) / sizes[:, None]
     # A return off the outline inside the segment (not a mixed pixel at its ends): longer than a car.
     inner = np.ones(len(xy), dtype=bool)
@@ -143,7 +143,7 @@ def _fit(segs, candidates, xy, owner, first, sizes, sigma, size):
     return residual + (overhang / ANGLE_SIGMA) ** 2, (centre, residual, overhang, coverage)
 
 
-def _centres(coords: np.ndarray, owner: np.ndarray, first: np.ndarray, half: np.ndarray, sigma: np.ndarray):
+def _centres(coords: np.ndarray, first: np.ndarray, sizes: np.ndarray, half: np.ndarray, sigma: np.ndarray):
     """The outline's centre coordinates along both axes for every segment and yaw (2 x segments x yaws).
 
     On each axis the side facing the lidar (at coordinate 0) is the low side
@@ -155,8 +155,8 @@ def _centres(coords: np.ndarray, owner: np.ndarray, first: np.ndarray, half: np.
     facing = np.where(low_facing, -1, np.where(hi < 0, 1, 0))
     has_face = facing != 0
     near = np.where(low_facing, lo, hi)
-    gap = np.where(has_face[:, owner], np.abs(coords - near[:, owner]), np.inf)
-    mine = (gap <= gap[::-1]) & (gap < OUTLIER * sigma[owner, None])
+    gap = np.where(has_face.repeat(sizes, axis=1), np.abs(coords - near.repeat(sizes, axis=1)), np.inf)
+    mine = (gap <= gap[::-1]) & (gap < OUTLIER * sigma.repeat(sizes)[:, None])
     count = np.add.reduceat(mine.astype(float), first, axis=1)
     side = np.add.reduceat(np.where(mine, coords, 0.0), first, axis=1) / np.maximum(count, 1.0)
     side = np.where(count > 0, side, near)
