@@ -168,8 +168,8 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     returns or reaches past a free end, and the share of the silhouette's angle its returns cover."""
     n = len(segs.angle)
     starts, last = segs.starts[candidates], segs.ends[candidates] - 1
-    first, final = segs.angle[starts], segs.angle[last]
-    mid = ((first + final) / 2)[:, None]
+    first_angle, last_angle = segs.angle[starts], segs.angle[last]
+    mid = ((first_angle + last_angle) / 2)[:, None]
     # Corner bearings relative to the segment's middle: the outline's frame turned by yaw - mid, so that
     # no wrapping is needed.
     # Corners first (4 x segments x yaws): numpy is several times slower on a last axis of four.
@@ -180,14 +180,13 @@ def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, 
     # The four corners' extremes pairwise: a reduction over an axis of four costs several times more.
     low = np.minimum(np.minimum(relative[0], relative[1]), np.minimum(relative[2], relative[3]))
     high = np.maximum(np.maximum(relative[0], relative[1]), np.maximum(relative[2], relative[3]))
-    first, final = first[:, None] - mid, final[:, None] - mid
+    first, final = first_angle[:, None] - mid, last_angle[:, None] - mid
 
     # Free end: the scan sees past it there, through where the outline would be; or a run of samples
     # without returns (nothing within range) follows, from the next sample's angle on. Row 0: before the
     # first return, row 1: after the last (its angle unwrapped past the scan's ends).
-    outside = np.array([starts - 1, last + 1])
+    outside = np.array([starts - 1, last + 1]) % n
     turns = np.array([-(starts == 0).astype(float), last + 1 == n])
-    outside %= n
     gap = np.isinf(np.array([segs.before[candidates], segs.after[candidates]]))[:, :, None]
     angle = (segs.angle[outside] + TWO_PI * turns)[:, :, None] - mid
     angle = np.where(gap, np.array([first - segs.step, final + segs.step]), angle)
