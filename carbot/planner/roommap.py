@@ -136,7 +136,7 @@ class RoomMap:
         self._stood = [p for p, left in zip(self._stood, gone[count:]) if not left]
         see_through = np.any(self._passed_at(places[:, None, :] + _DISK), axis=1)
         near = _close(places, self._static + self._stood)
-        static, stood = near[:, :len(self._static)].any(axis=1), near[:, len(self._static):].any(axis=1)
+        static, stood = np.any(near[:, :len(self._static)], axis=1), np.any(near[:, len(self._static):], axis=1)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
         surface = self._surface(seen.neighbours, returns) & in_map
         seen_empty = np.isfinite(self._seen_empty.ravel()[self._flat(landed)])
@@ -287,7 +287,7 @@ class RoomMap:
 
 def _near_each(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
     """Whether one of `places` is within SAME_PLACE of each of `points`: the same thing."""
-    return _close(points, places).any(axis=1)
+    return np.any(_close(points, places), axis=1)
 
 
 def _close(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
