@@ -105,6 +105,27 @@ def test_a_heading_hint_that_puts_the_column_where_the_scan_sees_the_corner_empt
         assert perceive(*scan_of(scene), heading_hint=wrong).status == "no_column"
 
 
+def test_a_far_column_that_returns_nothing_is_placed_by_a_trusted_heading_only():
+    # 9 m off, where a scan often has no sample within the column's silhouette: here none at all.
+    scene = Scene.from_dict({"room": {"size": [10.0, 8.0]}, "cars": [{"name": "a", "pose": [1.5, 1.0, 0.3]}]})
+    truth = ground_truth(scene, "a")
+    column = np.arctan2(truth.column[1], truth.column[0]) - truth.heading  # body frame
+    hint = truth.heading + math.radians(2.0)
+    for seed in range(3):
+        angle, distance, quality = scan_of(scene, seed=seed)
+        towards = np.abs(wrap(angle - column)) < math.radians(3.0)
+        scan = angle, np.where(towards, 0.0, distance), np.where(towards, 0, quality)
+        assert not perceive(*scan).ok
+        assert perceive(*scan, heading_hint=hint).status == "no_column"  # nothing tells the hint right
+        result = perceive(*scan, heading_hint=hint, hint_trusted=True)
+        assert result.ok and not result.column_seen
+        assert abs(math.degrees(wrap(result.heading - truth.heading))) < 1.0
+        np.testing.assert_allclose(result.column, truth.column, atol=0.15)
+        # Trusted or not, a hint whose column's place the scan sees past is refused.
+        for wrong in (hint + math.pi / 2, hint - math.pi / 2):
+            assert perceive(*scan, heading_hint=wrong, hint_trusted=True).status == "no_column"
+
+
 def test_a_heading_hint_off_the_walls_is_told_apart_from_a_column_not_seen():
     scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [2.0, 2.0, 0.3]}],
                              "boxes": [{"centre": [4.6, 3.8], "size": [0.8, 0.2], "yaw": -0.8}]})  # hides it

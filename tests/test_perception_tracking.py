@@ -41,6 +41,23 @@ def test_other_statuses_pass_through_and_keep_the_heading():
     assert tracker.update(ok(1.05)).ok
 
 
+def test_the_column_agrees_from_a_scan_that_sees_it_until_one_sees_past_its_place():
+    tracker = HeadingTracker()
+    tracker.update(Perception("ok", heading=1.0, column_seen=False))  # a first heading from the corners
+    assert not tracker.agrees
+    tracker.update(Perception("ok", heading=1.01, column_seen=True))
+    assert tracker.agrees
+    tracker.update(Perception("ok", heading=1.02, column_seen=False))  # hidden: nothing against it
+    assert tracker.agrees
+    tracker.update(Perception("no_column"))  # with the heading as hint: the column's place seen past
+    assert not tracker.agrees and tracker.heading is not None
+    tracker.update(Perception("ok", heading=1.02, column_seen=False))
+    assert not tracker.agrees
+    tracker.update(Perception("ok", heading=1.0, column_seen=True))
+    tracker.forget()
+    assert not tracker.agrees
+
+
 def _scans(scene, car, count):
     from carbot.world import A1M8
 

@@ -349,7 +349,7 @@ class Controller:
             # a tracker still holding the old heading would not weigh them: a car held for good so).
             self.tracker.forget()
         seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception,
-                        heading_hint=hint, by_corners=hint is None)
+                        heading_hint=hint, by_corners=hint is None, hint_trusted=self.tracker.agrees)
         raw = as_published(seen)
         if seen.ok and (seen.column_seen or hint is None):
             self._driven_blind = 0.0

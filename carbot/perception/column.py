@@ -195,20 +195,26 @@ def _slabs(du: np.ndarray, dv: np.ndarray, cu: float, cv: float, half: float) ->
     return np.nan_to_num(t_in, nan=np.inf), np.nan_to_num(t_out, nan=-np.inf)
 
 
-def column_from_heading(segs: Segments, room: Room, heading: float, config: PerceptionConfig) -> Column | str:
+def column_from_heading(segs: Segments, room: Room, heading: float, config: PerceptionConfig,
+                        trusted: bool = False) -> Column | str:
     """North without the column, for a car whose heading is known from the last scans: the walls fix
     the heading up to a quarter turn and `heading` picks the quarter. 'hint_off' if it lies off all
     four by more than HINT_TOLERANCE (the walls are fitted far closer than that: the heading is
-    off); 'no_column' if the scan does not see the column's place, or sees past it (it is not there,
-    or one ray slipped past its edge; part of it may show). The column's returns (if any) are kept
-    out of the cars."""
+    off); 'no_column' if the scan sees past the column's place (it is not there, or one ray slipped
+    past its edge; part of it may show), or has no return towards it at all, unless the heading is
+    `trusted` (`HeadingTracker.agrees`). Far off, the column's silhouette less an edge's precision is
+    narrower than the A1's 1.15° between samples, and a far return may not come back: in the 10 x 8 m
+    room 4 in 10 of the cars' scans with a hint had no return there, and a car in motion stopped on
+    each. Such a scan says nothing for or against the heading, so it takes the heading only from a
+    tracker whose scans have not contradicted it. The column's returns (if any) are kept out of the cars."""
     north = hint_north(room, heading)
     if north is None:
         return "hint_off"
     centre = _predicted(room, north, config)
     if centre is None:
         return Column(north, None, np.empty(0, dtype=int), seen=False)
-    if _seen_past(segs, room, centre, config) is not False:
+    past = _seen_past(segs, room, centre, config)
+    if past or (past is None and not trusted):
         return "no_column"
     return _placed(segs, room, north, centre, config)
 

@@ -32,11 +32,13 @@ COLUMN_OVERLAP = 0.05  # m: a car's outline reaching this far into the column (i
 
 
 def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
-             heading_hint: float | None = None, by_corners: bool = False) -> Perception:
+             heading_hint: float | None = None, by_corners: bool = False, hint_trusted: bool = False) -> Perception:
     """Perceive one scan given in the body frame: angle (rad, CCW), distance (m), quality (0 = no return);
     `heading_hint` (rad, global frame): the heading known from the last scans, used only if the
-    column is not seen; `by_corners`: without the column or a hint, north from the one corner the
-    scan does not see empty (`column_by_corners`)."""
+    column is not seen; `hint_trusted`: that heading has not been contradicted since the column was
+    last seen, so a scan with no return towards the column's place takes it too (`column_from_heading`);
+    `by_corners`: without the column or a hint, north from the one corner the scan does not see empty
+    (`column_by_corners`)."""
     config = config or _DEFAULT
     points = prepare(angle, distance, quality, config)
     if isinstance(points, str):
@@ -49,7 +51,7 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
     found = column_candidates(segs, room, config)
     column = choose(found, segs, room, config, heading_hint)
     if isinstance(column, str) and heading_hint is not None:
-        column = column_from_heading(segs, room, heading_hint, config)
+        column = column_from_heading(segs, room, heading_hint, config, hint_trusted)
     elif column == "no_column" and by_corners:
         column = column_by_corners(segs, room, config)
     if isinstance(column, str):

@@ -20,6 +20,13 @@ believes the one candidate whose mean fit is exact (`column.is_exact`: both
 faces within a centimetre or so of where the column stands) once every other
 candidate is measured to be off. The next scans then pass that heading to
 `perceive` as their hint, which picks that corner among the candidates.
+
+Whether the column `agrees` with the heading believed: since a scan last saw
+the column where that heading puts it, no scan with the heading as its hint
+has seen past the column's place. Only then does a scan with no return
+towards that place at all take the hint (`perceive`'s `hint_trusted`): far
+off that is 4 scans in 10, and a heading a quarter turn off (a look-alike
+believed) would otherwise pass every one of them.
 """
 
 from __future__ import annotations
@@ -85,6 +92,7 @@ class HeadingTracker:
         self._agreeing = 0
         self._evidence: list[_Evidence] = []
         self._forgotten: float | None = None  # the heading dropped (`forget`), turned with the car since
+        self.agrees = False  # the column seen where the heading puts it, not contradicted since
 
     def update(self, result: Perception, turned: float = 0.0) -> Perception:
         """`result` of the latest scan, `turned` the car's rotation (rad, CCW) since the previous scan."""
@@ -97,6 +105,8 @@ class HeadingTracker:
             self._candidate, self._agreeing = None, 0  # a first heading from the corners: scans in a row
             self._weigh(result)
             return result
+        if result.status == "no_column" and self.heading is not None:
+            self.agrees = False  # with the heading as its hint, the scan saw past the column's place
         if not result.ok or result.heading is None:  # ok means a heading
             return result
         # Off the heading dropped (`forget`) by as much as a jump, the corners alone must agree scan after
@@ -105,6 +115,7 @@ class HeadingTracker:
         must_agree = off or self._fits_elsewhere(result.heading)
         first = self.heading is None and (result.column_seen or not must_agree)
         if first or (self.heading is not None and abs(wrap(result.heading - self.heading)) <= self.max_jump):
+            self.agrees = result.column_seen or (self.agrees and not first)
             self.heading, self._candidate, self._agreeing, self._evidence = result.heading, None, 0, []
             self._forgotten = None
             return result
@@ -117,6 +128,7 @@ class HeadingTracker:
             self._agreeing = 1
         self._candidate = result.heading
         if self._agreeing >= self.confirm:
+            self.agrees = result.column_seen
             self.heading, self._candidate, self._agreeing, self._evidence = result.heading, None, 0, []
             self._forgotten = None
             return result
@@ -127,6 +139,7 @@ class HeadingTracker:
         contradict it): the next scans tell north again, over scans as at the start."""
         self._forgotten = self.heading
         self.heading, self._candidate, self._agreeing, self._evidence = None, None, 0, []
+        self.agrees = False
 
     def _fits_elsewhere(self, heading: float) -> bool:
         """Whether, over the scans so far, a corner other than the one `heading` makes the column's

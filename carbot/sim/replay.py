@@ -110,10 +110,11 @@ def run(args: argparse.Namespace) -> int:
                 unplanned += 1
                 continue
             angle, distance = np.array(scan["angle"], dtype=float), np.array(scan["distance"], dtype=float)
-            # The heading the car had picks among the corners the scan sees, as its tracked heading did.
+            # The heading the car had picks among the corners the scan sees, as its tracked heading did
+            # (trusted: the car took it, so where it had no return towards the column it trusted it).
             hint = live["heading"] if live["status"] == "ok" else None
             seen = as_published(perceive(angle, distance, np.array(scan["quality"]), cfg.perception,
-                                         heading_hint=hint))
+                                         heading_hint=hint, hint_trusted=hint is not None))
             again = json.loads(json.dumps(perception_message(seen)))
             match = same_perception(again, live)
             total, same = total + 1, same + match
