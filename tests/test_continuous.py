@@ -10,14 +10,17 @@ import numpy as np
 import pytest
 from daemon_helpers import loaded_with, sim_service
 
+from carbot.angles import wrap
 from carbot.kinematics.bicycle import Bicycle, CarState
 from carbot.kinematics.geometry import Pose
 from carbot.planner import CarStep, Decision, Footprint
 from carbot.planner.motion import Cruise, SpeedBound, obstructions, paths
+from carbot.sensors.scan import Scan
 from carbot.sim import virtual_time
 from carbot.sim.car import SimWorld
 from carbot.swarm import run as swarm_run
 from carbot.swarm.world import swarm_scene
+from carbot.world import A1M8, ground_truth
 
 PERCEPTION_SLACK = 0.03  # m: perception places a car to a few cm (docs/perception.md)
 BICYCLE = Bicycle()
@@ -181,3 +184,28 @@ def _watched(moving: bool) -> str:
 def test_a_swarm_stalls_when_no_car_moves_not_when_no_car_steps():
     assert _watched(moving=True) == "timeout"
     assert _watched(moving=False) == "stalled"
+
+
+def test_in_motion_a_scan_without_the_column_keeps_a_heading_the_column_agrees_with_at_rest_it_waits():
+    # Car a of the dry run's room 5.7 m from the column, the column's returns taken out of its scan (far
+    # off, a scan often has none within its silhouette): driving, it plans on by the heading tracked; at
+    # rest, or with a heading the column has not agreed with, it waits for the next scan.
+    loaded = loaded_with(controller={"mode": "continuous"})
+    service, world, _, _ = sim_service(loaded)
+    controller = service.controller
+    world.scene.set_pose("a", (1.0, 1.0, 0.3))
+    truth = ground_truth(world.scene, "a")
+    sensor = A1M8()
+    raw = sensor.revolution(world.scene, "a", np.random.default_rng(0))
+    angle, distance = sensor.config.body_frame(raw.angle_deg, raw.distance_mm)
+    towards = np.abs(wrap(angle - (np.arctan2(truth.column[1], truth.column[0]) - truth.heading))) < np.radians(3.0)
+    distance, quality = np.where(towards, 0.0, distance), np.where(towards, 0, raw.quality)
+    scan = Scan(1, 0.0, 0.156, angle, distance, quality, [], len(angle))
+
+    async def plan(moving: bool, agrees: bool):
+        controller.tracker.heading, controller.tracker.agrees = truth.heading, agrees
+        return controller._plan(scan, moving=moving).seen
+
+    assert virtual_time.run(plan(moving=True, agrees=True)).ok
+    assert virtual_time.run(plan(moving=False, agrees=True)).status == "no_column"
+    assert virtual_time.run(plan(moving=True, agrees=False)).status == "no_column"
