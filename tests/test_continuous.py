@@ -186,26 +186,30 @@ def test_a_swarm_stalls_when_no_car_moves_not_when_no_car_steps():
     assert _watched(moving=False) == "stalled"
 
 
-def test_in_motion_a_scan_without_the_column_keeps_a_heading_the_column_agrees_with_at_rest_it_waits():
+def test_a_continuous_car_goes_on_through_a_scan_without_the_column_by_a_heading_it_agrees_with():
     # Car a of the dry run's room 5.7 m from the column, the column's returns taken out of its scan (far
-    # off, a scan often has none within its silhouette): driving, it plans on by the heading tracked; at
-    # rest, or with a heading the column has not agreed with, it waits for the next scan.
-    loaded = loaded_with(controller={"mode": "continuous"})
-    service, world, _, _ = sim_service(loaded)
-    controller = service.controller
-    world.scene.set_pose("a", (1.0, 1.0, 0.3))
-    truth = ground_truth(world.scene, "a")
-    sensor = A1M8()
-    raw = sensor.revolution(world.scene, "a", np.random.default_rng(0))
-    angle, distance = sensor.config.body_frame(raw.angle_deg, raw.distance_mm)
-    towards = np.abs(wrap(angle - (np.arctan2(truth.column[1], truth.column[0]) - truth.heading))) < np.radians(3.0)
-    distance, quality = np.where(towards, 0.0, distance), np.where(towards, 0, raw.quality)
-    scan = Scan(1, 0.0, 0.156, angle, distance, quality, [], len(angle))
-
-    async def plan(moving: bool, agrees: bool):
+    # off, a scan often has none within its silhouette): in continuous mode it plans on by the heading
+    # tracked; stepwise, or with a heading the column has not agreed with, it waits for the next scan.
+    def seen(mode: str, agrees: bool):
+        service, world, _, _ = sim_service(loaded_with(controller={"mode": mode}))
+        world.scene.set_pose("a", (1.0, 1.0, 0.3))
+        truth = ground_truth(world.scene, "a")
+        sensor = A1M8()
+        raw = sensor.revolution(world.scene, "a", np.random.default_rng(0))
+        angle, distance = sensor.config.body_frame(raw.angle_deg, raw.distance_mm)
+        column = np.arctan2(truth.column[1], truth.column[0]) - truth.heading  # body frame
+        towards = np.abs(wrap(angle - column)) < np.radians(3.0)
+        scan = Scan(1, 0.0, 0.156, angle, np.where(towards, 0.0, distance), np.where(towards, 0, raw.quality),
+                    [], len(angle))
+        controller = service.controller
         controller.tracker.heading, controller.tracker.agrees = truth.heading, agrees
-        return controller._plan(scan, moving=moving).seen
+        controller._driven_blind = 0.0  # the heading tracked, and trusted as a hint (not driven blind for long)
 
-    assert virtual_time.run(plan(moving=True, agrees=True)).ok
-    assert virtual_time.run(plan(moving=False, agrees=True)).status == "no_column"
-    assert virtual_time.run(plan(moving=True, agrees=False)).status == "no_column"
+        async def plan():
+            return controller._plan(scan).seen
+
+        return virtual_time.run(plan())
+
+    assert seen("continuous", agrees=True).ok
+    assert seen("continuous", agrees=False).status == "no_column"
+    assert seen("stepwise", agrees=True).status == "no_column"

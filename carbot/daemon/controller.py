@@ -270,7 +270,7 @@ class Controller:
                     if cruise != 0.0:
                         self._driven_blind += scan.end - scan.start
                     ahead = Cruise.ahead(bound, _now(), scan.start, self.config.controller.step_speed, horizon)
-                    cycle = self._plan(scan, ahead.margin, moving=cruise != 0.0)
+                    cycle = self._plan(scan, ahead.margin)
                     decision = cycle.decision
                     if decision is None:
                         raise _Fault(f"heading lost: {cycle.seen.status}")
@@ -335,9 +335,8 @@ class Controller:
 
     # ---- one cycle ----------------------------------------------------------------
 
-    def _plan(self, scan: Scan, margin: float = 0.0, moving: bool = False) -> Cycle:
-        """Perceive and plan; `margin`: what a car in motion keeps beyond body_gap / 2 (motion.Cruise);
-        `moving`: the car is driving as it scanned (continuous mode)."""
+    def _plan(self, scan: Scan, margin: float = 0.0) -> Cycle:
+        """Perceive and plan; `margin`: what a car in motion keeps beyond body_gap / 2 (motion.Cruise)."""
         self._set_state("planning")
         # One perception, which goes on past a hidden column (another car in front of it) by the walls
         # and the heading tracked so far; with no heading to go on (never had one, or blind too long),
@@ -349,12 +348,15 @@ class Controller:
             # Not trusted any more: north is told again, over scans too (one scan may not tell it, and
             # a tracker still holding the old heading would not weigh them: a car held for good so).
             self.tracker.forget()
-        # A scan with no return towards the column's place says nothing for or against the heading. At
-        # rest the next scan is waited for (0.16 s); in motion that would be a stop on every such scan
-        # (4 in 10 in the 10 x 8 m room), so it drives on by a heading the column agrees with. At rest
-        # too, the swarm of seven formed in 34 of 40 trials against 37 (docs/results.md).
+        # A scan with no return towards the column's place says nothing for or against the heading.
+        # Stepwise, the car at rest waits for the next scan (0.16 s). In continuous mode a cycle without
+        # a plan is a stop and the speed built up again, on every such scan (4 in 10 in the 10 x 8 m
+        # room), so it goes on by a heading the column agrees with. (Stepwise too, the swarm of seven
+        # formed in 34 of 40 trials against 37; trusted only while moving, the T's median time to form
+        # on seeds 0-4 was 88 s against 46: docs/results.md.)
+        trusted = self.config.controller.mode == "continuous" and self.tracker.agrees
         seen = perceive(scan.angle, scan.distance, scan.quality, self.config.perception,
-                        heading_hint=hint, by_corners=hint is None, hint_trusted=moving and self.tracker.agrees)
+                        heading_hint=hint, by_corners=hint is None, hint_trusted=trusted)
         raw = as_published(seen)
         if seen.ok and (seen.column_seen or hint is None):
             self._driven_blind = 0.0
