@@ -5,7 +5,9 @@
 Prints the median time of `perceive` on one revolution of each size (the
 scan is made once by the world's A1M8 model; only perception is timed; the
 first revolution, by seed, in which the whole pipeline runs to status ok,
-so that the car fits are timed too):
+so that the car fits are timed too; with the true heading as its hint, as
+the daemon passes the heading tracked: alone, one scan of a room with seven
+cars seldom tells north, `walls_ambiguous`):
 wall-clock time, and the process's CPU time, which other jobs sharing the
 machine's cores disturb less.
 """
@@ -21,7 +23,7 @@ import numpy as np
 
 from carbot.config import load
 from carbot.perception import perceive
-from carbot.world import A1M8, A1M8Config, load_scene
+from carbot.world import A1M8, A1M8Config, ground_truth, load_scene
 
 
 def median_seconds(run, repeats: int) -> tuple[float, float]:
@@ -45,6 +47,7 @@ def main() -> None:
     args = parser.parse_args()
 
     scene = load_scene(args.scene)
+    hint = ground_truth(scene, args.car).heading
     for samples in args.samples:
         # A revolution of exactly `samples` samples: the rate that gives them, no rate wander.
         rate = A1M8Config().sample_rate_hz / samples
@@ -52,10 +55,11 @@ def main() -> None:
         for seed in range(100):
             raw = sensor.revolution(scene, args.car, np.random.default_rng(seed))
             angle, distance = sensor.config.body_frame(raw.angle_deg, raw.distance_mm)
-            result = perceive(angle, distance, raw.quality)
+            result = perceive(angle, distance, raw.quality, heading_hint=hint)
             if result.ok:
                 break
-        wall, cpu = median_seconds(functools.partial(perceive, angle, distance, raw.quality), args.repeats)
+        wall, cpu = median_seconds(functools.partial(perceive, angle, distance, raw.quality, heading_hint=hint),
+                                   args.repeats)
         print(f"{args.scene}, {len(scene.car_names)} cars, {len(raw)} samples: median {wall * 1e3:.2f} ms "
               f"per scan (CPU {cpu * 1e3:.2f} ms); seed {seed}, status {result.status}, "
               f"{len(result.neighbours)} neighbours")
