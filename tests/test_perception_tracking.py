@@ -188,3 +188,21 @@ def test_after_a_heading_is_dropped_the_corners_alone_must_agree_scan_after_scan
     # Dropped for having been driven blind too long, and the corners agree with it: believed at once.
     tracker.forget()
     assert tracker.update(Perception("ok", heading=1.3, column_seen=False)).ok and tracker.heading == 1.3
+
+
+def test_after_a_heading_is_dropped_a_column_seen_in_another_corner_is_believed_only_on_an_exact_fit():
+    # The walls put the tracked heading off theirs (odometry): it is dropped, off by degrees. A bin in
+    # another corner then passes for the column, its fit loose (wedge7 furnished, seed 0: one face 12 cm
+    # off at 5.5 m), scan after scan: never believed. The column seen in the dropped heading's corner is,
+    # and so is an exact fit anywhere (a car carried round, its heading a quarter turn off).
+    tracker = HeadingTracker(confirm=3)
+    tracker.update(ok(1.0))
+    tracker.forget()
+    look_alike = Perception("ok", heading=1.0 - math.pi / 2 + 0.02, column_seen=True)
+    assert [tracker.update(look_alike).status for _ in range(5)] == ["no_column"] * 5
+    assert tracker.heading is None
+    seen_there = Perception("ok", heading=1.12, column_seen=True)
+    assert tracker.update(seen_there).ok and tracker.heading == 1.12
+    tracker.forget()
+    exact = Perception("ok", heading=1.0 + math.pi / 2, column_seen=True, column_exact=True)
+    assert tracker.update(exact).ok and tracker.heading == exact.heading

@@ -84,7 +84,8 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
     counts = np.bincount(room.wall, minlength=4).tolist()  # four walls: plain numbers
     walls = tuple(Wall(_SIDES[(k - column.north) % 4], offset, counts[k])
                   for k, offset in enumerate(room.offsets.tolist()) if math.isfinite(offset))
-    return Perception("ok", float(heading), centre, tuple(neighbours), walls, n, column_seen=column.seen)
+    return Perception("ok", float(heading), centre, tuple(neighbours), walls, n, column_seen=column.seen,
+                      column_exact=column.exact)
 
 
 def _candidate(column, room) -> ColumnCandidate:

@@ -59,6 +59,8 @@ class Perception:
     points: int = 0                             # valid returns used
     reason: str = field(default="", compare=False)
     column_seen: bool = True                    # False: heading from the walls and a hint (`perceive`)
+    # Seen with both faces where the walls put it, precisely enough to tell it from a look-alike.
+    column_exact: bool = field(default=False, compare=False)
     # Not ok, walls seen: the corners that look like the column, and (heading, could the column be
     # there unseen) for each of the four ways the walls allow (HeadingTracker decides over scans).
     candidates: tuple[ColumnCandidate, ...] = field(default=(), compare=False)

@@ -112,6 +112,13 @@ class HeadingTracker:
         # Off the heading dropped (`forget`) by as much as a jump, the corners alone must agree scan after
         # scan, as they did for a jump.
         off = self._forgotten is not None and abs(wrap(result.heading - self._forgotten)) > self.max_jump
+        if self.heading is None and self._forgotten is not None and result.column_seen and \
+                not result.column_exact and abs(wrap(result.heading - self._forgotten)) > np.pi / 4:
+            # A heading is dropped when the walls put it off theirs (odometry, a turn misjudged): by
+            # degrees, not by a quarter turn. A column seen in another corner than the dropped heading's is
+            # a look-alike but for an exact fit: a bin 5.5 m off in a corner, one face 12 cm from where the
+            # column would stand, was believed so, and the car planned a quarter turn off for 200 plans.
+            return failed("no_column", result.points)
         must_agree = off or self._fits_elsewhere(result.heading)
         first = self.heading is None and (result.column_seen or not must_agree)
         if first or (self.heading is not None and abs(wrap(result.heading - self.heading)) <= self.max_jump):
