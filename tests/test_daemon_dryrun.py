@@ -10,7 +10,6 @@ import pytest
 from daemon_helpers import SilentNotifier, loaded_with, sim_service
 
 from carbot.angles import wrap
-from carbot.daemon.config import load_config
 from carbot.perception import Perception
 from carbot.sim import virtual_time
 from carbot.sim.dryrun import dry_run, load_world, measure
@@ -372,35 +371,3 @@ def test_a_continuous_car_stops_when_its_lidar_goes_quiet():
 
     blind = virtual_time.run(main())
     assert blind <= cruise * (loaded.config.safety.max_scan_age_s + lag), f"drove {blind:.3f} m with no lidar"
-
-
-def test_a_car_too_far_to_tell_north_drives_towards_the_middle_until_it_can(tmp_path):
-    # The swarm of seven's starts in the 10 x 8 m room (seed 1): car e, 9.3 m from the column, sees its two
-    # or three returns fit nothing, and no corner's object pass for it (the others hide some corners):
-    # 80 scans in a row tell no north there. Rather than wait for the others to move off the corners, it
-    # drives towards the room's middle, nearer every corner, and tells north on the way.
-    poses = {"a": (8.28, 3.27, 0.31), "b": (3.30, 6.31, -1.24), "c": (4.53, 1.07, -0.61), "d": (2.03, 2.10, 1.57),
-             "e": (2.77, 1.29, 2.95), "f": (2.80, 3.88, 3.02), "g": (7.77, 4.90, 2.62)}
-    cars = "".join(f"  - {{name: {name}, pose: [{x}, {y}, {yaw}]}}\n" for name, (x, y, yaw) in poses.items())
-    (tmp_path / "far.yaml").write_text("room: {size: [10.0, 8.0]}\n"
-                                       "column: {size: 0.30, from_north: 0.50, from_east: 0.50}\ncars:\n" + cars)
-    (tmp_path / "car.yaml").write_text(f"car: e\nformation: {{file: wedge7}}\n"
-                                       f"dry_run: {{scene: {tmp_path / 'far.yaml'}, car: e, realtime: false}}\n")
-    service, world, _, _ = sim_service(load_config(tmp_path / "car.yaml"))
-    controller, middle = service.controller, np.array([5.0, 4.0])
-    reasons = []
-    controller.listeners.append(lambda c: c.state == "moving" and reasons.append(c.reason))
-
-    async def main():
-        task = asyncio.ensure_future(service.run(signals=False))
-        loop = asyncio.get_running_loop()
-        while controller.tracker.heading is None and loop.time() < 60:
-            await asyncio.sleep(0.1)
-        task.cancel()
-        await asyncio.gather(task, return_exceptions=True)
-
-    virtual_time.run(main())
-    x, y, yaw = world.scene.pose("e")
-    assert reasons and all("towards the room's middle" in reason for reason in reasons)
-    assert controller.tracker.heading is not None and abs(wrap(controller.tracker.heading - yaw)) < math.radians(3)
-    assert np.hypot(*(np.array([x, y]) - middle)) < np.hypot(*(np.array(poses["e"][:2]) - middle)) - 0.3

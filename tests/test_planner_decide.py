@@ -22,13 +22,11 @@ from carbot.planner.decide import (
     LANDING_FRACTIONS,
     LANDING_LONGEST,
     LOOK_NEAR,
-    MIDDLE_NEAR,
     STEP_OVERHEAD,
     _two_arc_landings,
     _two_arcs,
     decide,
     look_closer,
-    towards_the_middle,
 )
 from carbot.planner.motion import REVERSE_PENALTY, Footprint, arcs, reach
 
@@ -355,40 +353,3 @@ def test_a_car_that_cannot_tell_north_drives_for_a_closer_look_at_the_column():
         assert 0.2 < me[0] < ROOM[0] - 0.2 and 0.2 < me[1] < ROOM[1] - 0.2
     assert decision.reason == "close enough to the column for a look at it"
     assert np.hypot(*(column - me)) < LOOK_NEAR
-
-
-def _headless(me, heading: float, room, quarter: int = 0) -> Perception:
-    """What a car at `me` facing `heading` in an empty `room` perceives with north not told, in the frame
-    of one of the four ways its walls allow: turned `quarter` quarter turns from the true one."""
-    sides = ("east", "north", "west", "south")  # counter-clockwise
-    distances = (room[0] - me[0], room[1] - me[1], me[0], me[1])
-    walls = tuple(Wall(sides[(k + quarter) % 4], float(d), 50) for k, d in enumerate(distances))
-    return Perception("ok", heading + quarter * math.pi / 2, None, (), walls, 300)
-
-
-def test_a_car_that_cannot_tell_north_nor_sees_a_corner_like_the_column_drives_to_the_rooms_middle():
-    # 9 m from the column in the 10 x 8 m room, its returns fit nothing: the car drives towards the room's
-    # middle, nearer every corner, each step checked against the walls, and waits there.
-    planner, room = _planner(reverse=True), (10.0, 8.0)
-    me, heading = np.array([1.2, 1.0]), 2.5  # facing the south-west corner
-    for _ in range(40):
-        decision = towards_the_middle(_headless(me, heading, room), np.empty((0, 2)), planner.car, PlanState())
-        if decision.step is None:
-            break
-        assert decision.kind == "step" and "towards the room's middle" in decision.reason
-        end = decision.step.end
-        me, heading = me + (end.x, end.y), end.yaw
-        assert 0.2 < me[0] < room[0] - 0.2 and 0.2 < me[1] < room[1] - 0.2
-    assert decision.reason == "near the room's middle: waiting to tell north"
-    assert np.hypot(*(me - (5.0, 4.0))) < MIDDLE_NEAR
-
-
-@settings(max_examples=40, deadline=None)
-@given(st.floats(0.6, 9.4), st.floats(0.6, 7.4), st.floats(-math.pi, math.pi))
-def test_the_step_towards_the_middle_is_the_same_in_every_frame_the_walls_allow(x, y, heading):
-    # North unknown, the frame the step is planned in is any of four: the car drives the same way in each.
-    planner, room, me = _planner(reverse=True), (10.0, 8.0), np.array([x, y])
-    steps = {(d.kind, d.step and (round(d.step.steering, 9), round(d.step.distance, 9)))
-             for d in (towards_the_middle(_headless(me, heading, room, quarter), np.empty((0, 2)), planner.car,
-                                          PlanState()) for quarter in range(4))}
-    assert len(steps) == 1

@@ -171,17 +171,3 @@ def test_a_car_that_shifted_between_two_scans_is_moving_one_that_stood_still_is_
     assert not moving(before, _seen(_car(1.005, 0.0), _car(0.0, 1.5)), within=2.0)  # perception's scatter
     assert moving(before, _seen(_car(1.0, 0.0), _car(0.0, 1.6)), within=2.0)        # 10 cm: a step under way
     assert not moving(before, _seen(_car(1.0, 0.0), _car(0.0, 1.6)), within=1.2)   # too far off to matter
-
-
-def test_a_car_remembered_where_the_room_map_now_sees_furniture_is_not_brought_back():
-    # A bin 2 m north, kept for a free slot while unconfirmed, is remembered; once the room map calls it
-    # furniture, its returns are no car the detector missed: the slot stays free.
-    memory = NeighbourMemory(others=2)
-    hidden = _scan((0.0, 1.0), (math.pi / 2, 2.0))
-    bin_ = _car(0.0, 2.0)
-    memory.update(_seen(_car(1.0, 0.0), bin_), ANGLES, hidden, now=0.0, unconfirmed=[bin_])
-    still = memory.update(_seen(_car(1.0, 0.0)), ANGLES, hidden, now=1.0, unconfirmed=[])
-    assert _positions(still) == {(1.0, 0.0), (0.0, 2.0)}  # not fitted this scan: remembered, as before
-    later = memory.update(_seen(_car(1.0, 0.0)), ANGLES, hidden, now=2.0, unconfirmed=[],
-                          furniture=[_car(0.02, 2.01)])
-    assert _positions(later) == {(1.0, 0.0)} and memory.added == 0

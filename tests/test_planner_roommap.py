@@ -211,4 +211,3 @@ def test_furniture_once_known_does_not_take_a_hidden_cars_slot():
         t += 0.2
         assert planned.neighbours == () and room_map.belief.unconfirmed == 0
         assert kind_near(room_map, alone, "a", (0.5, 4.5)) in ("static", None)
-        assert room_map.left_out, "the bin and the box are furniture, which the memory of cars is told of"

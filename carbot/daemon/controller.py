@@ -27,7 +27,6 @@ from carbot.perception import HeadingTracker, Perception, perceive
 from carbot.perception.result import as_published
 from carbot.perception.room import locate
 from carbot.planner import CarModel, Decision, Planner, PlanState, StepPlanner, look_closer, own_view
-from carbot.planner.decide import towards_the_middle
 from carbot.planner.motion import AT_REST, Cruise, SpeedBound
 from carbot.planner.neighbours import NeighbourMemory, moving
 from carbot.planner.roommap import RoomMap
@@ -42,9 +41,7 @@ State = Literal["starting", "arming", "scanning", "planning", "moving", "settlin
 
 
 WAIT_SCANS = 10  # scans (~1.8 s) a car waits at most for the cars near it to stand still: one step of theirs
-# Plans (~3 s) with no heading before a car drives for a closer look at the column (`look_closer`), or
-# towards the room's middle (`towards_the_middle`).
-LOOK_AFTER = 20
+LOOK_AFTER = 20  # plans (~3 s) with no heading before a car drives for a closer look at the column (`look_closer`)
 
 
 class _Fault(Exception):
@@ -97,8 +94,7 @@ class Controller:
         self.ready = asyncio.Event()  # armed, and the lidar has given a complete scan
         self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
         self._driven_blind = math.inf  # s driven since a scan last showed the column (inf: lost)
-        self._headless = 0  # plans in a row with no heading believed
-        self._told_north = False  # a heading has been believed since the start
+        self._headless = 0  # plans in a row with no heading believed (never had one)
         self._look_heading: float | None = None  # the heading the last closer look was driven in
         self._look_map: RoomMap | None = None  # what stood solid on the way, in that heading's frame
         self._random = random.Random(seed)
@@ -376,14 +372,12 @@ class Controller:
         decision = None
         fresh = len(seen.neighbours)
         self._headless = 0 if self.tracker.heading is not None else self._headless + 1
-        self._told_north |= self.tracker.heading is not None
         if seen.ok:
             self._look_map = self._look_heading = None  # north known: the look's map is done with
             # Furniture out first (it stands where no ray has passed, cars move in), then the cars
             # the scan shows hidden back in, a car known before a thing unconfirmed.
             seen = self.room_map.update(seen, scan.angle, scan.distance, _now())
-            seen = self.memory.update(seen, scan.angle, scan.distance, _now(), self.room_map.unconfirmed,
-                                      self.room_map.left_out)
+            seen = self.memory.update(seen, scan.angle, scan.distance, _now(), self.room_map.unconfirmed)
             fresh = len(seen.neighbours) - self.memory.added
             # And what stood still in earlier scans: a thin leg this scan missed is still there.
             returns = np.vstack([_returns(scan, seen.heading), self.room_map.solid()])
@@ -391,31 +385,23 @@ class Controller:
                                                                   give_way=self._blocked >= self._patience,
                                                                   margin=margin))
             self._note_blocked(decision.kind == "blocked")
-        elif self._headless >= LOOK_AFTER:
-            # North not known for a while. A corner's object measured like the column: drive for a
-            # closer look at it, in the frame that heading gives. None, and north never told since the
-            # start (too far from the column): drive towards the room's middle, nearer every corner, in
-            # the frame of a corner the column could stand in unseen. A car that has lost north (the
-            # column hidden too long) holds where it is, in its place perhaps, until the column shows.
-            # (The map and the memory of cars are kept for believed headings.)
-            look = self.tracker.worth_a_look()
-            frame = look if look is not None else None if self._told_north else _open_quarter(seen, self._look_heading)
-            looked = None if frame is None else perceive(scan.angle, scan.distance, scan.quality,
-                                                         self.config.perception, heading_hint=frame,
-                                                         hint_trusted=look is None)
-            if looked is not None and looked.ok and (look is None or looked.column is not None):
+        elif self._headless >= LOOK_AFTER and (look := self.tracker.worth_a_look()) is not None:
+            # North not known for a while, a corner's object measured like the column: drive for a
+            # closer look at it, in the frame that heading gives (the map and the memory of cars are
+            # kept for believed headings).
+            looked = perceive(scan.angle, scan.distance, scan.quality, self.config.perception, heading_hint=look)
+            if looked.ok and looked.column is not None:
                 seen = looked
                 # Thin legs a scan misses stay solid on the way too, in a map of that corner's frame (a
                 # car drove into a chair's leg looking closer without it); another corner, another map.
                 if (self._look_map is None or self._look_heading is None
-                        or abs(wrap(frame - self._look_heading)) > math.pi / 4):
+                        or abs(wrap(look - self._look_heading)) > math.pi / 4):
                     self._look_map = self._new_room_map()
-                self._look_heading = frame
+                self._look_heading = look
                 self._look_map.update(seen, scan.angle, scan.distance, _now())
                 returns = np.vstack([_returns(scan, seen.heading), self._look_map.solid()])
-                drive = look_closer if look is not None else towards_the_middle
-                decision = drive(seen, returns, self.car,
-                                 PlanState(self.speed, give_way=self._blocked >= self._patience, margin=margin))
+                decision = look_closer(seen, returns, self.car,
+                                       PlanState(self.speed, give_way=self._blocked >= self._patience, margin=margin))
                 self._note_blocked(decision.kind == "blocked")
         cycle = Cycle(_now(), scan, raw, seen, decision, _now() - scan.end, fresh)
         self.cycles.append((cycle.t, cycle.latency))
@@ -591,16 +577,6 @@ def cpu_temperature() -> float | None:
             return int(f.read().strip()) / 1000.0
     except (OSError, ValueError):
         return None
-
-
-def _open_quarter(seen: Perception, last: float | None) -> float | None:
-    """Of the four headings the walls of a scan that told no north allow, one whose corner could hold
-    the column unseen: the one nearest `last` (the frame driven in so far), else the first; None if
-    the walls were not seen or every corner is ruled out."""
-    open_ = [heading for heading, could_hold in seen.quarters if could_hold]
-    if not open_:
-        return None
-    return min(open_, key=lambda h: abs(wrap(h - last))) if last is not None else open_[0]
 
 
 def _returns(scan: Scan, heading: float) -> np.ndarray:

@@ -60,7 +60,6 @@ STILL = 0.05
 # box a few centimetres off only within about 1.5 m (perception's exact fit), seeing both its faces.
 LOOK_DISTANCE = 1.2  # m from it, on its diagonal into the room: where a look is taken from
 LOOK_NEAR = 1.4      # m: a car this near it has looked
-MIDDLE_NEAR = 1.0    # m: a car this near the room's middle, north still not told, waits there (`towards_the_middle`)
 
 
 @dataclass(frozen=True)
@@ -158,49 +157,22 @@ def look_closer(seen: Perception, returns: np.ndarray, car: CarModel, state: Pla
     corner's object on the diagonal into the room, where one scan tells the column from a look-alike.
     Driving needs no north: the walls, the returns and the cars are where they are in any of the four
     frames the walls allow, and the step is checked as every other."""
+    rel = np.array([(n.x, n.y) for n in seen.neighbours], dtype=float).reshape(-1, 2)
     column = np.asarray(seen.column, dtype=float)
     goal = column - LOOK_DISTANCE * np.array([1.0, 1.0]) / math.sqrt(2.0)  # the column's corner is the north-east
-    near = np.hypot(*column) < LOOK_NEAR
-    return _headless_step(seen, returns, car, state, goal, near, "looking closer at the column",
-                          "close enough to the column for a look at it")
-
-
-def towards_the_middle(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanState) -> Decision:
-    """A step towards the middle of the room, while north is not known and no corner's object has
-    been measured like the column: too far off, its two or three returns fit nothing (9 m away, 80
-    scans in a row told no north), or furniture hides it. The middle of the walls `seen` found is the
-    same point in each of the four frames they allow (`seen`'s heading is one of them), and every
-    corner is nearer from it. Blocked once within MIDDLE_NEAR of it, or if the walls on neither axis
-    were both found."""
-    walls = {wall.side: wall.distance for wall in seen.walls}
-    across, along = {"east", "west"} <= walls.keys(), {"north", "south"} <= walls.keys()
-    if not (across or along):
-        rel = np.array([(n.x, n.y) for n in seen.neighbours], dtype=float).reshape(-1, 2)
-        return Decision("blocked", None, None, None, 0.0, None, "north not told, nor two facing walls seen", rel)
-    goal = np.array([(walls["east"] - walls["west"]) / 2 if across else 0.0,
-                     (walls["north"] - walls["south"]) / 2 if along else 0.0])
-    near = np.hypot(*goal) < MIDDLE_NEAR
-    return _headless_step(seen, returns, car, state, goal, near, "north not told: towards the room's middle",
-                          "near the room's middle: waiting to tell north")
-
-
-def _headless_step(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanState, goal: np.ndarray,
-                   near: bool, doing: str, arrived: str) -> Decision:
-    """The step towards `goal` (relative, the frame of `seen`'s heading) for a car that cannot tell
-    north, checked as every other; blocked with `arrived` if it is `near`."""
-    rel = np.array([(n.x, n.y) for n in seen.neighbours], dtype=float).reshape(-1, 2)
-    if near or np.hypot(*goal) < car.controller.min_step:
-        return Decision("blocked", None, None, None, 0.0, None, arrived, rel)
+    if np.hypot(*column) < LOOK_NEAR or np.hypot(*goal) < car.controller.min_step:
+        return Decision("blocked", None, None, None, 0.0, None, "close enough to the column for a look at it", rel)
     heading = float(seen.heading or 0.0)
     plan = _Plan(car, seen, rel, heading, _clear(seen, returns, car, state), None)
     way = float(reach(np.array([[0.0, 0.0, heading]]), goal, car.bicycle.tightest_circle(), car.reverse)[0])
     wanted = min(car.params.speed, state.speed + car.params.accel_limit)
     found = _step_towards(plan, goal, min(car.controller.max_step, way), way)
     if isinstance(found, str):
-        blocked = Decision("blocked", None, None, None, 0.0, None, f"{doing}: {found}", rel)
+        blocked = Decision("blocked", None, None, None, 0.0, None, f"looking closer at the column: {found}", rel)
         return _give_way(plan, blocked) if state.give_way else blocked
     step, reason, manoeuvre = found
-    return Decision("step", None, None, None, wanted, step, f"{doing}: {reason}", rel, manoeuvre=manoeuvre)
+    return Decision("step", None, None, None, wanted, step, f"looking closer at the column: {reason}", rel,
+                    manoeuvre=manoeuvre)
 
 
 def _clear(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanState) -> Clear:

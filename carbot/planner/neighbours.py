@@ -83,15 +83,12 @@ class NeighbourMemory:
                       for c in self._cars]
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float,
-               unconfirmed: Sequence[Neighbour] | None = (), furniture: Sequence[Neighbour] = ()) -> Perception:
+               unconfirmed: Sequence[Neighbour] | None = ()) -> Perception:
         """`seen` with the remembered cars that the scan shows hidden added (`seen` must be ok);
         scan_angle/distance: the scan in the body frame; `unconfirmed`: those of seen.neighbours not
         known to be cars, the likeliest first (RoomMap.unconfirmed): a hidden car takes the place of
         the last of them. None: the scan was not sorted (the room map had no place for the car):
-        what it remembers as a car is one, the rest is unconfirmed, and every one seen is kept.
-        `furniture`: what this scan fitted as cars and the room map left out as such (RoomMap.left_out): a car
-        remembered there is that thing, its returns no sign of a car missed (a bin in a corner, once
-        kept for a free slot, came back so in 280 of a car's 605 plans, the room map calling it furniture)."""
+        what it remembers as a car is one, the rest is unconfirmed, and every one seen is kept."""
         if self._moved and self._column is not None and seen.column is not None:
             error = (seen.column[0] - self._column[0], seen.column[1] - self._column[1])
             if np.hypot(*error) < MATCH_RADIUS:
@@ -110,7 +107,7 @@ class NeighbourMemory:
         self.added = 0
         # Most scans see every other car and none is unconfirmed: then none remembered is looked at.
         if len(kept) < self.others or (doubtful and sorted_out):
-            hidden = self._hidden(kept, seen, scan_angle, scan_distance, now, furniture)
+            hidden = self._hidden(kept, seen, scan_angle, scan_distance, now)
             # The cars known, seen or hidden, first; then the unconfirmed things, seen before remembered.
             # A scan not sorted keeps every one it sees (which of them are cars it cannot tell).
             staying = sure if sorted_out else kept
@@ -128,9 +125,9 @@ class NeighbourMemory:
         return replace(seen, neighbours=tuple(c.neighbour for c in kept))
 
     def _hidden(self, kept: list[_Remembered], seen: Perception, scan_angle: np.ndarray,
-                scan_distance: np.ndarray, now: float, furniture: Sequence[Neighbour]) -> list[_Remembered]:
-        """The remembered cars, latest seen first, that are not in `kept` (the scan's) nor `furniture`
-        but that the scan shows still there, as many as there are other cars at most."""
+                scan_distance: np.ndarray, now: float) -> list[_Remembered]:
+        """The remembered cars, latest seen first, that are not in `kept` (the scan's) but that the scan
+        shows still there, as many as there are other cars at most."""
         body_bearing = wrap(np.asarray(scan_angle) + seen.heading)  # scan angles in the global frame
         remembered = sorted(self._cars, key=lambda c: -c.seen_at)
         poses = np.array([(c.neighbour.x, c.neighbour.y, c.neighbour.yaw) for c in remembered]).reshape(-1, 3)
@@ -141,8 +138,8 @@ class NeighbourMemory:
             if len(hidden) >= self.others:
                 break
             n = old.neighbour
-            if _matches(n, scan) or _matches(n, furniture):
-                continue  # seen again: the fresh measurement is in `kept`; or it is no car
+            if _matches(n, scan):
+                continue  # seen again: the fresh measurement is in `kept`
             if can_stand and now - old.seen_at <= self.keep_s and \
                     self._still_there(n, body_bearing, np.asarray(scan_distance)):
                 hidden.append(old)

@@ -109,7 +109,7 @@ class RoomMap:
         laid into the map. Without the column's place the car's position is not known: unchanged."""
         here = None if not seen.ok or seen.column is None or seen.heading is None else self._position(seen)
         if here is None:
-            self.unconfirmed, self.kinds = None, []
+            self.unconfirmed = None
             return seen
         angle = np.asarray(scan_angle, dtype=float) + seen.heading
         distance = np.asarray(scan_distance, dtype=float)
@@ -187,12 +187,6 @@ class RoomMap:
         counts = Counter(kind for _, kind in kinds)
         self.belief = Belief(counts["car"], counts["unconfirmed"], counts["static"], counts["see_through"])
         return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
-
-    @property
-    def left_out(self) -> list[Neighbour]:
-        """The last scan's things fitted as cars and left out as furniture (not those seen through: a
-        misfit beside a car, two cars seen as one, is one of those)."""
-        return [n for n, kind in self.kinds if kind == "static"]
 
     def _position(self, seen: Perception) -> np.ndarray | None:
         """The lidar in the room frame: on each axis from the wall that places the column (east, north)
