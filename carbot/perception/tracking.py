@@ -111,9 +111,9 @@ class HeadingTracker:
             return result
         # Off the heading dropped (`forget`) by as much as a jump, the corners alone must agree scan after
         # scan, as they did for a jump.
-        off = self._forgotten is not None and abs(wrap(result.heading - self._forgotten)) > self.max_jump
-        if self.heading is None and self._forgotten is not None and result.column_seen and \
-                not result.column_exact and abs(wrap(result.heading - self._forgotten)) > np.pi / 4:
+        from_dropped = 0.0 if self._forgotten is None else abs(float(wrap(result.heading - self._forgotten)))
+        off = from_dropped > self.max_jump
+        if from_dropped > np.pi / 4 and result.column_seen and not result.column_exact:
             # A heading is dropped when the walls put it off theirs (odometry, a turn misjudged): by
             # degrees, not by a quarter turn. A column seen in another corner than the dropped heading's is
             # a look-alike but for an exact fit: a bin 5.5 m off in a corner, one face 12 cm from where the
