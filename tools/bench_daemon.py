@@ -2,6 +2,7 @@
 
     .venv/bin/python tools/bench_daemon.py [--modes stepwise,continuous] [--runs 3] [--scans 200]
         [--telemetry null|zenoh] [--clock virtual|real] [--cpu-limit 0.2] [--decisions FILE] [--warm-goal on|off]
+        [--heap keep|default]
     .venv/bin/python tools/bench_daemon.py --hil    # scan end -> ESC pulse through the real clients
 
 The real service of `carbot run --dry-run` (Service, Controller, the StepPlanner, the simulated
@@ -26,7 +27,10 @@ Timed with time.perf_counter, per cycle (a cycle starts when the controller take
 - cycle: from taking the scan to the command (or to the plan's end when none), all of it;
 - other: the cycle less the three parts (telemetry messages, the log, the controller's bookkeeping);
 - cycle CPU: the same span in this thread's CPU time (time.thread_time), which other jobs on
-  the machine's cores disturb less than the wall clock (it leaves out the time waiting for a core).
+  the machine's cores disturb less than the wall clock (it leaves out the time waiting for a core);
+- page faults: the thread's minor page faults in the same span.
+`--heap keep` (the default) sets malloc's thresholds as `carbot run` does (carbot/daemon/heap.py);
+`--heap default` leaves glibc's, under which a cycle's big arrays fault their pages in afresh.
 The simulated world's own work (ray casting, moving the cars) is not part of a cycle.
 
 `--cpu-limit F` emulates a slower core: this tool runs itself again pinned to one CPU and
@@ -43,6 +47,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import resource
 import signal
 import socket
 import subprocess
@@ -81,6 +86,8 @@ class _Cycle:
     planned: float | None = None    # perf_counter at the plan's end
     command: float | None = None    # s from the plan's end to the drive port called
     cpu: float = 0.0                # the thread's CPU seconds from taking the scan to the command
+    faults_start: int = 0           # this thread's minor page faults then
+    faults: int = 0                 # its minor page faults from taking the scan to the command
 
 
 class Timings:
@@ -116,10 +123,11 @@ def instrument(service: Service, timings: Timings) -> None:
     plan_cycle = controller._plan
 
     def _plan(scan, *args):
-        timings.cycles.append(_Cycle(time.perf_counter(), time.thread_time()))
+        timings.cycles.append(_Cycle(time.perf_counter(), time.thread_time(), faults_start=_faults()))
         cycle = plan_cycle(scan, *args)
         timings.cycles[-1].planned = time.perf_counter()
         timings.cycles[-1].cpu = time.thread_time() - timings.cycles[-1].cpu_start
+        timings.cycles[-1].faults = _faults() - timings.cycles[-1].faults_start
         timings.decisions.append(_decision(cycle))
         return cycle
 
@@ -136,9 +144,14 @@ def instrument(service: Service, timings: Timings) -> None:
             if cycle is not None and cycle.planned is not None and cycle.command is None:
                 cycle.command = time.perf_counter() - cycle.planned
                 cycle.cpu = time.thread_time() - cycle.cpu_start
+                cycle.faults = _faults() - cycle.faults_start
             return _original(*args, **kwargs)
 
         setattr(drive, name, command)
+
+
+def _faults() -> int:
+    return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
 
 
 def _decision(cycle) -> str:
@@ -218,6 +231,9 @@ def report(mode: str, timings: Timings, label: str) -> dict:
         median, p90, p99 = np.percentile(values, [50, 90, 99])
         figures[part] = {"median": median, "p90": p90, "p99": p99, "max": values.max()}
         print(f"  {part:10s} median {median:6.2f} ms  p90 {p90:6.2f}  p99 {p99:6.2f}  max {values.max():6.2f}")
+    faults = np.array([c.faults for c in timings.cycles if c.planned is not None])
+    print(f"  page faults a cycle: median {np.median(faults):.0f}, p99 {np.percentile(faults, 99):.0f}")
+    figures["page faults"] = {"median": float(np.median(faults)), "p99": float(np.percentile(faults, 99))}
     return figures
 
 
@@ -310,10 +326,16 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="write the figures (ms) here")
     parser.add_argument("--warm-goal", choices=("on", "off"),
                         help="controller.warm_goal (default: the config's, on; off: the search from the car always)")
+    parser.add_argument("--heap", choices=("keep", "default"), default="keep",
+                        help="keep: malloc's thresholds as `carbot run` sets them (carbot/daemon/heap.py); "
+                             "default: glibc's own")
     parser.add_argument("--label", default="", help=argparse.SUPPRESS)  # --cpu-limit's child says so
     parser.add_argument("--hil", action="store_true",
                         help="instead: one run to its place through the real clients against the fakes")
     args = parser.parse_args()
+    if args.heap == "keep":  # as `carbot run` does (only then: a tree from before it runs too, PYTHONPATH)
+        from carbot.daemon.heap import keep_heap
+        keep_heap()
     if args.hil:
         asyncio.run(hil_run(120.0))
         return
@@ -323,7 +345,8 @@ def main() -> None:
         argv = sys.argv[1:]
         k = argv.index("--cpu-limit")
         sys.exit(limited(args.cpu_limit, argv[:k] + argv[k + 2:] + ["--label", f"cpu-limit {args.cpu_limit:g}"]))
-    label = f"{args.clock} clock, telemetry {args.telemetry}" + (f", {args.label}" if args.label else "")
+    label = f"{args.clock} clock, telemetry {args.telemetry}, heap {args.heap}"
+    label += f", {args.label}" if args.label else ""
     figures, decisions = {}, []
     for mode in args.modes.split(","):
         timings = measure(mode, args.runs, args.scans, args.telemetry, args.clock, args.warm_goal)

@@ -108,10 +108,12 @@ def check_config(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     from carbot import extras
     from carbot.daemon.config import load_config
+    from carbot.daemon.heap import keep_heap
     from carbot.daemon.logs import setup_logging
 
     setup_logging(args.verbose)
     faulthandler.enable()  # a watchdog's SIGABRT then leaves a traceback of where the loop hung
+    keep_heap()  # a cycle's big arrays reuse the last one's pages, not faulted in afresh
     path, why = config_source(args.config)
     log.info("carbot %s, %s", __version__, why)
     loaded = _with_overrides(load_config(path), args)
