@@ -11,6 +11,7 @@ from carbot.angles import wrap
 from carbot.perception import STATUSES, PerceptionConfig, perceive
 from carbot.perception.scan import prepare
 from carbot.perception.segment import segment
+from carbot.sim.perception import SENSING_CAR, seen_scene
 from carbot.world import A1M8, A1M8Config, Scene, ground_truth, load_scene
 
 
@@ -364,6 +365,46 @@ def test_a_car_fitted_into_the_column_is_none(orientation):
     assert not _on_the_column(car((0.15 + 0.02 + 0.225, 0.0), 0.0), room, column, config)
     assert not _on_the_column(car((0.0, 0.15 + 0.02 + 0.15), 0.0), room, column, config)
     assert not _on_the_column(car((0.0, 0.15 + 0.02 + 0.225), math.pi / 2), room, column, config)
+
+
+@pytest.mark.parametrize("wall", ["east", "north"])
+@pytest.mark.parametrize("pose", [(1.0, 2.5, 0.6), (4.7, 3.4, 0.1), (3.0, 2.0, 2.0), (4.5, 1.0, 2.5)])
+def test_an_open_door_in_a_wall_that_places_the_column_is_a_gap_in_the_wall_not_a_wall_behind(wall, pose):
+    # A corridor 2 m deep behind an open door: its end wall, seen through the door, is the outermost
+    # line that way, and the column stands 0.5 m from the wall, not from it. Before, no scan of such a
+    # room told north, from anywhere (0 of 50 here): every furnished trial with such a door failed.
+    # The poses: far off, looking through at a slant; beside the door; across the room.
+    at = 2.8 if wall == "east" else 2.5
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": list(pose)}],
+                             "doors": [{"wall": wall, "at": at, "width": 0.9, "depth": 2.0}]})
+    ok = [result for result in (perceive(*scan_of(scene, seed=seed)) for seed in range(10)) if result.ok]
+    assert len(ok) >= 7
+    for result in ok:
+        assert abs(math.degrees(wrap(result.heading - pose[2]))) < 1.0
+        distance = {w.side: w.distance for w in result.walls}[wall]
+        assert abs(distance - (6.0 - pose[0] if wall == "east" else 5.0 - pose[1])) < 0.03
+
+
+@pytest.mark.parametrize("seed", [102, 253, 580, 1280, 1282, 1321])
+def test_a_line_of_clutter_with_the_room_seen_through_a_gap_in_it_never_gives_a_wrong_heading(seed):
+    # The random scenes (tools/eval_perception.py --corners, no doors) where a line in front of a wall
+    # has the room behind seen only through a gap in it, as a wall with a door would. Seed 1321's was a
+    # car's side 0.2 m off, all the room behind it seen through a gap in it: 180 degrees off, before
+    # lines that near were left out.
+    scene, scan = seen_scene(seed, A1M8(), corners=True)
+    result = perceive(*A1M8().config.body_frame(scan.angle_deg, scan.distance_mm), scan.quality)
+    assert not result.ok or abs(math.degrees(wrap(result.heading - scene.pose(SENSING_CAR).yaw))) < 1.0
+
+
+@pytest.mark.parametrize("pose", [(1.0, 2.5, 0.6), (3.0, 2.0, 2.0), (4.5, 1.0, 2.5)])
+def test_a_shelf_along_a_wall_seen_past_its_end_is_not_the_wall(pose):
+    # A shelf 0.5 m deep along the east wall, the wall seen past its north end: not a wall with a door.
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": list(pose)}],
+                             "boxes": [{"centre": [5.72, 1.2], "size": [1.6, 0.5], "yaw": math.pi / 2}]})
+    ok = [result for result in (perceive(*scan_of(scene, seed=seed)) for seed in range(10)) if result.ok]
+    assert len(ok) >= 5
+    for result in ok:
+        assert abs({w.side: w.distance for w in result.walls}["east"] - (6.0 - pose[0])) < 0.03
 
 
 def test_a_bin_where_the_column_would_be_in_another_corner_never_gives_a_wrong_heading():

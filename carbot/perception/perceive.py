@@ -19,12 +19,19 @@ import numpy as np
 from carbot.angles import wrap
 from carbot.kinematics.geometry import outlines
 from carbot.perception.cars import find_cars
-from carbot.perception.column import choose, column_by_corners, column_candidates, column_from_heading, open_corners
+from carbot.perception.column import (
+    Column,
+    choose,
+    column_by_corners,
+    column_candidates,
+    column_from_heading,
+    open_corners,
+)
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.result import ColumnCandidate, Neighbour, Perception, Wall, failed
 from carbot.perception.scan import prepare
-from carbot.perception.segment import segment, split
-from carbot.perception.walls import find_walls
+from carbot.perception.segment import Segments, segment, split
+from carbot.perception.walls import Room, find_walls
 
 _DEFAULT = PerceptionConfig()
 _SIDES = ("north", "west", "south", "east")  # counter-clockwise from north
@@ -46,14 +53,17 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
     n = len(points)
     segs = segment(points, config)
     room = find_walls(segs, config)
+    found, column = _column(segs, room, config, heading_hint, by_corners, hint_trusted)
+    if isinstance(column, str):
+        # An open door in a wall: the room behind it, seen through, passes for the wall, and no corner is
+        # the column's. Looked for only then (it costs a tenth of a scan): a scan that tells north has the
+        # column's two walls right, and the others place nothing.
+        opened = find_walls(segs, config, doors=True)
+        if opened is not None and opened.doors:
+            room = opened
+            found, column = _column(segs, room, config, heading_hint, by_corners, hint_trusted)
     if room is None:
         return failed("no_walls", n)
-    found = column_candidates(segs, room, config)
-    column = choose(found, segs, room, config, heading_hint)
-    if isinstance(column, str) and heading_hint is not None:
-        column = column_from_heading(segs, room, heading_hint, config, hint_trusted)
-    elif column == "no_column" and by_corners:
-        column = column_by_corners(segs, room, config)
     if isinstance(column, str):
         # For the tracker, which can tell north over scans: the corners that look like the column,
         # and which of the four ways north can be the scan cannot rule out.
@@ -86,6 +96,21 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
                   for k, offset in enumerate(room.offsets.tolist()) if math.isfinite(offset))
     return Perception("ok", float(heading), centre, tuple(neighbours), walls, n, column_seen=column.seen,
                       column_exact=column.exact)
+
+
+def _column(segs: Segments, room: Room | None, config: PerceptionConfig, heading_hint: float | None,
+            by_corners: bool, hint_trusted: bool) -> tuple[list[Column], Column | str]:
+    """The corners that may hold the column, and the column: the one chosen, else by the heading
+    tracked or the corners seen empty (`perceive`); a status naming why not where none is."""
+    if room is None:
+        return [], "no_walls"
+    found = column_candidates(segs, room, config)
+    column = choose(found, segs, room, config, heading_hint)
+    if isinstance(column, str) and heading_hint is not None:
+        column = column_from_heading(segs, room, heading_hint, config, hint_trusted)
+    elif column == "no_column" and by_corners:
+        column = column_by_corners(segs, room, config)
+    return found, column
 
 
 def _candidate(column, room) -> ColumnCandidate:

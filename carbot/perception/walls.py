@@ -7,7 +7,8 @@ its direction modulo 90°, weighted by how precisely it gives it; the peak of
 the votes is the room's orientation, robust to clutter and cars, which are
 short and point anywhere. Windows along that orientation are wall
 candidates; along each of the four directions the wall is the outermost line
-with enough returns (nothing is seen beyond a wall). Each wall's offset is the
+with enough returns (nothing is seen beyond a wall), or one in front of it that
+all seen beyond is seen through one opening in (an open door). Each wall's offset is the
 mean of its inliers, and the orientation is refined by least squares over
 all the walls' inliers jointly (a rotation that makes every wall straightest).
 """
@@ -15,6 +16,7 @@ all the walls' inliers jointly (a rotation that makes every wall straightest).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +32,11 @@ _SMOOTH = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
 ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
 WALL_BIN = 0.10         # m: histogram bin of line offsets
 MIN_WALL_LENGTH = 0.5   # m of wall seen, at least
+OPENING = 2.0           # m: how wide an opening in a wall (a door) that the room beyond is seen through may be
+OPENING_DEPTH = 0.8     # m: what is seen through it stands at least this far behind the wall (a box along a
+#                         wall stands out from it by 0.6 m at most, a corridor or a room is deeper)
+JAMB = 0.10             # m: the wall's returns this near the opening's ends are the jambs
+OPENED_AT_LEAST = 1.0   # m from the lidar: nearer, all the room behind a car's side passes through a short gap in it
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,14 +52,16 @@ class Room:
     offsets: np.ndarray
     wall: np.ndarray
     inliers: np.ndarray
+    doors: tuple[int, ...] = ()  # the directions whose wall has an open door, the room behind seen through it
 
     def to_room(self, xy: np.ndarray) -> np.ndarray:
         c, s = math.cos(self.orientation), math.sin(self.orientation)  # a float: math is cheaper
         return xy @ np.array([[c, -s], [s, c]])
 
 
-def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
-    """The room frame and its walls, or None if no straight walls are seen."""
+def find_walls(segs: Segments, config: PerceptionConfig, doors: bool = False) -> Room | None:
+    """The room frame and its walls, or None if no straight walls are seen; with `doors`, a wall may
+    have an open door in it (`_opened_walls`), which costs more."""
     window = _line_windows(segs, config)
     if window is None:
         return None
@@ -81,14 +90,15 @@ def find_walls(segs: Segments, config: PerceptionConfig) -> Room | None:
     # What does not depend on the orientation, once for both steps: each direction's kind of return
     # (directions x returns: a wall across +u runs along v, and so on) and three sigmas of each return's noise.
     kind, sigma3 = np.array([along_v, along_u, along_v, along_u]), 3 * segs.sigma
+    opened: dict[int, float] | None = None if doors else {}  # the first step's doors are the second's
     for _ in range(2):  # least-squares steps from the vote's orientation, the inliers again in each frame
-        room = _outer_walls(segs, kind, sigma3, orientation, config)
+        room, opened = _outer_walls(segs, kind, sigma3, orientation, config, opened)
         if room is None:
             return None
         orientation = room.orientation + _rotation_correction(segs, room)
     assert room is not None  # the loop ran
     # The last step is a small fraction of a degree: the same inliers, the offsets hardly move.
-    return Room(float(orientation), room.offsets, room.wall, room.inliers)
+    return Room(float(orientation), room.offsets, room.wall, room.inliers, tuple(sorted(opened or ())))
 
 
 def _line_windows(segs: Segments, config: PerceptionConfig):
@@ -151,9 +161,11 @@ def _vote(direction: np.ndarray, precision: np.ndarray) -> float | None:
 
 
 def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientation: float,
-                 config: PerceptionConfig) -> Room | None:
+                 config: PerceptionConfig, doors: dict[int, float] | None) -> tuple[Room | None, dict[int, float]]:
     """The outermost line of aligned returns in each of the room frame's four directions, all four at once;
-    `kind[k]`: which returns are of the kind a wall in direction k is made of, `sigma3` 3 sigmas of noise."""
+    `kind[k]`: which returns are of the kind a wall in direction k is made of, `sigma3` 3 sigmas of noise.
+    `doors`: the walls with an open door (direction: the wall's line), None to look for them; returned
+    (a room of `opened`: none)."""
     c, s = math.cos(orientation), math.sin(orientation)
     uv = segs.xy @ np.array([[c, -s], [s, c]])
     # Row k: each return's coordinate towards direction k (+u, +v, -u, -v). A wall across +u runs along v
@@ -162,41 +174,122 @@ def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientati
     candidate = kind & (coordinate > 0)
     wall, index = candidate.nonzero()
     if len(index) == 0:
-        return None
+        return None, {}
     value, noise3 = coordinate[candidate], sigma3[index]  # a mask picks them in nonzero's order, faster
     found = _outermost_lines(wall, value, config.wall_min_points)
     close = np.abs(value - found[wall]) < WALL_BIN + noise3
+    # A door: what is seen through it (a corridor's end wall) may be the outermost line, not the room's wall.
+    # Tried only where something stands that far behind, and for a line in front of the outermost only if
+    # the outermost, seen from here, fits through a door's width of it: the usual line in front of a
+    # wall, a box's face, has the wall seen past it far wider.
+    if doors is None:
+        doors = {}
+        door_walls, door_lines = _door_lines(wall, value, config.wall_min_points, found)
+        extent = _extent(wall[close], uv[index[close], 1 - wall[close] % 2])
+        deep = coordinate.max(axis=1)[door_walls] >= door_lines + OPENING_DEPTH
+        narrow = (door_lines == found[door_walls]) | (extent[door_walls] * door_lines / found[door_walls] <= OPENING)
+        if np.any(deep & narrow):
+            def on_wall(k: int, line: float) -> np.ndarray:
+                return np.sort(uv[index[(wall == k) & (np.abs(value - line) < WALL_BIN + noise3)], 1 - k % 2])
+
+            tried = deep & narrow
+            doors = _opened_walls(door_walls[tried], door_lines[tried], coordinate, uv.T[[1, 0, 1, 0]], sigma3,
+                                  on_wall, config.wall_min_points)
+    opened = np.zeros(4, dtype=bool)
+    if doors:
+        for k, line in doors.items():
+            found[k], opened[k] = line, True
+        close = np.abs(value - found[wall]) < WALL_BIN + noise3
     offset = np.bincount(wall, weights=np.where(close, value, 0.0), minlength=4) / np.maximum(
         np.bincount(wall, weights=close, minlength=4), 1)
     close = np.abs(value - offset[wall]) < 0.02 + noise3
     wall, index, value = wall[close], index[close], value[close]
     count = np.bincount(wall, minlength=4)
-    # The extent along each wall seen: its inliers are one run (sorted by wall), from count[:k].sum() on.
-    along, seen = uv[index, 1 - wall % 2], count > 0
-    first = (count.cumsum() - count)[seen]
-    length = np.zeros(4)
-    length[seen] = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
+    length = _extent(wall, uv[index, 1 - wall % 2])
     # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
     beyond = (coordinate > (offset + 0.1)[:, None] + sigma3).sum(axis=1)  # count_nonzero(axis) is slower
+    beyond[opened] = 0  # all of it seen through the opening (`_opened_walls`)
     valid = (np.isfinite(found) & (count >= config.wall_min_points) & (length >= MIN_WALL_LENGTH)
              & (beyond < config.wall_min_points))
     if np.count_nonzero(valid) < 2:
-        return None
+        return None, doors
     # The inliers are within the noise: no outliers left.
     offsets = np.where(valid, np.bincount(wall, weights=value, minlength=4) / np.maximum(count, 1), np.nan)
     keep = valid[wall]
-    return Room(float(orientation), offsets, wall[keep], index[keep])
+    return Room(float(orientation), offsets, wall[keep], index[keep]), doors
+
+
+def _extent(wall: np.ndarray, along: np.ndarray) -> np.ndarray:
+    """How far along each of the four walls its returns reach (max - min; 0 where none): `wall` says
+    which each is on, sorted by it, `along` where along the wall it lies."""
+    count = np.bincount(wall, minlength=4)
+    seen = count > 0
+    first = (count.cumsum() - count)[seen]  # each wall's returns are one run, from count[:k].sum() on
+    length = np.zeros(4)
+    length[seen] = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
+    return length
+
+
+def _enough(wall: np.ndarray, value: np.ndarray, min_points: int) -> np.ndarray:
+    """Per wall (rows), the bins of WALL_BIN whose candidates (`wall`, positive `value`) with the next
+    bin's are at least `min_points`: bin b holds a line at (b + 1) * WALL_BIN, the middle of the two."""
+    bins = (value / WALL_BIN).astype(int)  # positive: truncation is the floor
+    width = int(bins.max()) + 2  # bins 0..max, and one past
+    counts = np.bincount(wall * width + bins, minlength=4 * width).reshape(4, width)
+    return counts[:, :-1] + counts[:, 1:] >= min_points  # a wall straddling two bins counts whole
 
 
 def _outermost_lines(wall: np.ndarray, value: np.ndarray, min_points: int) -> np.ndarray:
     """Per wall, the largest offset at which at least `min_points` of its candidates (`wall`, positive
     `value`) lie within a bin or two; NaN where there is none."""
-    bins = (value / WALL_BIN).astype(int)  # positive: truncation is the floor
-    width = int(bins.max()) + 2  # bins 0..max, and one past
-    counts = np.bincount(wall * width + bins, minlength=4 * width).reshape(4, width)
-    enough = counts[:, :-1] + counts[:, 1:] >= min_points  # a wall straddling two bins counts whole
-    last = width - 2 - enough[:, ::-1].argmax(axis=1)
-    return np.where(enough.any(axis=1), (last + 1) * WALL_BIN, np.nan)  # the middle of the two bins
+    enough = _enough(wall, value, min_points)
+    last = enough.shape[1] - 1 - enough[:, ::-1].argmax(axis=1)
+    return np.where(enough.any(axis=1), (last + 1) * WALL_BIN, np.nan)
+
+
+def _door_lines(wall: np.ndarray, value: np.ndarray, min_points: int, outermost: np.ndarray):
+    """The lines that may be a room's wall with a door in it (their walls, offsets; by wall, innermost
+    first): those OPENING_DEPTH or more in front of the `outermost`, and the outermost (seen through, a
+    deeper room may show too few returns to make a line); OPENED_AT_LEAST from the lidar or more."""
+    enough = _enough(wall, value, min_points)
+    ends = enough.copy()  # a run of bins with enough is one line: its outer end stands for it
+    ends[:, :-1] &= ~enough[:, 1:]
+    walls, end = ends.nonzero()
+    offsets = (end + 1) * WALL_BIN
+    behind = outermost[walls]
+    tried = ((offsets <= behind - OPENING_DEPTH) | (offsets == behind)) & (offsets >= OPENED_AT_LEAST)
+    return walls[tried], offsets[tried]
+
+
+def _opened_walls(walls: np.ndarray, lines: np.ndarray, coordinate: np.ndarray, along: np.ndarray,
+                  sigma3: np.ndarray, on_wall: Callable[[int, float], np.ndarray], min_points: int) -> dict[int, float]:
+    """Of the `lines` (`walls`: which direction each is in; by wall, innermost first), per direction the
+    innermost that everything seen beyond in that direction is seen through one opening in: a wall with
+    a door, the room behind it seen through.
+
+    `coordinate[k]`, `along[k]`: every return's offset towards direction k and place along its walls,
+    `sigma3` its noise; `on_wall(k, line)`: where along it the line's returns lie. A ray to a return
+    beyond the line crosses it at `along * line / coordinate`: the crossings of all of them are one
+    opening if they span no more than a door (OPENING), none of the line's returns lies within it, and
+    it lies within the line's returns seen or next to them (a jamb; the other may be hidden behind a car).
+    A box along a wall is no such line: the wall seen beyond it stands less than OPENING_DEPTH behind it.
+    """
+    offset = coordinate[walls]  # lines x returns, all at once: the usual scan has a handful and no door
+    far = offset > (lines + 0.1)[:, None] + sigma3
+    deep = np.where(far, offset, -np.inf).max(axis=1) >= lines + OPENING_DEPTH
+    crossing = np.divide(along[walls] * lines[:, None], offset, out=np.zeros_like(offset), where=far)
+    lo, hi = np.where(far, crossing, np.inf).min(axis=1), np.where(far, crossing, -np.inf).max(axis=1)
+    opened: dict[int, float] = {}
+    # The usual line in front of a wall fails here: the wall is seen past it, more than a door's width.
+    for k, line, through, start, end in zip(walls.tolist(), lines.tolist(), deep.tolist(), lo.tolist(), hi.tolist()):
+        if k in opened or not through or end - start > OPENING:
+            continue
+        on = on_wall(k, line)
+        if (len(on) >= min_points and on[-1] - on[0] >= MIN_WALL_LENGTH
+                and not np.any((on > start + JAMB) & (on < end - JAMB))
+                and start <= on[-1] + JAMB and end >= on[0] - JAMB):
+            opened[k] = line
+    return opened
 
 
 def _rotation_correction(segs: Segments, room: Room) -> float:
