@@ -54,10 +54,10 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
     segs = segment(points, config)
     room = find_walls(segs, config)
     found, column = _column(segs, room, config, heading_hint, by_corners, hint_trusted)
-    if isinstance(column, str):
+    if isinstance(column, str) or not column.seen:
         # An open door in a wall: the room behind it, seen through, passes for the wall, and no corner is
-        # the column's. Looked for only then (it costs a tenth of a scan): a scan that tells north has the
-        # column's two walls right, and the others place nothing.
+        # the column's (or the heading tracked places it wrong). Looked for only then (it costs a tenth of
+        # a scan): where the column is seen its two walls are right, and the other two place nothing.
         opened = find_walls(segs, config, doors=True)
         if opened is not None and opened.doors:
             room = opened
