@@ -36,7 +36,7 @@ OPENING = 2.0           # m: how wide an opening in a wall (a door) that the roo
 OPENING_DEPTH = 0.8     # m: what is seen through it stands at least this far behind the wall (a box along a
 #                         wall stands out from it by 0.6 m at most, a corridor or a room is deeper)
 JAMB = 0.10             # m: the wall's returns this near the opening's ends are the jambs
-OPENED_AT_LEAST = 1.0   # m from the lidar: nearer, all the room behind a car's side passes through a short gap in it
+OPENED_AT_LEAST = 0.6   # m from the lidar: nearer, all the room behind a line of clutter crosses it in a short gap
 
 
 @dataclass(frozen=True, eq=False)
