@@ -32,10 +32,13 @@ _SMOOTH = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
 ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
 WALL_BIN = 0.10         # m: histogram bin of line offsets
 MIN_WALL_LENGTH = 0.5   # m of wall seen, at least
-OPENING = 2.0           # m: how wide an opening in a wall (a door) that the room beyond is seen through may be
+OPENING = (0.4, 2.0)    # m: how much of a wall the room beyond seen through an opening in it (a door) spans: a
+#                         door is 0.7-1 m wide, some of it hidden seen from far off at a slant
 OPENING_DEPTH = 0.8     # m: what is seen through it stands at least this far behind the wall (a box along a
 #                         wall stands out from it by 0.6 m at most, a corridor or a room is deeper)
 JAMB = 0.10             # m: the wall's returns this near the opening's ends are the jambs
+DOOR_WALL_DENSITY = 15.0  # returns a radian, at least, on a wall with a door: the A1 samples every 0.02 rad, half
+#                           no-returns (walls: 30-45); a line of scattered returns off different things has 6-8
 OPENED_AT_LEAST = 0.6   # m from the lidar: nearer, all the room behind a line of clutter crosses it in a short gap
 
 
@@ -187,7 +190,7 @@ def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientati
         door_walls, door_lines = _door_lines(wall, value, config.wall_min_points, found)
         extent = _extent(wall[close], uv[index[close], 1 - wall[close] % 2])
         deep = coordinate.max(axis=1)[door_walls] >= door_lines + OPENING_DEPTH
-        narrow = (door_lines == found[door_walls]) | (extent[door_walls] * door_lines / found[door_walls] <= OPENING)
+        narrow = (door_lines == found[door_walls]) | (extent[door_walls] * door_lines / found[door_walls] <= OPENING[1])
         if np.any(deep & narrow):
             def on_wall(k: int, line: float) -> np.ndarray:
                 return np.sort(uv[index[(wall == k) & (np.abs(value - line) < WALL_BIN + noise3)], 1 - k % 2])
@@ -270,9 +273,10 @@ def _opened_walls(walls: np.ndarray, lines: np.ndarray, coordinate: np.ndarray, 
     `coordinate[k]`, `along[k]`: every return's offset towards direction k and place along its walls,
     `sigma3` its noise; `on_wall(k, line)`: where along it the line's returns lie. A ray to a return
     beyond the line crosses it at `along * line / coordinate`: the crossings of all of them are one
-    opening if they span no more than a door (OPENING), none of the line's returns lies within it, and
+    opening if they span as much as a door (OPENING), none of the line's returns lies within it, and
     it lies within the line's returns seen or next to them (a jamb; the other may be hidden behind a car).
-    A box along a wall is no such line: the wall seen beyond it stands less than OPENING_DEPTH behind it.
+    The line is a wall's: dense (DOOR_WALL_DENSITY), not returns off different things that line up. A box
+    along a wall is no such line: the wall seen beyond it stands less than OPENING_DEPTH behind it.
     """
     offset = coordinate[walls]  # lines x returns, all at once: the usual scan has a handful and no door
     far = offset > (lines + 0.1)[:, None] + sigma3
@@ -282,10 +286,11 @@ def _opened_walls(walls: np.ndarray, lines: np.ndarray, coordinate: np.ndarray, 
     opened: dict[int, float] = {}
     # The usual line in front of a wall fails here: the wall is seen past it, more than a door's width.
     for k, line, through, start, end in zip(walls.tolist(), lines.tolist(), deep.tolist(), lo.tolist(), hi.tolist()):
-        if k in opened or not through or end - start > OPENING:
+        if k in opened or not through or not OPENING[0] <= end - start <= OPENING[1]:
             continue
         on = on_wall(k, line)
-        if (len(on) >= min_points and on[-1] - on[0] >= MIN_WALL_LENGTH
+        seen_over = math.atan2(on[-1], line) - math.atan2(on[0], line) if len(on) else 0.0  # rad, from the lidar
+        if (len(on) >= min_points and on[-1] - on[0] >= MIN_WALL_LENGTH and len(on) >= DOOR_WALL_DENSITY * seen_over
                 and not np.any((on > start + JAMB) & (on < end - JAMB))
                 and start <= on[-1] + JAMB and end >= on[0] - JAMB):
             opened[k] = line
