@@ -390,9 +390,9 @@ def test_an_open_door_in_a_wall_that_places_the_column_is_a_gap_in_the_wall_not_
 @pytest.mark.parametrize("seed", [102, 253, 580, 1280, 1282, 1321])
 def test_a_line_of_clutter_with_the_room_seen_through_a_gap_in_it_never_gives_a_wrong_heading(seed):
     # The random scenes (tools/eval_perception.py --corners, no doors) where a line in front of a wall
-    # has the room behind seen only through a gap in it, as a wall with a door would. Seed 1321's was a
-    # car's side 0.2 m off, all the room behind it seen through a gap in it: 180 degrees off, before
-    # lines that near were left out.
+    # has the room behind seen only through a gap in it, as a wall with a door would: returns off
+    # different things that line up, 0.2-3.7 m off. Seed 1321's, 0.2 m off, gave a heading 180 degrees
+    # off before lines that near were left out.
     scene, scan = seen_scene(seed, A1M8(), corners=True)
     result = perceive(*A1M8().config.body_frame(scan.angle_deg, scan.distance_mm), scan.quality)
     assert not result.ok or abs(math.degrees(wrap(result.heading - scene.pose(SENSING_CAR).yaw))) < 1.0
