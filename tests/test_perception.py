@@ -398,6 +398,29 @@ def test_a_line_of_clutter_with_the_room_seen_through_a_gap_in_it_never_gives_a_
     assert not result.ok or abs(math.degrees(wrap(result.heading - scene.pose(SENSING_CAR).yaw))) < 1.0
 
 
+def test_a_line_of_clutter_taken_for_a_wall_with_a_door_does_not_turn_the_room():
+    # The furnished square's seed 23 (a door in the north wall; the bin in the south-east corner where
+    # the column would be if south were north): one scan of car c2 had a line of clutter 2.2 m off pass
+    # for a wall with a door, its returns turned the room's orientation 7.6 degrees, and the column
+    # fitted in the turned frame: a heading 7.8 degrees off. A door changes which line is a wall, not
+    # the orientation (the true doors' walls turn it by 0.2 degrees at most).
+    scene = Scene.from_dict({
+        "room": {"size": [6.0, 5.0]},
+        "cars": [{"name": "c0", "pose": [0.682, 3.267, 2.221]}, {"name": "c1", "pose": [3.749, 3.714, -3.027]},
+                 {"name": "c2", "pose": [3.926, 2.71, 2.208]}, {"name": "c3", "pose": [2.696, 3.406, -2.354]}],
+        "boxes": [{"centre": [3.334, 0.202], "size": [1.661, 0.353]}, {"centre": [1.508, 4.749], "size": [1.483, 0.39]},
+                  {"centre": [0.182, 1.485], "size": [1.113, 0.282], "yaw": 1.571},
+                  {"centre": [0.502, 0.635], "size": [0.318, 0.294]}],
+        "posts": [{"centre": [5.527, 0.422], "radius": 0.139}],
+        "chairs": [{"centre": [1.081, 0.866], "yaw": -2.067, "leg": "round"},
+                   {"centre": [2.603, 2.509], "yaw": -2.688, "leg": "square"}],
+        "people": [{"path": [[4.854, 3.129], [1.58, 2.097]], "speed": 0.383}],
+        "doors": [{"wall": "north", "at": 3.89, "width": 0.914, "depth": 1.233}]})
+    for seed in range(20):
+        result = perceive(*scan_of(scene, "c2", seed=seed))
+        assert not result.ok or abs(math.degrees(wrap(result.heading - 2.208))) < 1.0
+
+
 @pytest.mark.parametrize("pose", [(1.0, 2.5, 0.6), (3.0, 2.0, 2.0), (4.5, 1.0, 2.5)])
 def test_a_shelf_along_a_wall_seen_past_its_end_is_not_the_wall(pose):
     # A shelf 0.5 m deep along the east wall, the wall seen past its north end: not a wall with a door.

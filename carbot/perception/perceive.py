@@ -34,6 +34,9 @@ from carbot.perception.segment import Segments, segment, split
 from carbot.perception.walls import Room, find_walls
 
 _DEFAULT = PerceptionConfig()
+# A door changes which line is a wall, not the room's orientation: the walls found with a door turn it by
+# 0.2 degrees at most; a line of clutter taken for a wall with a door (the furnished square's seed 23) by 7.6.
+DOOR_TURN = math.radians(0.5)
 _SIDES = ("north", "west", "south", "east")  # counter-clockwise from north
 COLUMN_OVERLAP = 0.05  # m: a car's outline reaching this far into the column (its inscribed circle) is none
 
@@ -59,7 +62,8 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
         # the column's (or the heading tracked places it wrong). Looked for only then (it costs a tenth of
         # a scan): where the column is seen its two walls are right, and the other two place nothing.
         opened = find_walls(segs, config, doors=True)
-        if opened is not None and opened.doors:
+        if (opened is not None and opened.doors
+                and (room is None or abs(opened.orientation - room.orientation) <= DOOR_TURN)):
             room = opened
             found, column = _column(segs, room, config, heading_hint, by_corners, hint_trusted)
     if room is None:
