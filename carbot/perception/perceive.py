@@ -58,14 +58,18 @@ def perceive(angle, distance, quality, config: PerceptionConfig | None = None,
     room = find_walls(segs, config)
     found, column = _column(segs, room, config, heading_hint, by_corners, hint_trusted)
     if isinstance(column, str) or not column.seen:
-        # An open door in a wall: the room behind it, seen through, passes for the wall, and no corner is
-        # the column's (or the heading tracked places it wrong). Looked for only then (it costs a tenth of
-        # a scan): where the column is seen its two walls are right, and the other two place nothing.
+        # An open door in the north or east wall: the room behind it, seen through, passes for the wall,
+        # and no corner is the column's, or the heading tracked places the car wrong. Looked for only then
+        # (it costs a tenth of a scan), and taken only where it tells the column (seen, or placed by a
+        # wall with a door): a door in the south or west wall places nothing, and with those walls taken
+        # too the furnished T formed slower (docs/results.md).
         opened = find_walls(segs, config, doors=True)
         if (opened is not None and opened.doors
                 and (room is None or abs(opened.orientation - room.orientation) <= DOOR_TURN)):
-            room = opened
-            found, column = _column(segs, room, config, heading_hint, by_corners, hint_trusted)
+            found_opened, column_opened = _column(segs, opened, config, heading_hint, by_corners, hint_trusted)
+            if not isinstance(column_opened, str) and (column_opened.seen or any(
+                    (door - column_opened.north) % 4 in (0, 3) for door in opened.doors)):  # north, east
+                room, found, column = opened, found_opened, column_opened
     if room is None:
         return failed("no_walls", n)
     if isinstance(column, str):
