@@ -167,8 +167,8 @@ def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientati
                  config: PerceptionConfig, doors: dict[int, float] | None) -> tuple[Room | None, dict[int, float]]:
     """The outermost line of aligned returns in each of the room frame's four directions, all four at once;
     `kind[k]`: which returns are of the kind a wall in direction k is made of, `sigma3` 3 sigmas of noise.
-    `doors`: the walls with an open door (direction: the wall's line), None to look for them; returned
-    (a room of `opened`: none)."""
+    `doors`: the walls with an open door (direction: the wall's line), None to look for them, {} for none;
+    returned with the room."""
     c, s = math.cos(orientation), math.sin(orientation)
     uv = segs.xy @ np.array([[c, -s], [s, c]])
     # Row k: each return's coordinate towards direction k (+u, +v, -u, -v). A wall across +u runs along v
