@@ -373,7 +373,7 @@ def test_a_car_fitted_into_the_column_is_none(orientation):
 def test_an_open_door_in_a_wall_that_places_the_column_is_a_gap_in_the_wall_not_a_wall_behind(wall, pose):
     # A corridor 2 m deep behind an open door: its end wall, seen through the door, is the outermost
     # line that way, and the column stands 0.5 m from the wall, not from it. Before, no scan of such a
-    # room told north, from anywhere (0 of 50 here): every furnished trial with such a door failed.
+    # room told north, from anywhere (0 of 120 here): every furnished trial with such a door failed.
     # The poses: far off, looking through at a slant; beside the door; across the room; 0.76 m in front
     # of the east door, of the north door (a car of the furnished square's seed 18 never told north there).
     at = 2.8 if wall == "east" else 2.5
