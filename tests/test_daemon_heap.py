@@ -1,5 +1,6 @@
 """The daemon keeps the C heap's pages from one control cycle to the next (carbot/daemon/heap.py)."""
 
+import ctypes
 import subprocess
 import sys
 
@@ -30,7 +31,8 @@ def _faults(heap: str) -> int:
     return int(done.stdout)
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc")
+@pytest.mark.skipif(not sys.platform.startswith("linux") or not hasattr(ctypes.CDLL(None), "mallopt"),
+                    reason="glibc's malloc (mallopt)")
 def test_with_the_heap_kept_big_arrays_made_again_fault_no_pages_in():
     default, kept = _faults("default"), _faults("keep")
     assert default >= 200  # glibc's own thresholds: pages given back and faulted in again each round
