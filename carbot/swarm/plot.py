@@ -1,4 +1,5 @@
-"""A picture of a swarm run: the room, the column, every car's track and its final outline."""
+"""A picture of a swarm run: the room (its doors and furniture), the column, every car's track and its
+final outline."""
 
 from __future__ import annotations
 
@@ -20,7 +21,10 @@ def plot_swarm(scene: Scene, trajectories: Trajectories, formation: Formation, r
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8, 6.5))
-    ax.fill(*np.vstack([scene.room, scene.room[:1]]).T, fill=False, color="k", lw=2)
+    # The walls segment by segment: an open door is a gap, its corridor's walls beyond.
+    starts, vectors = scene.walls
+    ax.plot(*np.stack([starts, starts + vectors], axis=1).transpose(2, 1, 0), color="k", lw=2)
+    _furniture(ax, scene)
     ax.fill(*scene.column.T, color="0.4", label="column")
     colours = plt.cm.tab10(np.linspace(0, 1, 10))
     for k, name in enumerate(scene.car_names):
@@ -44,3 +48,20 @@ def plot_swarm(scene: Scene, trajectories: Trajectories, formation: Formation, r
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _furniture(ax, scene: Scene) -> None:
+    """The fixed things (boxes, chairs' legs, posts and bins) and the people: their paths, their legs
+    where they are at the end."""
+    from matplotlib.patches import Circle
+
+    things = [block for key, block in scene.blocks if key != "column"]
+    for k, block in enumerate(things):
+        ax.fill(*block.T, color="tan", alpha=0.8, label="furniture" if k == 0 else None)
+    for _, centre, radius in scene.circles:
+        ax.add_patch(Circle(centre, radius, color="tan", alpha=0.8))
+    for k, person in enumerate(scene.config.people):
+        path = np.array(person.path, dtype=float).reshape(-1, 2)
+        ax.plot(path[:, 0], path[:, 1], ":", color="purple", lw=1, label="people" if k == 0 else None)
+    for _, centre, radius in scene.legs():
+        ax.add_patch(Circle(centre, radius, color="purple"))
