@@ -91,6 +91,30 @@ def test_plot_is_written(tmp_path):
     assert picture.read_bytes()[:4] == b"\x89PNG"
 
 
+def test_the_picture_shows_the_furniture_and_the_doors(tmp_path):
+    # The same run drawn in the empty room and with a box, a bin, a person and an open door: the
+    # furnished picture differs, and only there (the cars' tracks are the same).
+    from carbot.formation import Formation
+    from carbot.swarm.plot import plot_swarm
+    from carbot.swarm.run import SwarmResult
+    from carbot.world import Scene
+
+    cars = [{"name": "c0", "pose": [1.0, 1.0, 0.0]}]
+    empty = {"room": {"size": [6.0, 5.0]}, "cars": cars}
+    furnished = {**empty, "boxes": [{"centre": [3.0, 4.6], "size": [1.2, 0.4]}],
+                 "posts": [{"centre": [0.5, 4.5], "radius": 0.15}],
+                 "people": [{"path": [[2.0, 2.0], [4.0, 2.0]], "speed": 0.5}],
+                 "doors": [{"wall": "west", "at": 2.5, "width": 0.9}]}
+    tracks = {"c0": [(0.0, 1.0, 1.0, 0.0), (1.0, 1.5, 1.2, 0.3)]}
+    result = SwarmResult("square4", 1, 0, False, "max_steps", 1, 1.0, 9.0, 0, 0, 1.0, 0)
+    pictures = []
+    for name, scene in (("empty", empty), ("furnished", furnished), ("again", empty)):
+        path = tmp_path / f"{name}.png"
+        plot_swarm(Scene.from_dict(scene), tracks, Formation([[0.0, 0.0], [1.0, 0.0]], "pair"), result, path)
+        pictures.append(path.read_bytes())
+    assert pictures[0] == pictures[2] and pictures[1] != pictures[0]
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--formation", "nope"], "'nope': not a shipped formation (known names: diamond4, line4"),
     (["--formation", "square4", "--cars", "5"], "square4' has 4 places"),
