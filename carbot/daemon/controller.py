@@ -394,9 +394,13 @@ class Controller:
                 seen = looked
                 # Thin legs a scan misses stay solid on the way too, in a map of that corner's frame (a
                 # car drove into a chair's leg looking closer without it); another corner, another map.
+                # The corner of the heading dropped is the room map's own frame, and its map already holds
+                # the legs (a fresh one did not, and a car touched a chair's leg: furnished T, seed 3).
                 if (self._look_map is None or self._look_heading is None
                         or abs(wrap(look - self._look_heading)) > math.pi / 4):
-                    self._look_map = self._new_room_map()
+                    dropped = self.tracker.dropped
+                    same_frame = dropped is not None and abs(wrap(look - dropped)) <= math.pi / 4
+                    self._look_map = self.room_map if same_frame else self._new_room_map()
                 self._look_heading = look
                 self._look_map.update(seen, scan.angle, scan.distance, _now())
                 returns = np.vstack([_returns(scan, seen.heading), self._look_map.solid()])

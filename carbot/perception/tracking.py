@@ -148,6 +148,11 @@ class HeadingTracker:
         self.heading, self._candidate, self._agreeing, self._evidence = None, None, 0, []
         self.agrees = False
 
+    @property
+    def dropped(self) -> float | None:
+        """The heading last dropped (`forget`), turned with the car since; None once one is believed."""
+        return self._forgotten
+
     def _fits_elsewhere(self, heading: float) -> bool:
         """Whether, over the scans so far, a corner other than the one `heading` makes the column's
         holds an object that fits the column."""
