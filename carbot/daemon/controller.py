@@ -41,6 +41,10 @@ State = Literal["starting", "arming", "scanning", "planning", "moving", "settlin
 
 
 WAIT_SCANS = 10  # scans (~1.8 s) a car waits at most for the cars near it to stand still: one step of theirs
+# Scans in a row whose walls contradict the tracked heading before it is dropped: one wall misfitted
+# (a box's face along it) gave one such scan, and a car whose heading was right told north again for
+# 10 s (furnished T, seed 3); a heading truly off gives one every scan the column does not show.
+HINT_OFF_SCANS = 3
 LOOK_AFTER = 20  # plans (~3 s) with no heading before a car drives for a closer look at the column (`look_closer`)
 
 
@@ -95,6 +99,7 @@ class Controller:
         self._turned = 0.0  # rad the car turned since the last perception (for the heading tracker)
         self._driven_blind = math.inf  # s driven since a scan last showed the column (inf: lost)
         self._headless = 0  # plans in a row with no heading believed (never had one)
+        self._hint_off = 0  # scans in a row whose walls contradict the tracked heading
         self._look_heading: float | None = None  # the heading the last closer look was driven in
         self._look_map: RoomMap | None = None  # what stood solid on the way, in that heading's frame
         self._random = random.Random(seed)
@@ -360,9 +365,10 @@ class Controller:
         raw = as_published(seen)
         if seen.ok and (seen.column_seen or hint is None):
             self._driven_blind = 0.0
-        elif seen.status == "hint_off":
-            # The walls contradict the tracked heading: it is off (a car standing still would never
-            # correct it), so the next scans go by the corners until the column shows.
+        self._hint_off = self._hint_off + 1 if seen.status == "hint_off" else 0
+        if self._hint_off >= HINT_OFF_SCANS:
+            # The walls contradict the tracked heading scan after scan: it is off (a car standing still
+            # would never correct it), so the next scans go by the corners until the column shows.
             self._driven_blind = math.inf
         had_heading = self.tracker.heading is not None
         seen = self.tracker.update(seen, self._turned)

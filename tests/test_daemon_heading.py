@@ -1,9 +1,11 @@
-"""A car that has dropped its heading and drives for a closer look at the column: what it keeps clear of."""
+"""The daemon and the heading it tracks: when it drops it, and what a car that dropped it keeps clear of."""
 
 import numpy as np
+import pytest
 from daemon_helpers import loaded_with, sim_service
 
 from carbot.daemon import controller as controller_module
+from carbot.daemon.controller import HINT_OFF_SCANS
 from carbot.perception.result import failed
 from carbot.sensors.scan import Scan
 from carbot.sim import virtual_time
@@ -20,6 +22,40 @@ def _scan(scene: Scene, seed: int) -> Scan:
     raw = SENSOR.revolution(scene, "a", np.random.default_rng(seed))
     angle, distance = SENSOR.config.body_frame(raw.angle_deg, raw.distance_mm)
     return Scan(seed, 0.0, 0.156, angle, distance, raw.quality, [], len(angle))
+
+
+def _controller_knowing_north(scene: Scene):
+    service, _, _, _ = sim_service(loaded_with())
+    controller = service.controller
+    controller.tracker.heading, controller._driven_blind = ground_truth(scene, "a").heading, 0.0
+    return controller
+
+
+@pytest.mark.parametrize("off_scans, dropped", [(1, False), (HINT_OFF_SCANS - 1, False), (HINT_OFF_SCANS, True)])
+def test_the_heading_is_dropped_when_the_walls_contradict_it_scan_after_scan_not_on_one_scan(
+        monkeypatch, off_scans, dropped):
+    # A box's face along a wall, misfitted as the wall in one scan, contradicts a right heading: the
+    # car keeps it (and plans on by it with the next scan); a heading truly off is contradicted by
+    # every scan that does not show the column, and is dropped.
+    scene = Scene.from_dict(ROOM)
+    real_perceive, hints = controller_module.perceive, []
+
+    def perceive(*args, heading_hint=None, **kwargs):
+        hints.append(heading_hint)
+        if len(hints) <= off_scans:
+            return failed("hint_off", 300)
+        return real_perceive(*args, heading_hint=heading_hint, **kwargs)
+
+    monkeypatch.setattr(controller_module, "perceive", perceive)
+    controller = _controller_knowing_north(scene)
+
+    async def plan():
+        return [controller._plan(_scan(scene, seed)).seen for seed in range(off_scans + 1)]
+
+    after = virtual_time.run(plan())[-1]
+    assert None not in hints[:-1]
+    assert (hints[-1] is None) == dropped  # dropped: the next scan tells north by the corners
+    assert after.ok and controller.tracker.heading is not None  # this room's scans tell north alone
 
 
 def test_looking_closer_in_the_dropped_headings_corner_keeps_clear_of_a_leg_the_scan_misses(monkeypatch):
@@ -43,11 +79,9 @@ def test_looking_closer_in_the_dropped_headings_corner_keeps_clear_of_a_leg_the_
     real_look_closer = controller_module.look_closer
     monkeypatch.setattr(controller_module, "perceive", perceive)
     monkeypatch.setattr(controller_module, "look_closer", look_closer)
-    service, _, _, _ = sim_service(loaded_with())
-    controller = service.controller
+    controller = _controller_knowing_north(with_leg)
 
     async def drive():
-        controller.tracker.heading, controller._driven_blind = truth.heading, 0.0
         for seed in range(4):
             assert controller._plan(_scan(with_leg, seed)).seen.ok
         controller.tracker.forget()  # as on `hint_off`
