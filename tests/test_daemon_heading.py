@@ -1,5 +1,7 @@
 """The daemon and the heading it tracks: when it drops it, and what a car that dropped it keeps clear of."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from daemon_helpers import loaded_with, sim_service
@@ -93,3 +95,41 @@ def test_looking_closer_in_the_dropped_headings_corner_keeps_clear_of_a_leg_the_
     assert len(planned) == 1
     leg = np.asarray(LEG) - truth.position
     assert np.hypot(*(planned[0] - leg).T).min() < 0.04
+
+
+def test_looking_closer_keeps_a_car_the_scan_misses(monkeypatch):
+    # Car a has never told north and drives for a closer look; car b, seen in one scan, is missed by
+    # the car detector in the next (its returns are there): it is still there, and planned around.
+    scene = Scene.from_dict(ROOM)
+    truth = ground_truth(scene, "a")
+    b = np.asarray(scene.pose("b")[:2]) - truth.position
+    real_perceive, looked = controller_module.perceive, []
+
+    def perceive(*args, heading_hint=None, **kwargs):
+        if heading_hint is None:
+            return failed("walls_ambiguous", 300)
+        seen = real_perceive(*args, heading_hint=heading_hint, **kwargs)
+        if looked:  # the second look: b missed
+            seen = dataclasses.replace(seen, neighbours=tuple(n for n in seen.neighbours
+                                                              if np.hypot(n.x - b[0], n.y - b[1]) > 0.3))
+        return seen
+
+    def look_closer(seen, returns, car, state):
+        looked.append(np.array([(n.x, n.y) for n in seen.neighbours]).reshape(-1, 2))
+        return real_look_closer(seen, returns, car, state)
+
+    real_look_closer = controller_module.look_closer
+    monkeypatch.setattr(controller_module, "perceive", perceive)
+    monkeypatch.setattr(controller_module, "look_closer", look_closer)
+    service, _, _, _ = sim_service(loaded_with())
+    controller = service.controller
+    controller._headless = controller_module.LOOK_AFTER
+    controller.tracker.worth_a_look = lambda: truth.heading
+
+    async def looks():
+        for seed in range(2):
+            controller._plan(_scan(scene, seed))
+
+    virtual_time.run(looks())
+    assert len(looked) == 2
+    assert all(np.hypot(*(planned - b).T).min() < 0.1 for planned in looked)

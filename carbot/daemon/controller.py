@@ -393,11 +393,14 @@ class Controller:
             self._note_blocked(decision.kind == "blocked")
         elif self._headless >= LOOK_AFTER and (look := self.tracker.worth_a_look()) is not None:
             # North not known for a while, a corner's object measured like the column: drive for a
-            # closer look at it, in the frame that heading gives (the map and the memory of cars are
-            # kept for believed headings).
+            # closer look at it, in the frame that heading gives.
             looked = perceive(scan.angle, scan.distance, scan.quality, self.config.perception, heading_hint=look)
             if looked.ok and looked.column is not None:
-                seen = looked
+                # A car one scan misses is kept (a car looking closer stepped towards one it had seen the
+                # scan before, to 7 cm: furnished T, seed 18). Not sorted by the room map, every thing seen
+                # is kept; a look in another corner than the last moves the column, and the memory is cleared.
+                seen = self.memory.update(looked, scan.angle, scan.distance, _now(), None)
+                fresh = len(seen.neighbours) - self.memory.added
                 # Thin legs a scan misses stay solid on the way too, in a map of that corner's frame (a
                 # car drove into a chair's leg looking closer without it); another corner, another map.
                 # The corner of the heading dropped is the room map's own frame, and its map already holds
