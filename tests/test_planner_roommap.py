@@ -211,3 +211,40 @@ def test_furniture_once_known_does_not_take_a_hidden_cars_slot():
         t += 0.2
         assert planned.neighbours == () and room_map.belief.unconfirmed == 0
         assert kind_near(room_map, alone, "a", (0.5, 4.5)) in ("static", None)
+
+
+def test_furniture_stays_furniture_from_every_side_it_is_seen():
+    # The furnished T's seed 3: a bin near the south-west corner and a box in the north-west one of the
+    # 10 x 8 m room, seen by car a from 4-7 m about the middle. Then both other cars move in (one scan
+    # confirms them both): the rest is furniture. Then c stands hidden (out of the room here) and a
+    # wanders on: from another side, the bin's and the box's outlines are fitted up to 0.2 m off where
+    # they were, and must not take c's slot.
+    things = [(0.56, 0.67), (0.65, 7.29)]
+    scene = Scene.from_dict({"room": {"size": [10.0, 8.0]}, "posts": [{"centre": list(things[0]), "radius": 0.14}],
+                             "boxes": [{"centre": list(things[1]), "size": [0.25, 0.38]}],
+                             "cars": [{"name": "a", "pose": [5.0, 4.0, 0.3]}, {"name": "b", "pose": [8.5, 1.5, 2.0]},
+                                      {"name": "c", "pose": [8.5, 6.0, 2.0]}]})
+    rng = np.random.default_rng(4)
+    room_map = RoomMap(others=2)
+    t, kinds = 0.0, []
+
+    def wander(scans: int, seed: int) -> None:
+        nonlocal t
+        for step in range(scans):
+            scene.set_pose("a", (float(rng.uniform(4, 7)), float(rng.uniform(3, 6)), float(rng.uniform(-3, 3))))
+            seen, angle, distance = look(scene, seed + step)
+            if seen.ok:
+                room_map.update(seen, angle, distance, t)
+                kinds.extend(kind_near(room_map, scene, "a", c) for c in things)
+            t += 0.2
+
+    wander(40, 0)
+    scene.set_pose("b", (7.5, 2.0, 0.0))
+    scene.set_pose("c", (3.0, 5.5, 0.0))
+    kinds.clear()
+    wander(5, 100)
+    assert room_map.belief.cars == 2 and "static" in kinds
+    scene.set_pose("c", (20.0, 20.0, 0.0))
+    kinds.clear()
+    wander(100, 200)
+    assert "unconfirmed" not in kinds and "car" not in kinds

@@ -19,7 +19,9 @@ perception fits a car's outline to apart:
   formation's others (N - 1), the ones seen in the most scans first; once
   N - 1 cars are confirmed in one scan, the rest are furniture, and left
   out, where they stand, for good (a car hidden later does not leave its
-  slot to a bin that passes for a car).
+  slot to a bin that passes for a car); so is whatever stood unmoved
+  elsewhere before, and a thing fitted up to FITTED_SPREAD off furniture is
+  that furniture seen from another side.
 
 Positions are relative to this car in the global frame, as perception gives
 them; the map itself is in the room frame, so the car's own moves do not
@@ -43,6 +45,7 @@ SURFACE_MARGIN = 0.15  # m short of a return that a ray still counts as passing 
 NOISE_MARGIN = 0.06    # of the distance, if more: 6 sigma of the A1M8 far away (a return 3 sigma behind a
 #                        surface, its ray cut 3 sigma short, still ends before another return 3 sigma in front)
 SAME_PLACE = 0.15     # m: an unconfirmed thing seen again this close is the same thing
+FITTED_SPREAD = 0.3   # m: how far apart one thing's fits from different sides may land
 # Solid for the planner: each cell's evidence that something stands there. A scan's return adds HIT
 # to its cell and the cells about it (the car's place in the room, from the column's fit, moves by
 # 1-3 cm from scan to scan: a leg's returns land in one cell, then in the next); a ray that passes
@@ -135,8 +138,10 @@ class RoomMap:
         self._static = [p for p, left in zip(self._static, gone[:count]) if not left]
         self._stood = [p for p, left in zip(self._stood, gone[count:]) if not left]
         see_through = np.any(self._passed_at(places[:, None, :] + _DISK), axis=1)
-        near = _close(places, self._static + self._stood)
-        static, stood = np.any(near[:, :len(self._static)], axis=1), np.any(near[:, len(self._static):], axis=1)
+        # Furniture is fitted up to FITTED_SPREAD off where it was made furniture, seen from another side.
+        apart, count = _distances(places, self._static + self._stood), len(self._static)
+        static = np.any(apart[:, :count] < FITTED_SPREAD, axis=1)
+        stood = np.any(apart[:, count:] < SAME_PLACE, axis=1)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
         surface = self._surface(seen.neighbours, returns) & in_map
         seen_empty = np.isfinite(self._seen_empty.ravel()[self._flat(landed)])
@@ -174,7 +179,14 @@ class RoomMap:
         if len(cars) >= self.others:
             # Every other car is confirmed in this scan: what else stands unmoved is furniture, for good
             # (a car hidden later must not leave its slot to a bin that passes for one).
-            self._static += [place for _, place in unconfirmed if not self._is_static(place)]
+            # And wherever a thing has stood unmoved (`_stood`) that this scan did not fit, or fitted off
+            # where it stood (seen from another side, a bin's outline is fitted up to 0.2 m off), but not
+            # near a car confirmed now (where it stood before it moved).
+            stood = np.array(self._stood).reshape(-1, 2)
+            cars_at = np.array([here + (n.x, n.y) for n in cars]).reshape(-1, 2)
+            apart = _distances(stood, cars_at).min(axis=1, initial=np.inf)
+            self._static += [p for p in [*(place for _, place in unconfirmed), *stood[apart >= FITTED_SPREAD]]
+                             if not self._is_static(p)]
         counted = self._count(unconfirmed)
         room = max(self.others - len(cars), 0)
         # The ones seen in the most scans first; ties by distance, so that the order of the neighbours
@@ -292,5 +304,10 @@ def _near_each(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.
 
 def _close(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
     """Which of `places` are within SAME_PLACE of each of `points` (points x places): the same thing."""
+    return _distances(points, places) < SAME_PLACE
+
+
+def _distances(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
+    """The distance from each of `points` to each of `places` (points x places)."""
     offset = points[:, None, :] - np.array(places).reshape(1, -1, 2)
-    return np.hypot(offset[..., 0], offset[..., 1]) < SAME_PLACE
+    return np.hypot(offset[..., 0], offset[..., 1])
