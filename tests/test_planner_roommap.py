@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from carbot.perception import Neighbour, perceive
-from carbot.planner.roommap import RoomMap
+from carbot.planner.roommap import FITTED_SPREAD, RoomMap
 from carbot.world import A1M8, Scene, ground_truth
 
 SENSOR = A1M8()
@@ -248,3 +248,23 @@ def test_furniture_stays_furniture_from_every_side_it_is_seen():
     kinds.clear()
     wander(100, 200)
     assert "unconfirmed" not in kinds and "car" not in kinds
+
+
+def test_a_car_that_moves_in_beside_furniture_is_a_car():
+    # Where furniture's fits spread (up to FITTED_SPREAD about its place), a car that moved in is
+    # still a car: a car back beside where it had stood at the start (a place made furniture once
+    # every other car was confirmed) was left out of the plan.
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [1.5, 2.5, 0.0]},
+                                                                    {"name": "b", "pose": [4.5, 4.0, 0.0]}]})
+    room_map = RoomMap(others=1)
+    for seed in range(3):
+        seen, angle, distance = look(scene, seed)
+        room_map.update(seen, angle, distance, 0.2 * seed)
+    scene.set_pose("b", (4.0, 1.5, 0.0))  # where a has seen the floor empty
+    room_map._static.append(np.array([4.0 + FITTED_SPREAD - 0.05, 1.5]) - scene.column_centre)
+    kinds = []
+    for seed in range(3, 6):
+        seen, angle, distance = look(scene, seed)
+        room_map.update(seen, angle, distance, 0.2 * seed)
+        kinds.append(kind_near(room_map, scene, "a", (4.0, 1.5)))
+    assert kinds[1:] == ["car", "car"]

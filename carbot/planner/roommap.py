@@ -138,16 +138,18 @@ class RoomMap:
         self._static = [p for p, left in zip(self._static, gone[:count]) if not left]
         self._stood = [p for p, left in zip(self._stood, gone[count:]) if not left]
         see_through = np.any(self._passed_at(places[:, None, :] + _DISK), axis=1)
-        # Furniture is fitted up to FITTED_SPREAD off where it was made furniture, seen from another side.
         apart, count = _distances(places, self._static + self._stood), len(self._static)
-        static = np.any(apart[:, :count] < FITTED_SPREAD, axis=1)
+        static = np.any(apart[:, :count] < SAME_PLACE, axis=1)
+        # Furniture is fitted up to FITTED_SPREAD off where it was made furniture, seen from another side
+        # (not a car that moved in beside it).
+        by_static = np.any(apart[:, :count] < FITTED_SPREAD, axis=1)
         stood = np.any(apart[:, count:] < SAME_PLACE, axis=1)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
         surface = self._surface(seen.neighbours, returns) & in_map
         seen_empty = np.isfinite(self._seen_empty.ravel()[self._flat(landed)])
         cars, unconfirmed, kinds = [], [], []
-        for n, place, through, on_static, fitted, there in zip(seen.neighbours, places, see_through, static,
-                                                              surface, stood):
+        for n, place, through, on_static, beside, fitted, there in zip(seen.neighbours, places, see_through, static,
+                                                                      by_static, surface, stood):
             if through:
                 kinds.append((n, "see_through"))
             elif on_static:
@@ -157,6 +159,8 @@ class RoomMap:
             elif fitted.any() and seen_empty[fitted].mean() >= MOVED_IN and not there:
                 cars.append(n)
                 kinds.append((n, "car"))
+            elif beside:
+                kinds.append((n, "static"))
             else:
                 unconfirmed.append((n, place))
         rows, cols = np.nonzero(scratch.reshape(size, size)[window])
