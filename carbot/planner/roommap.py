@@ -20,8 +20,8 @@ perception fits a car's outline to apart:
   N - 1 cars are confirmed in one scan, the rest are furniture, and left
   out, where they stand, for good (a car hidden later does not leave its
   slot to a bin that passes for a car); so is whatever stood unmoved
-  elsewhere before, and a thing fitted up to FITTED_SPREAD off furniture is
-  that furniture seen from another side.
+  elsewhere before, and a thing fitted up to FITTED_SPREAD off furniture
+  that has not moved in is that furniture seen from another side.
 
 Positions are relative to this car in the global frame, as perception gives
 them; the map itself is in the room frame, so the car's own moves do not
