@@ -60,6 +60,25 @@ def test_the_heading_is_dropped_when_the_walls_contradict_it_scan_after_scan_not
     assert after.ok and controller.tracker.heading is not None  # this room's scans tell north alone
 
 
+def _watch_looks(monkeypatch, hinted=lambda seen: seen) -> list:
+    """No scan tells north by the corners alone (a look-alike in another corner); a perception with a
+    heading hint goes through `hinted`. Returns the list each closer look's (seen, returns) goes to."""
+    real_perceive, real_look_closer, looks = controller_module.perceive, controller_module.look_closer, []
+
+    def perceive(*args, heading_hint=None, **kwargs):
+        if heading_hint is None:
+            return failed("walls_ambiguous", 300)
+        return hinted(real_perceive(*args, heading_hint=heading_hint, **kwargs))
+
+    def look_closer(seen, returns, car, state):
+        looks.append((seen, returns))
+        return real_look_closer(seen, returns, car, state)
+
+    monkeypatch.setattr(controller_module, "perceive", perceive)
+    monkeypatch.setattr(controller_module, "look_closer", look_closer)
+    return looks
+
+
 def test_looking_closer_in_the_dropped_headings_corner_keeps_clear_of_a_leg_the_scan_misses(monkeypatch):
     # Car a maps the leg while it knows north; then the walls contradict its heading (it is dropped),
     # no scan tells north, and it drives for a closer look at the column in the dropped heading's
@@ -67,20 +86,7 @@ def test_looking_closer_in_the_dropped_headings_corner_keeps_clear_of_a_leg_the_
     with_leg = Scene.from_dict({**ROOM, "posts": [{"centre": list(LEG), "radius": 0.015}]})
     without = Scene.from_dict(ROOM)
     truth = ground_truth(with_leg, "a")
-    real_perceive, planned = controller_module.perceive, []
-
-    def perceive(*args, heading_hint=None, **kwargs):
-        if heading_hint is None:  # by the corners alone: a look-alike in another corner, north not told
-            return failed("walls_ambiguous", 300)
-        return real_perceive(*args, heading_hint=heading_hint, **kwargs)
-
-    def look_closer(seen, returns, car, state):
-        planned.append(returns)
-        return real_look_closer(seen, returns, car, state)
-
-    real_look_closer = controller_module.look_closer
-    monkeypatch.setattr(controller_module, "perceive", perceive)
-    monkeypatch.setattr(controller_module, "look_closer", look_closer)
+    looks = _watch_looks(monkeypatch)
     controller = _controller_knowing_north(with_leg)
 
     async def drive():
@@ -92,9 +98,9 @@ def test_looking_closer_in_the_dropped_headings_corner_keeps_clear_of_a_leg_the_
         controller._plan(_scan(without, 10))
 
     virtual_time.run(drive())
-    assert len(planned) == 1
+    assert len(looks) == 1
     leg = np.asarray(LEG) - truth.position
-    assert np.hypot(*(planned[0] - leg).T).min() < 0.04
+    assert np.hypot(*(looks[0][1] - leg).T).min() < 0.04
 
 
 def test_looking_closer_keeps_a_car_the_scan_misses(monkeypatch):
@@ -103,33 +109,23 @@ def test_looking_closer_keeps_a_car_the_scan_misses(monkeypatch):
     scene = Scene.from_dict(ROOM)
     truth = ground_truth(scene, "a")
     b = np.asarray(scene.pose("b")[:2]) - truth.position
-    real_perceive, looked = controller_module.perceive, []
 
-    def perceive(*args, heading_hint=None, **kwargs):
-        if heading_hint is None:
-            return failed("walls_ambiguous", 300)
-        seen = real_perceive(*args, heading_hint=heading_hint, **kwargs)
-        if looked:  # the second look: b missed
-            seen = dataclasses.replace(seen, neighbours=tuple(n for n in seen.neighbours
-                                                              if np.hypot(n.x - b[0], n.y - b[1]) > 0.3))
-        return seen
+    def b_missed(seen):  # from the second look on
+        return dataclasses.replace(seen, neighbours=tuple(n for n in seen.neighbours
+                                                          if np.hypot(n.x - b[0], n.y - b[1]) > 0.3))
 
-    def look_closer(seen, returns, car, state):
-        looked.append(np.array([(n.x, n.y) for n in seen.neighbours]).reshape(-1, 2))
-        return real_look_closer(seen, returns, car, state)
-
-    real_look_closer = controller_module.look_closer
-    monkeypatch.setattr(controller_module, "perceive", perceive)
-    monkeypatch.setattr(controller_module, "look_closer", look_closer)
+    looks = _watch_looks(monkeypatch, lambda seen: b_missed(seen) if looks else seen)
     service, _, _, _ = sim_service(loaded_with())
     controller = service.controller
     controller._headless = controller_module.LOOK_AFTER
     controller.tracker.worth_a_look = lambda: truth.heading
 
-    async def looks():
+    async def two_looks():
         for seed in range(2):
             controller._plan(_scan(scene, seed))
 
-    virtual_time.run(looks())
-    assert len(looked) == 2
-    assert all(np.hypot(*(planned - b).T).min() < 0.1 for planned in looked)
+    virtual_time.run(two_looks())
+    assert len(looks) == 2
+    for seen, _ in looks:
+        planned = np.array([(n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
+        assert np.hypot(*(planned - b).T).min() < 0.1
