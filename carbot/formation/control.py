@@ -152,16 +152,15 @@ def plan_step(relative_positions, targets: Targets, params: Params, dynamics: Dy
 
     speeds = hi * _HALVING_FACTORS
     speeds = np.append(speeds[speeds > lo], lo) if lo > 0.0 else speeds
-    along = _unit(np.full(len(speeds), direction))
+    along = _unit(np.array([direction]))  # one direction for every speed
     tried = costs_of_configurations(_moved(rel, along, speeds, params), target, params)
     if farthest is not None:
         tried[~_cohesive(rel, along, speeds, params, farthest)] = np.inf
-    if lo == 0.0:  # standing still is allowed; listed first, it wins unless a step lowers D
-        speeds, tried = np.append(0.0, speeds), np.append(now, tried)
     pick = int(tried.argmin())
-    speed = float(speeds[pick])
-    return Plan(chosen.target, now, float(tried[pick]), speed, direction,
-                "move" if speed > 0.0 else "hold", params.step_time)
+    speed, predicted = float(speeds[pick]), float(tried[pick])
+    if lo == 0.0 and not predicted < now:  # standing still is allowed: it wins unless a step lowers D
+        speed, predicted = 0.0, now
+    return Plan(chosen.target, now, predicted, speed, direction, "move" if speed > 0.0 else "hold", params.step_time)
 
 
 def _unit(directions: np.ndarray) -> np.ndarray:
@@ -182,7 +181,7 @@ def _candidates(count: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _moved(rel, unit, speeds, params: Params) -> np.ndarray:
-    """The neighbours' relative positions after each candidate step along `unit` (C x 2): C x M x 2."""
+    """The neighbours' relative positions after each step along `unit` (C x 2, or 1 x 2 for all): C x M x 2."""
     return rel[None, :, :] - (speeds * params.step_time)[:, None, None] * unit[:, None, :]
 
 
@@ -192,10 +191,10 @@ def _costs_after(rel, directions, speeds, target, params: Params) -> np.ndarray:
 
 
 def _cohesive(rel, unit, speeds, params: Params, farthest: float) -> np.ndarray:
-    """Which steps (along `unit`: C x 2, at `speeds`: C, or one for all) keep every neighbour within
+    """Which steps (along `unit`: C x 2 or one for all, at `speeds`: C or one for all) keep every neighbour within
     `farthest`: |rel_j - s u|^2 <= farthest^2 for all j."""
     s = np.reshape(speeds * params.step_time, (-1, 1))
-    sq = np.sum(rel**2, axis=1)[None, :] - 2.0 * s * (unit @ rel.T) + s**2
+    sq = (rel[:, 0] ** 2 + rel[:, 1] ** 2) - 2.0 * s * (unit @ rel.T) + s**2
     # The farthest neighbour of each step, column by column: numpy's reduction along rows this short
     # costs several times as much.
     return functools.reduce(np.maximum, sq.T) <= farthest**2

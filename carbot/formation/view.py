@@ -35,17 +35,40 @@ def kappa(r, params: Params):
 def collision_weights(r, params: Params):
     """alpha_j of eq. (6); r must be greater than r_d everywhere."""
     r = np.asarray(r, dtype=float)
+    _check_feasible(r, params)
+    far = r > params.r_s
+    if np.count_nonzero(far) == far.size:  # the usual case: every neighbour beyond r_s
+        return np.full(r.shape, params.alpha)
+    return _weights_with_near(r, far, params)
+
+
+def _log_weights(r: np.ndarray, params: Params):
+    """log alpha_j for the distances r (any shape); a float when every neighbour is beyond r_s."""
+    _check_feasible(r, params)
+    far = r > params.r_s
+    if np.count_nonzero(far) == far.size:
+        return _log_alpha(params.alpha)
+    return np.log(_weights_with_near(r, far, params))
+
+
+def _check_feasible(r: np.ndarray, params: Params) -> None:
     feasible = (r > params.r_d) & (r < np.inf)  # one test for the usual case (NaN fails it too)
     if np.count_nonzero(feasible) < feasible.size:  # cheaper than .all() on a planning step's few distances
         if not np.isfinite(r).all():
             raise ValueError("neighbour distances must be finite numbers")
         raise CollisionError(f"a neighbour is within r_d = {params.r_d} m (closest at {r.min():.3f} m)")
-    far = r > params.r_s
-    if np.count_nonzero(far) == far.size:  # the usual case: every neighbour beyond r_s
-        return np.full(r.shape, params.alpha)
+
+
+def _weights_with_near(r: np.ndarray, far: np.ndarray, params: Params) -> np.ndarray:
     # r_d < r means the denominator is positive; np.maximum keeps it so under rounding.
     near = r / np.maximum(r - params.r_d, _TINY)
     return np.where(far, params.alpha, near)
+
+
+@functools.lru_cache(maxsize=8)
+def _log_alpha(alpha: float) -> float:
+    """log alpha by numpy's log, as `_log_weights` takes it of an array of weights: the same bits."""
+    return float(np.log(np.array([alpha]))[0])
 
 
 def bin_angles(params: Params) -> np.ndarray:
@@ -94,17 +117,20 @@ def views_of(rel: np.ndarray, params: Params) -> np.ndarray:
     count, neighbours = rel.shape[:2]
     if neighbours == 0:
         return np.zeros((count, params.bins))
-    r = np.hypot(rel[..., 0], rel[..., 1])
-    log_weight = np.log(collision_weights(r, params))[..., None]
-    sharpness = kappa(r, params)[..., None]
-    bearing = np.mod(np.arctan2(rel[..., 1], rel[..., 0]), TWO_PI)[..., None]
+    x, y = rel[..., 0], rel[..., 1]
+    r = np.hypot(x, y)
+    log_weight = _log_weights(r, params)
+    sharpness = kappa(r, params)
+    np.negative(sharpness, out=sharpness)
+    bearing = np.arctan2(y, x)
+    np.mod(bearing, TWO_PI, out=bearing)
     # |wrap(theta - theta_j)| = min(|d|, 2 pi - |d|) for d in (-2 pi, 2 pi): cheaper than a modulo.
-    d = bin_angles(params) - bearing
+    d = bin_angles(params) - bearing[..., None]
     np.abs(d, out=d)
     np.minimum(d, TWO_PI - d, out=d)
     np.square(d, out=d)
-    d *= -sharpness
-    d += log_weight  # alpha_j exp(x) = exp(x + log alpha_j): one pass fewer
+    d *= sharpness[..., None]
+    d += log_weight if isinstance(log_weight, float) else log_weight[..., None]  # alpha_j exp(x) = exp(x + log alpha_j)
     np.exp(d, out=d)
     return d.sum(axis=1)
 
