@@ -149,9 +149,22 @@ class Footprint:
         dx = points[None, ..., 0] - poses[:, 0].reshape(shape)
         dy = points[None, ..., 1] - poses[:, 1].reshape(shape)
         c, s = np.cos(poses[:, 2]).reshape(shape), np.sin(poses[:, 2]).reshape(shape)
-        qu = np.abs(c * dx + s * dy) - self.length / 2
-        qv = np.abs(c * dy - s * dx) - self.width / 2
-        return np.hypot(np.maximum(qu, 0.0), np.maximum(qv, 0.0)) + np.minimum(np.maximum(qu, qv), 0.0)
+        # In place where a temporary would do: these arrays are poses x points, the plan's biggest.
+        qu = c * dx
+        qu += s * dy
+        np.abs(qu, out=qu)
+        qu -= self.length / 2
+        qv = c * dy
+        qv -= s * dx
+        np.abs(qv, out=qv)
+        qv -= self.width / 2
+        inside = np.maximum(qu, qv)
+        np.minimum(inside, 0.0, out=inside)
+        np.maximum(qu, 0.0, out=qu)
+        np.maximum(qv, 0.0, out=qv)
+        outside = np.hypot(qu, qv, out=qu)
+        outside += inside
+        return outside
 
     def nearest(self, points: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """The outline's point nearest each point (n x 2) at each pose (n x 3): n x 2 (a point inside
