@@ -30,8 +30,23 @@ def test_the_car_turning_is_no_jump():
 def test_a_new_heading_is_believed_once_scans_agree_on_it():
     tracker = HeadingTracker(confirm=3)
     tracker.update(ok(0.0))
-    assert [tracker.update(ok(2.0)).status for _ in range(3)] == ["heading_jump", "heading_jump", "ok"]
-    assert tracker.heading == 2.0
+    assert [tracker.update(ok(0.5)).status for _ in range(3)] == ["heading_jump", "heading_jump", "ok"]
+    assert tracker.heading == 0.5
+
+
+def test_a_heading_in_another_corner_is_believed_only_on_exact_fits_of_the_column():
+    # A look-alike in another corner (a quarter or half turn off) fits the column closely but not
+    # exactly; with scans that tell nothing between, it once turned a car half a turn.
+    tracker = HeadingTracker(confirm=3)
+    tracker.update(ok(0.0))
+    look_alike = Perception("ok", heading=math.pi, column_seen=True, column_exact=False)
+    for _ in range(6):
+        assert tracker.update(look_alike).status == "heading_jump"
+        assert tracker.update(Perception("no_column")).status == "no_column"
+    assert tracker.heading == 0.0
+    column = Perception("ok", heading=math.pi / 2, column_seen=True, column_exact=True)
+    assert [tracker.update(column).status for _ in range(3)] == ["heading_jump", "heading_jump", "ok"]
+    assert tracker.heading == math.pi / 2
 
 
 def test_other_statuses_pass_through_and_keep_the_heading():
