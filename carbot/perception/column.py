@@ -26,7 +26,7 @@ import numpy as np
 from carbot.angles import TWO_PI
 from carbot.perception.cars import ANGLE_SIGMA
 from carbot.perception.config import PerceptionConfig
-from carbot.perception.segment import Segments
+from carbot.perception.segment import STEP_SIGMAS, Segments
 from carbot.perception.walls import Room
 
 _AXES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # room frame directions k = 0..3
@@ -284,7 +284,7 @@ def _looks_like_the_column(segs: Segments, uv: np.ndarray, inside: np.ndarray, c
     if inside[-1] - inside[0] + 1 != len(inside):
         return False  # the scan saw past something between its returns: two objects, not one column
     n = len(segs.distance)
-    same_depth = min(0.1 + 3 * np.sqrt(2) * sigma, 0.25)
+    same_depth = min(0.1 + STEP_SIGMAS * sigma, 0.25)
     distance = segs.distance
     # Standing in front of its background: past either end the surface does not go on at its depth for
     # two more returns (one may be a mixed pixel, at any depth in between).
@@ -305,7 +305,7 @@ def _looks_like_the_column(segs: Segments, uv: np.ndarray, inside: np.ndarray, c
     # Across a face the distance noise decides; along it the angle, which is precise: no return lies
     # past the column's end by more than a sample's spacing.
     along = np.abs(points[rows, 1 - face] - centre[1 - face])
-    spacing = float(segs.distance[inside].mean()) * segs.step
+    spacing = float(segs.distance[inside].sum()) / len(inside) * segs.step  # the mean: ndarray.mean costs more
     if (along > half + 0.03 + spacing + sigma).any():  # the walls place the column to about sigma
         return False
     # Nor is a face's run of returns longer than the column (the noise and an edge's precision allowed:

@@ -30,7 +30,7 @@ from carbot.perception.column import (
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.result import ColumnCandidate, Neighbour, Perception, Wall, failed
 from carbot.perception.scan import prepare
-from carbot.perception.segment import Segments, segment, split
+from carbot.perception.segment import STEP_SIGMAS, Segments, segment, split
 from carbot.perception.walls import Room, find_walls
 
 _DEFAULT = PerceptionConfig()
@@ -149,7 +149,7 @@ def _car_candidates(segs, room, column, config: PerceptionConfig):
     on_wall[column.members] = True  # the column's returns are no car either
     # Only at a step in depth: a box standing against the wall runs into it and stays whole.
     distance = segs.distance
-    step = np.abs(np.concatenate([distance[1:], distance[:1]]) - distance) > 3 * np.sqrt(2) * sigma
+    step = np.abs(np.concatenate([distance[1:], distance[:1]]) - distance) > STEP_SIGMAS * sigma
     segs = split(segs, (on_wall != np.concatenate([on_wall[1:], on_wall[:1]])) & step)
     wall_share = np.bincount(segs.label, weights=on_wall, minlength=len(segs.starts)) / segs.sizes
     span = np.hypot(*(segs.xy[segs.ends - 1] - segs.xy[segs.starts]).T)

@@ -57,5 +57,7 @@ def prepare(angle, distance, quality, config: PerceptionConfig) -> Points | str:
     if not (angle[order[1:]] != angle[order[:-1]]).all():
         order = np.lexsort((distance, angle))
     angle, distance = angle[order], distance[order]
-    xy = np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])
+    xy = np.empty((len(angle), 2))  # filled column by column: np.column_stack costs more
+    np.multiply(distance, np.cos(angle), out=xy[:, 0])
+    np.multiply(distance, np.sin(angle), out=xy[:, 1])
     return Points(angle, distance, xy)

@@ -13,6 +13,7 @@ A run of missing samples (nothing within range) always cuts.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,7 @@ from carbot.perception.scan import Points
 SLANT_ALLOWANCE = 0.12  # m: cap of the extra gap allowed between samples on a slanted surface
 SLANT_FACTOR = 5.0      # the gap on a surface seen at ~11° from grazing is 5x the head-on spacing
 MISSING_STEPS = 3.0     # a gap of more than this many sample steps without returns cuts
+STEP_SIGMAS = 3 * math.sqrt(2)  # a step in depth between two returns off one surface: 3 sigmas of their difference
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,7 +68,7 @@ def segment(points: Points, config: PerceptionConfig) -> Segments:
     gap = np.sqrt(dx * dx + dy * dy)  # np.hypot is several times slower
     near = np.minimum(distance, np.concatenate([distance[1:], distance[:1]]))
     spacing = near * gap_angle
-    plain = 3.0 * np.sqrt(2.0) * config.noise(near) + spacing  # the most one surface seen head-on gives
+    plain = STEP_SIGMAS * config.noise(near) + spacing  # the most one surface seen head-on gives
     threshold = plain + np.minimum(SLANT_FACTOR * spacing, SLANT_ALLOWANCE)
     missing = gap_angle > MISSING_STEPS * max(step, 1e-6)
     cut = (gap > threshold) | missing
