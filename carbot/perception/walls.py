@@ -24,12 +24,12 @@ import numpy as np
 from carbot.perception.config import PerceptionConfig
 from carbot.perception.segment import Segments
 
-WINDOW_ANGLE = np.radians(4.0)  # a local line window spans about this angle...
-MIN_WINDOW = 5                   # ...and at least this many returns
-VOTE_BIN = np.radians(1.0)
+WINDOW_ANGLE = math.radians(4.0)  # a local line window spans about this angle...
+MIN_WINDOW = 5                     # ...and at least this many returns
+VOTE_BIN = math.radians(1.0)
 _VOTE_BINS = int(round(np.pi / 2 / VOTE_BIN))
 _SMOOTH = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
-ALIGN_TOLERANCE = np.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
+ALIGN_TOLERANCE = math.radians(3.0)  # a window this close to the room's axes (plus its own uncertainty) is aligned
 WALL_BIN = 0.10         # m: histogram bin of line offsets
 MIN_WALL_LENGTH = 0.5   # m of wall seen, at least
 OPENING = (0.4, 2.0)    # m: how much of a wall the room beyond seen through an opening in it (a door) spans: a
@@ -120,9 +120,8 @@ def _line_windows(segs: Segments, config: PerceptionConfig):
     # Running sums of x, y, x², y², xy; window i holds returns i .. i + size - 1.
     sums = np.zeros((5, len(ring) + 1))
     np.cumsum(np.array([x, y, x * x, y * y, x * y]), axis=1, out=sums[:, 1:])  # np.array: np.stack is slower
-    sx, sy, sxx, syy, sxy = sums[:, size:size + n] - sums[:, :n]
-    mx, my = sx / size, sy / size
-    cxx, cyy, cxy = sxx / size - mx * mx, syy / size - my * my, sxy / size - mx * my
+    means = (sums[:, size:size + n] - sums[:, :n]) / size  # of x, y, x², y², xy; all rows at once, fewer calls
+    cxx, cyy, cxy = means[2:] - means[[0, 1, 0]] * means[[0, 1, 1]]
     # The scatter's eigenvalues: their mean, plus and minus half their difference.
     mean, difference, twice_cxy = (cxx + cyy) / 2, cxx - cyy, 2 * cxy
     spread = np.hypot(difference, twice_cxy) / 2
@@ -188,7 +187,7 @@ def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientati
     if doors is None:
         doors = {}
         door_walls, door_lines = _door_lines(wall, value, config.wall_min_points, found)
-        extent = _extent(wall[close], uv[index[close], 1 - wall[close] % 2])
+        extent = np.array(_extent(uv[index[close], 1 - wall[close] % 2], np.bincount(wall[close], minlength=4)))
         deep = coordinate.max(axis=1)[door_walls] >= door_lines + OPENING_DEPTH
         narrow = (door_lines == found[door_walls]) | (extent[door_walls] * door_lines / found[door_walls] <= OPENING[1])
         if np.any(deep & narrow):
@@ -198,39 +197,42 @@ def _outer_walls(segs: Segments, kind: np.ndarray, sigma3: np.ndarray, orientati
             tried = deep & narrow
             doors = _opened_walls(door_walls[tried], door_lines[tried], coordinate, uv.T[[1, 0, 1, 0]], sigma3,
                                   on_wall, config.wall_min_points)
-    opened = np.zeros(4, dtype=bool)
     if doors:
         for k, line in doors.items():
-            found[k], opened[k] = line, True
+            found[k] = line
         close = np.abs(value - found[wall]) < WALL_BIN + noise3
-    offset = np.bincount(wall, weights=np.where(close, value, 0.0), minlength=4) / np.maximum(
-        np.bincount(wall, weights=close, minlength=4), 1)
+    on_line = wall[close]  # the mean of the returns close to each line: bincounts of those alone, cheaper
+    offset = np.bincount(on_line, weights=value[close], minlength=4) / np.maximum(np.bincount(on_line, minlength=4), 1)
     close = np.abs(value - offset[wall]) < 0.02 + noise3
     wall, index, value = wall[close], index[close], value[close]
     count = np.bincount(wall, minlength=4)
-    length = _extent(wall, uv[index, 1 - wall % 2])
+    length = _extent(uv[index, 1 - wall % 2], count)
     # Nothing is seen beyond a wall: with returns well past it, this line is clutter and the wall unseen.
     beyond = (coordinate > (offset + 0.1)[:, None] + sigma3).sum(axis=1)  # count_nonzero(axis) is slower
-    beyond[opened] = 0  # all of it seen through the opening (`_opened_walls`)
-    valid = (np.isfinite(found) & (count >= config.wall_min_points) & (length >= MIN_WALL_LENGTH)
-             & (beyond < config.wall_min_points))
-    if np.count_nonzero(valid) < 2:
+    # Four walls: plain numbers, where numpy's per-call cost is all of it. All seen beyond a wall with a
+    # door is seen through the opening (`_opened_walls`).
+    min_points, counts = config.wall_min_points, count.tolist()
+    valid = [math.isfinite(line) and points >= min_points and seen >= MIN_WALL_LENGTH
+             and (k in doors or past < min_points)
+             for k, (line, points, seen, past) in enumerate(zip(found.tolist(), counts, length, beyond.tolist()))]
+    if sum(valid) < 2:
         return None, doors
     # The inliers are within the noise: no outliers left.
-    offsets = np.where(valid, np.bincount(wall, weights=value, minlength=4) / np.maximum(count, 1), np.nan)
-    keep = valid[wall]
+    sums = np.bincount(wall, weights=value, minlength=4).tolist()
+    offsets = np.array([total / max(points, 1) if ok else math.nan for total, points, ok in zip(sums, counts, valid)])
+    keep = np.array(valid)[wall]
     return Room(float(orientation), offsets, wall[keep], index[keep]), doors
 
 
-def _extent(wall: np.ndarray, along: np.ndarray) -> np.ndarray:
-    """How far along each of the four walls its returns reach (max - min; 0 where none): `wall` says
-    which each is on, sorted by it, `along` where along the wall it lies."""
-    count = np.bincount(wall, minlength=4)
-    seen = count > 0
-    first = (count.cumsum() - count)[seen]  # each wall's returns are one run, from count[:k].sum() on
-    length = np.zeros(4)
-    length[seen] = np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)
-    return length
+def _extent(along: np.ndarray, count: np.ndarray) -> list[float]:
+    """How far along each of the four walls its returns reach (max - min; 0 where none): `along` where
+    along its wall each return lies, the returns sorted by wall, `count` how many each wall has."""
+    counts = count.tolist()  # four walls: plain numbers
+    first = [sum(counts[:k]) for k, points in enumerate(counts) if points]  # each wall's returns are one run
+    if not first:
+        return [0.0] * 4
+    reach = iter((np.maximum.reduceat(along, first) - np.minimum.reduceat(along, first)).tolist())
+    return [next(reach) if points else 0.0 for points in counts]
 
 
 def _enough(wall: np.ndarray, value: np.ndarray, min_points: int) -> np.ndarray:
@@ -246,8 +248,9 @@ def _outermost_lines(wall: np.ndarray, value: np.ndarray, min_points: int) -> np
     """Per wall, the largest offset at which at least `min_points` of its candidates (`wall`, positive
     `value`) lie within a bin or two; NaN where there is none."""
     enough = _enough(wall, value, min_points)
-    last = enough.shape[1] - 1 - enough[:, ::-1].argmax(axis=1)
-    return np.where(enough.any(axis=1), (last + 1) * WALL_BIN, np.nan)
+    # Each wall's last bin with enough, -1 for none: a row's max costs a fraction of argmax on reversed rows.
+    last = np.where(enough, np.arange(enough.shape[1]), -1).max(axis=1)
+    return np.where(last >= 0, (last + 1) * WALL_BIN, np.nan)
 
 
 def _door_lines(wall: np.ndarray, value: np.ndarray, min_points: int, outermost: np.ndarray):
