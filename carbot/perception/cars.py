@@ -30,6 +30,7 @@ a piece of anything.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -38,7 +39,7 @@ import numpy as np
 from carbot.angles import TWO_PI, wrap
 from carbot.kinematics.geometry import UNIT_SQUARE
 from carbot.perception.config import PerceptionConfig
-from carbot.perception.segment import Segments
+from carbot.perception.segment import STEP_SIGMAS, Segments
 
 YAW_STEP = math.radians(5.0)
 _YAW = np.arange(0.0, np.pi, YAW_STEP)
@@ -73,17 +74,19 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     first = sizes.cumsum() - sizes  # each segment's first row among the candidates' returns
     xy = segs.xy[np.arange(sizes.sum()) + (starts - first).repeat(sizes)]
     sigma = segs.sigma[starts + sizes // 2] + FIT_FLOOR  # per segment
-    size = np.array([config.car_length, config.car_width])
+    # The returns just outside each segment's ends (row 0: before its first, row 1: after its last).
+    beside = np.array([segs.before[candidates], segs.after[candidates]])
 
     # Every yaw of the grid; a parabola through the best and its two neighbours gives the yaw between,
     # and the centre moves along the same parabola.
-    cost, (centre, residual, overhang, coverage) = _fit(segs, candidates, xy, first, sizes, sigma, size)
+    cost, (centre, residual, overhang, coverage) = _fit(segs, starts, ends - 1, beside, xy, first, sizes, sigma,
+                                                        _outline(config.car_length, config.car_width))
     rows = np.arange(len(candidates))
     best = cost.argmin(axis=1)
     centres, yaws = _interpolated(cost, centre, best)
 
     fitted = residual[rows, best]
-    seen_past, hidden = _ends(segs, candidates, sigma)
+    seen_past, hidden = _ends(segs.distance[starts], segs.distance[ends - 1], beside, sigma)
     car = ((fitted <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
            & (coverage[rows, best] >= MIN_COVERAGE) & seen_past
            & ~_one_long_face(xy, first, sizes, sigma, fitted, config.car_length))
@@ -117,20 +120,29 @@ def _interpolated(cost: np.ndarray, centre: np.ndarray, best: np.ndarray) -> tup
     return np.array(centres).reshape(-1, 2), yaws
 
 
-def _fit(segs, candidates, xy, first, sizes, sigma, size):
+@functools.lru_cache(maxsize=4)
+def _outline(length: float, width: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A car's outline, constant per configuration: half its length and width (2 x 1 x 1), and its
+    corners' offsets from its centre along its length and across (4 x 1 x 1 each: `UNIT_SQUARE`'s order)."""
+    corners = UNIT_SQUARE * (length, width)
+    return np.array([[[length / 2]], [[width / 2]]]), corners[:, :1, None], corners[:, 1:, None]
+
+
+def _fit(segs, starts, last, beside, xy, first, sizes, sigma, outline):
     """The outline fitted at each yaw (segments x yaws): cost, and (centre in its frame, residual, overhang)."""
     # Returns in each yaw's frame: axis 0 along the car's length, axis 1 across. Shape: 2 x returns x yaws.
     x, y = xy[:, :1], xy[:, 1:]
     coords = np.array([x * _COS + y * _SIN, y * _COS - x * _SIN])
-    half = size[:, None, None] / 2
-    centre = _centres(coords, first, sizes, half, sigma)
+    half = outline[0]
+    # Each return with its segment's centre and noise: repeated, several times cheaper than indexed by owner.
+    noise = sigma.repeat(sizes)[:, None]
+    centre = _centres(coords, first, sizes, half, noise)
 
     # Cost 1: distance of each return to the outline (signed distance to the rectangle), in sigmas.
-    # Each return with its segment's centre and noise: repeated, several times cheaper than indexed by owner.
     q = np.abs(coords - centre.repeat(sizes, axis=1)) - half
     beyond = np.maximum(q, 0.0)
     outside = np.sqrt(beyond[0] ** 2 + beyond[1] ** 2)  # np.hypot is several times slower
-    distance = (outside + np.minimum(np.maximum(q[0], q[1]), 0.0)) / sigma.repeat(sizes)[:, None]
+    distance = (outside + np.minimum(np.maximum(q[0], q[1]), 0.0)) / noise
     residual = np.add.reduceat(np.minimum(distance ** 2, OUTLIER ** 2), first) / sizes[:, None]
     # A return off the outline inside the segment (not a mixed pixel at its ends): longer than a car.
     inner = np.ones(len(xy), dtype=bool)
@@ -139,11 +151,11 @@ def _fit(segs, candidates, xy, first, sizes, sigma, size):
     residual = np.where(worst > OUTLIER, residual + OUTLIER ** 2, residual)
 
     # Cost 2: the outline's overhang in angle beyond what the scan allows.
-    overhang, coverage = _overhang(segs, candidates, centre, size, sigma)
+    overhang, coverage = _overhang(segs, starts, last, beside, centre, outline, sigma)
     return residual + (overhang / ANGLE_SIGMA) ** 2, (centre, residual, overhang, coverage)
 
 
-def _centres(coords: np.ndarray, first: np.ndarray, sizes: np.ndarray, half: np.ndarray, sigma: np.ndarray):
+def _centres(coords: np.ndarray, first: np.ndarray, sizes: np.ndarray, half: np.ndarray, noise: np.ndarray):
     """The outline's centre coordinates along both axes for every segment and yaw (2 x segments x yaws).
 
     On each axis the side facing the lidar (at coordinate 0) is the low side
@@ -156,53 +168,63 @@ def _centres(coords: np.ndarray, first: np.ndarray, sizes: np.ndarray, half: np.
     has_face = facing != 0
     near = np.where(low_facing, lo, hi)
     gap = np.where(has_face.repeat(sizes, axis=1), np.abs(coords - near.repeat(sizes, axis=1)), np.inf)
-    mine = (gap <= gap[::-1]) & (gap < OUTLIER * sigma.repeat(sizes)[:, None])
-    count = np.add.reduceat(mine.astype(float), first, axis=1)
+    mine = (gap <= gap[::-1]) & (gap < OUTLIER * noise)
+    count = np.add.reduceat(mine, first, axis=1, dtype=float)
     side = np.add.reduceat(np.where(mine, coords, 0.0), first, axis=1) / np.maximum(count, 1.0)
     side = np.where(count > 0, side, near)
     return np.where(has_face, side - facing * half, (lo + hi) / 2)
 
 
-def _overhang(segs: Segments, candidates: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray):
+def _overhang(segs: Segments, starts: np.ndarray, last: np.ndarray, beside: np.ndarray, centre, outline,
+              sigma: np.ndarray):
     """How far (in sample steps, scaled to MAX_OVERHANG) each outline's silhouette falls short of its
     returns or reaches past a free end, and the share of the silhouette's angle its returns cover."""
-    n = len(segs.angle)
-    starts, last = segs.starts[candidates], segs.ends[candidates] - 1
-    first_angle, last_angle = segs.angle[starts], segs.angle[last]
-    mid = ((first_angle + last_angle) / 2)[:, None]
-    # Corner bearings relative to the segment's middle: the outline's frame turned by yaw - mid, so that
-    # no wrapping is needed.
-    # Corners first (4 x segments x yaws): numpy is several times slower on a last axis of four.
-    c, s = np.cos(_YAW - mid), np.sin(_YAW - mid)
-    u = centre[0] + (UNIT_SQUARE[:, 0] * size[0])[:, None, None]
-    v = centre[1] + (UNIT_SQUARE[:, 1] * size[1])[:, None, None]
-    relative = np.arctan2(s * u + c * v, c * u - s * v)
-    # The four corners' extremes pairwise: a reduction over an axis of four costs several times more.
-    low = np.minimum(np.minimum(relative[0], relative[1]), np.minimum(relative[2], relative[3]))
-    high = np.maximum(np.maximum(relative[0], relative[1]), np.maximum(relative[2], relative[3]))
-    first, final = first_angle[:, None] - mid, last_angle[:, None] - mid
-
+    n, step = len(segs.angle), segs.step
     # Free end: the scan sees past it there, through where the outline would be; or a run of samples
     # without returns (nothing within range) follows, from the next sample's angle on. Row 0: before the
     # first return, row 1: after the last (its angle unwrapped past the scan's ends).
     outside = np.array([starts - 1, last + 1]) % n
-    turns = np.array([-(starts == 0).astype(float), last + 1 == n])
-    gap = np.isinf(np.array([segs.before[candidates], segs.after[candidates]]))[:, :, None]
-    angle = (segs.angle[outside] + TWO_PI * turns)[:, :, None] - mid
-    angle = np.where(gap, np.array([first - segs.step, final + segs.step]), angle)
-    free = gap | _free(segs, outside, centre, size, sigma)
+    # Bearings relative to each segment's middle, so that no wrapping is needed: its first and last
+    # return's, and the returns' outside it (after a gap, the next sample's). Plain floats: a handful of segments.
+    first_angle, last_angle, before_angle, after_angle = (
+        segs.angle[np.concatenate([starts, last, *outside])].reshape(4, -1).tolist())
+    mids, ends, beyond, coverage = [], [], [], []
+    for k, (start, end, (before, after)) in enumerate(zip(starts.tolist(), last.tolist(), beside.T.tolist())):
+        mid = (first_angle[k] + last_angle[k]) / 2
+        first, final = first_angle[k] - mid, last_angle[k] - mid
+        before_turned = before_angle[k] - TWO_PI if start == 0 else before_angle[k]
+        after_turned = after_angle[k] + TWO_PI if end + 1 == n else after_angle[k]
+        mids.append(mid)
+        ends.append((first, final))
+        beyond.append((first - step if math.isinf(before) else before_turned - mid,
+                       final + step if math.isinf(after) else after_turned - mid))
+        coverage.append(final - first + step)
+    first, final = np.array(ends).T[:, :, None]
+    angle = np.array(beyond).T[:, :, None]
+    # Corner bearings: the outline's frame turned by yaw - mid.
+    # Corners first (4 x segments x yaws): numpy is several times slower on a last axis of four.
+    turn = _YAW - np.array(mids)[:, None]
+    c, s = np.cos(turn), np.sin(turn)
+    u, v = centre[0] + outline[1], centre[1] + outline[2]
+    relative = np.arctan2(s * u + c * v, c * u - s * v)
+    # The four corners' extremes pairwise: a reduction over an axis of four costs several times more.
+    low = np.minimum(np.minimum(relative[0], relative[1]), np.minimum(relative[2], relative[3]))
+    high = np.maximum(np.maximum(relative[0], relative[1]), np.maximum(relative[2], relative[3]))
+
+    # The outline's sides on each axis, low and high: its corners' coordinates (UNIT_SQUARE's order).
+    free = np.isinf(beside)[:, :, None] | _free(segs, outside, ((u[1], u[0]), (v[2], v[0])), sigma)
     # The silhouette must hold its own returns' angles (they are precise), and may reach a little past a
     # free end's return (a beam is 0.6° wide and may see the edge's mixed depth), no more.
     short = np.maximum(low - first, final - high)
     past = np.maximum(np.where(free[0], angle[0] - low, -np.inf), np.where(free[1], high - angle[1], -np.inf))
     over = np.maximum(np.maximum(short, 0.0) * (MAX_OVERHANG / MAX_SHORT), np.maximum(past, 0.0))
-    coverage = (final - first + segs.step) / np.maximum(high - low, segs.step)
-    return over / segs.step, coverage
+    return over / step, np.array(coverage)[:, None] / np.maximum(high - low, step)
 
 
-def _free(segs: Segments, outside: np.ndarray, centre, size: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+def _free(segs: Segments, outside: np.ndarray, sides, sigma: np.ndarray) -> np.ndarray:
     """Whether the returns `outside` each segment (ends x segments) passed through the outline
-    (ends x segments x yaws).
+    (ends x segments x yaws) whose `sides` (per axis of its frame: the low and the high side's
+    coordinate, segments x yaws) are given.
 
     It did if its ray crosses the outline and it lies clearly behind the
     crossing; on the outline it is the car's own side (cut off at a slant),
@@ -215,9 +237,8 @@ def _free(segs: Segments, outside: np.ndarray, centre, size: np.ndarray, sigma: 
     # The ray from the lidar in each outline's own frame (slab test against the rectangle).
     near, far = 0.0, np.inf
     with np.errstate(divide="ignore", invalid="ignore"):
-        for axis, d in enumerate((dx * c + dy * s, -dx * s + dy * c)):
-            t1 = (centre[axis] - size[axis] / 2) / d
-            t2 = (centre[axis] + size[axis] / 2) / d
+        for (low, high), d in zip(sides, (dx * c + dy * s, -dx * s + dy * c)):
+            t1, t2 = low / d, high / d
             near = np.maximum(near, np.fmin(t1, t2))
             far = np.minimum(far, np.fmax(t1, t2))
     crosses = (near <= far) & (far > 0)
@@ -247,18 +268,17 @@ def _one_long_face(xy, first, sizes, sigma, residual, length: float) -> np.ndarr
     return (extent > length + LONG_FACE_NOISE * sigma) & (line_residual <= residual)
 
 
-def _ends(segs: Segments, candidates: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per segment, whether the scan sees past at least one of its ends, and whether one of its ends
-    is hidden (the return beside it is nearer: something in front).
+def _ends(first: np.ndarray, final: np.ndarray, beside: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment (its first and last return's distances, the returns `beside` it as `find_cars`'),
+    whether the scan sees past at least one of its ends, and whether one of its ends is hidden (the
+    return beside it is nearer: something in front).
 
     A car at least half visible shows one of its silhouette's edges; a piece of
     something between two objects in front of it shows none. Behind a hiding
     object the outline's extent is not seen, so it is no evidence of a car.
     """
-    starts, last = segs.starts[candidates], segs.ends[candidates] - 1
-    margin = 3 * np.sqrt(2) * sigma
-    before, after = segs.before[candidates], segs.after[candidates]
-    first, final = segs.distance[starts], segs.distance[last]
+    margin = STEP_SIGMAS * sigma
+    before, after = beside
     seen_past = (before > first + margin) | (after > final + margin)
     return seen_past, (before < first - margin) | (after < final - margin)
 
