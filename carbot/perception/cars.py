@@ -86,16 +86,22 @@ def find_cars(segs: Segments, candidates: np.ndarray, config: PerceptionConfig) 
     centres, yaws = _interpolated(cost, centre, best)
 
     fitted = residual[rows, best]
-    seen_past, hidden = _ends(segs.distance[starts], segs.distance[ends - 1], beside, sigma)
-    car = ((fitted <= MAX_RESIDUAL) & (overhang[rows, best] <= MAX_OVERHANG)
-           & (coverage[rows, best] >= MIN_COVERAGE) & seen_past
-           & ~_one_long_face(xy, first, sizes, sigma, fitted, config.car_length))
-    # With an end hidden, a piece of anything of a car's size fits the outline there (a box's face behind
-    # something nearer): only how closely the returns lie on it tells, and it must tell more.
-    car &= ~hidden | (fitted <= MAX_RESIDUAL_HIDDEN)
-    # Nearby, three returns are too few to tell a car from clutter; a car at least half visible shows more.
-    car &= (sizes >= CLOSE_MIN_POINTS) | (np.hypot(*centres.T) > CLOSE_RANGE)
-    cars = [CarFit(centres[row], yaws[row], int(sizes[row])) for row in car.nonzero()[0]]
+    long_face = _one_long_face(xy, first, sizes, sigma, fitted, config.car_length)
+    far = np.hypot(*centres.T) > CLOSE_RANGE
+    ends_seen = _ends(segs.distance[starts].tolist(), segs.distance[ends - 1].tolist(), beside.tolist(), sigma.tolist())
+    cars = []
+    # A handful of segments: plain numbers, where numpy's per-call cost is all of it.
+    for row, (fit, over, covered, (seen_past, hidden), one_face, points, far_off) in enumerate(zip(
+            fitted.tolist(), overhang[rows, best].tolist(), coverage[rows, best].tolist(), ends_seen,
+            long_face.tolist(), sizes.tolist(), far.tolist())):
+        if (fit <= MAX_RESIDUAL and over <= MAX_OVERHANG and covered >= MIN_COVERAGE and seen_past and not one_face
+                # With an end hidden, a piece of anything of a car's size fits the outline there (a box's face
+                # behind something nearer): only how closely the returns lie on it tells, and it must tell more.
+                and (not hidden or fit <= MAX_RESIDUAL_HIDDEN)
+                # Nearby, three returns are too few to tell a car from clutter; a car at least half visible
+                # shows more.
+                and (points >= CLOSE_MIN_POINTS or far_off)):
+            cars.append(CarFit(centres[row], yaws[row], points))
     return _merge_duplicates(cars, config)
 
 
@@ -268,19 +274,22 @@ def _one_long_face(xy, first, sizes, sigma, residual, length: float) -> np.ndarr
     return (extent > length + LONG_FACE_NOISE * sigma) & (line_residual <= residual)
 
 
-def _ends(first: np.ndarray, final: np.ndarray, beside: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per segment (its first and last return's distances, the returns `beside` it as `find_cars`'),
-    whether the scan sees past at least one of its ends, and whether one of its ends is hidden (the
-    return beside it is nearer: something in front).
+def _ends(first: list[float], final: list[float], beside: list[list[float]],
+          sigma: list[float]) -> list[tuple[bool, bool]]:
+    """Per segment (its first and last return's distances, the distances of the returns before and
+    after it, its noise), whether the scan sees past at least one of its ends, and whether one of its
+    ends is hidden (the return beside it is nearer: something in front).
 
     A car at least half visible shows one of its silhouette's edges; a piece of
     something between two objects in front of it shows none. Behind a hiding
     object the outline's extent is not seen, so it is no evidence of a car.
     """
-    margin = STEP_SIGMAS * sigma
-    before, after = beside
-    seen_past = (before > first + margin) | (after > final + margin)
-    return seen_past, (before < first - margin) | (after < final - margin)
+    ends = []
+    for here, there, before, after, noise in zip(first, final, *beside, sigma):  # a handful: plain numbers
+        margin = STEP_SIGMAS * noise
+        seen_past = before > here + margin or after > there + margin
+        ends.append((seen_past, before < here - margin or after < there - margin))
+    return ends
 
 
 def _merge_duplicates(cars: list[CarFit], config: PerceptionConfig) -> list[CarFit]:
