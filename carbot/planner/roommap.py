@@ -126,7 +126,7 @@ class RoomMap:
         near_hit = (self._flat(landed[in_map])[:, None] + (np.arange(-1, 2)[:, None] * size
                                                            + np.arange(-1, 2)).ravel()).ravel()
         scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
-        window = self._mark_rays(here, angle[valid], distance[valid])
+        span = self._mark_rays(here, angle[valid], distance[valid])
         scratch[near_hit] = False
         places = np.array([here + (n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
         # What stood unmoved at a place a ray now passes through (its very centre: a far fit's disk
@@ -163,8 +163,7 @@ class RoomMap:
                 kinds.append((n, "static"))
             else:
                 unconfirmed.append((n, place))
-        rows, cols = np.nonzero(scratch.reshape(size, size)[window])
-        passed = (rows + window[0].start) * size + cols + window[1].start  # each cell once
+        passed = span.start + np.flatnonzero(scratch[span])  # each cell once
         # Not where something has stood in earlier scans: a ray grazing a box's face (its place 1-3 cm
         # off from scan to scan, a far one's more with the heading's error) would make the face room seen
         # empty, and the box, seen from the front next, a car that moved in (seed 2 of the furnished T).
@@ -179,7 +178,7 @@ class RoomMap:
         cells, at = np.unique(cells[first], return_index=True)
         self._where[cells] = points[first[at]]
         self._here = here
-        scratch.reshape(size, size)[window] = False
+        scratch[span] = False
         if len(cars) >= self.others:
             # Every other car is confirmed in this scan: what else stands unmoved is furniture, for good
             # (a car hidden later must not leave its slot to a bin that passes for one).
@@ -252,29 +251,31 @@ class RoomMap:
                 self._stood.append(place)
         return counts
 
-    def _mark_rays(self, here: np.ndarray, angle: np.ndarray, distance: np.ndarray) -> tuple[slice, slice]:
+    def _mark_rays(self, here: np.ndarray, angle: np.ndarray, distance: np.ndarray) -> slice:
         """Mark in the scratch grid the cells of points every RAY_STEP along every ray, from the lidar
-        to a margin short of its return (room frame, inside the map); the rows and columns that hold them."""
+        to a margin short of its return (room frame, inside the map); the span of the flat grid that holds them."""
         reach = distance - np.maximum(SURFACE_MARGIN, NOISE_MARGIN * distance)
         if not len(reach) or reach.max() < RAY_STEP:
-            return slice(0, 0), slice(0, 0)
+            return slice(0, 0)
         steps = np.arange(RAY_STEP, float(reach.max()) + RAY_STEP / 2, RAY_STEP)
-        # Grid coordinates straight from each ray's direction and the steps (~60k points a scan), in
-        # place; a point is marked if its ray reaches it and its cell is inside the map, neighbours too.
-        size = self._seen_empty.shape[0]
-        rows, cols = np.multiply.outer(np.cos(angle), steps), np.multiply.outer(np.sin(angle), steps)
-        for grid, at in ((rows, here[0]), (cols, here[1])):
-            grid += at
-            grid += EXTENT
-            grid /= CELL
-        keep = steps[None, :] < reach[:, None]
-        keep &= (rows >= 1) & (rows < size - 1) & (cols >= 1) & (cols < size - 1)
-        rows, cols = rows[keep], cols[keep]
-        if not len(rows):
-            return slice(0, 0), slice(0, 0)
-        # Positive: truncating is flooring.
-        self._scratch[rows.astype(int) * size + cols.astype(int)] = True
-        return slice(int(rows.min()), int(rows.max()) + 1), slice(int(cols.min()), int(cols.max()) + 1)
+        # Only the points a ray reaches (~16k a scan; a grid of every ray by the longest one's steps
+        # is half again as many), ray after ray: each ray's steps below its reach, in place.
+        counts = np.searchsorted(steps, reach)
+        ends = np.cumsum(counts)
+        step = steps[np.arange(ends[-1]) - np.repeat(ends - counts, counts)]
+        grid = np.repeat(np.stack([np.cos(angle), np.sin(angle)]), counts, axis=1)  # rows, columns
+        grid *= step
+        grid += here[:, None]
+        grid += EXTENT
+        grid /= CELL
+        # Truncating is flooring where it matters: a negative coordinate is outside either way.
+        cells, size = grid.astype(int), self._seen_empty.shape[0]
+        inside = (cells >= 1) & (cells < size - 1)
+        flat = (cells[0] * size + cells[1])[inside[0] & inside[1]]
+        if not len(flat):
+            return slice(0, 0)
+        self._scratch[flat] = True
+        return slice(int(flat.min()) // size * size, (int(flat.max()) // size + 1) * size)
 
     def _surface(self, neighbours: tuple[Neighbour, ...], returns: np.ndarray) -> np.ndarray:
         """Which returns (relative, global frame) lie within a car's outline fitted at each neighbour:
