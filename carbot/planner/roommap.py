@@ -96,6 +96,8 @@ class RoomMap:
         self._evidence = np.zeros(cells * cells, dtype=np.int16)  # that something stands there (HIT, PASS)
         # The nearest return of the last scan with one in each cell (room frame).
         self._where = np.full((cells * cells, 2), np.nan, dtype=np.float32)
+        # A cell and the eight about it, as offsets of flat indices.
+        self._next_to = (np.arange(-1, 2)[:, None] * cells + np.arange(-1, 2)).ravel()
         self._here: np.ndarray | None = None
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
         self._stood: list[np.ndarray] = []  # room-frame places where an unconfirmed thing stood (not gone since)
@@ -114,19 +116,19 @@ class RoomMap:
         if here is None:
             self.unconfirmed = None
             return seen
-        angle = np.asarray(scan_angle, dtype=float) + seen.heading
         distance = np.asarray(scan_distance, dtype=float)
         valid = np.isfinite(distance) & (distance > 0)
-        returns = np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])[valid]  # relative
+        angle, distance = np.asarray(scan_angle, dtype=float)[valid] + seen.heading, distance[valid]
+        direction = np.stack([np.cos(angle), np.sin(angle)])  # each ray's, global frame
+        returns = (distance * direction).T  # relative
         landed = here + returns  # room frame
-        in_map = self._inside(landed)
+        landed_cells, in_map = self._cells(landed)
+        points, cells = landed[in_map], landed_cells[in_map]
         # A cell that holds a return, or is next to one, is not empty, whatever ray grazed it: the
         # surface of a bin or a box seen from one side and then another is never marked empty.
-        size = self._seen_empty.shape[0]
-        near_hit = (self._flat(landed[in_map])[:, None] + (np.arange(-1, 2)[:, None] * size
-                                                           + np.arange(-1, 2)).ravel()).ravel()
+        near_hit = (cells[:, None] + self._next_to).ravel()
         scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
-        span = self._mark_rays(here, angle[valid], distance[valid])
+        span = self._mark_rays(here, direction, distance)
         scratch[near_hit] = False
         places = np.array([here + (n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
         # What stood unmoved at a place a ray now passes through (its very centre: a far fit's disk
@@ -146,7 +148,7 @@ class RoomMap:
         stood = np.any(apart[:, count:] < SAME_PLACE, axis=1)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
         surface = self._surface(seen.neighbours, returns) & in_map
-        seen_empty = np.isfinite(self._seen_empty.ravel()[self._flat(landed)])
+        seen_empty = np.isfinite(self._seen_empty.ravel()[landed_cells])
         cars, unconfirmed, kinds = [], [], []
         for n, place, through, on_static, beside, fitted, there in zip(seen.neighbours, places, see_through, static,
                                                                       by_static, surface, stood):
@@ -167,16 +169,17 @@ class RoomMap:
         # Not where something has stood in earlier scans: a ray grazing a box's face (its place 1-3 cm
         # off from scan to scan, a far one's more with the heading's error) would make the face room seen
         # empty, and the box, seen from the front next, a car that moved in (seed 2 of the furnished T).
-        self._seen_empty.ravel()[passed[self._evidence[passed] < SOLID_LEVEL]] = now
+        evidence = self._evidence[passed]
+        self._seen_empty.ravel()[passed[evidence < SOLID_LEVEL]] = now
         # Fancy-indexed, so once a scan however many rays or returns share a cell.
-        self._evidence[passed] = np.maximum(self._evidence[passed] - PASS, 0)
+        self._evidence[passed] = np.maximum(evidence - PASS, 0)
         self._evidence[near_hit] = np.minimum(self._evidence[near_hit] + HIT, EVIDENCE_CAP)
-        points = landed[in_map]
-        cells = self._flat(points)
-        # The nearest return in each cell, whatever the order of the returns.
+        # The nearest return in each cell, whatever the order of the returns: the first of each
+        # cell's run, sorted by cell, then distance.
         first = np.lexsort((points[:, 1], points[:, 0], np.hypot(*(points - here).T), cells))
-        cells, at = np.unique(cells[first], return_index=True)
-        self._where[cells] = points[first[at]]
+        by_cell = cells[first]
+        at = np.flatnonzero(np.diff(by_cell, prepend=-1))
+        self._where[by_cell[at]] = points[first[at]]
         self._here = here
         scratch[span] = False
         if len(cars) >= self.others:
@@ -251,9 +254,10 @@ class RoomMap:
                 self._stood.append(place)
         return counts
 
-    def _mark_rays(self, here: np.ndarray, angle: np.ndarray, distance: np.ndarray) -> slice:
-        """Mark in the scratch grid the cells of points every RAY_STEP along every ray, from the lidar
-        to a margin short of its return (room frame, inside the map); the span of the flat grid that holds them."""
+    def _mark_rays(self, here: np.ndarray, direction: np.ndarray, distance: np.ndarray) -> slice:
+        """Mark in the scratch grid the cells of points every RAY_STEP along every ray (`direction`:
+        cosines, sines), from the lidar to a margin short of its return (room frame, inside the map);
+        the span of the flat grid that holds them."""
         reach = distance - np.maximum(SURFACE_MARGIN, NOISE_MARGIN * distance)
         if not len(reach) or reach.max() < RAY_STEP:
             return slice(0, 0)
@@ -263,7 +267,7 @@ class RoomMap:
         counts = np.searchsorted(steps, reach)
         ends = np.cumsum(counts)
         step = steps[np.arange(ends[-1]) - np.repeat(ends - counts, counts)]
-        grid = np.repeat(np.stack([np.cos(angle), np.sin(angle)]), counts, axis=1)  # rows, columns
+        grid = np.repeat(direction, counts, axis=1)  # rows, columns
         grid *= step
         grid += here[:, None]
         grid += EXTENT
@@ -289,17 +293,16 @@ class RoomMap:
 
     def _passed_at(self, points: np.ndarray) -> np.ndarray:
         """Whether a ray of this scan passed through each point's cell (room frame; False outside the map)."""
-        return self._scratch[self._flat(points)] & self._inside(points)
+        cells, inside = self._cells(points)
+        return self._scratch[cells] & inside
 
-    def _flat(self, points: np.ndarray) -> np.ndarray:
-        """Flat grid indices of points (room frame), of the map's edge cells where outside it."""
-        index = np.floor((points + EXTENT) / CELL).astype(int).clip(0, self._seen_empty.shape[0] - 1)
-        return index[..., 0] * self._seen_empty.shape[0] + index[..., 1]
-
-    def _inside(self, points: np.ndarray) -> np.ndarray:
-        """Which points (room frame) are inside the map, a cell's neighbours too."""
-        index = np.floor((points + EXTENT) / CELL)
-        return np.all((index >= 1) & (index < self._seen_empty.shape[0] - 1), axis=-1)
+    def _cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Flat grid indices of points (room frame), of the map's edge cells where outside it; and
+        which points are inside the map, a cell's neighbours too."""
+        index, size = np.floor((points + EXTENT) / CELL), self._seen_empty.shape[0]
+        inside = np.all((index >= 1) & (index < size - 1), axis=-1)
+        index = index.astype(int).clip(0, size - 1)
+        return index[..., 0] * size + index[..., 1], inside
 
 
 def _near_each(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
