@@ -130,17 +130,20 @@ class RoomMap:
         scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
         span = self._mark_rays(here, direction, distance)
         scratch[near_hit] = False
-        places = np.array([here + (n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
+        places = here + np.array([(n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
         # What stood unmoved at a place a ray now passes through (its very centre: a far fit's disk
         # jitters off it), and nothing is fitted at now, has gone.
-        # (Both lists at once: a handful of places each, numpy's calls cost more than the work.)
+        # (Both lists at once, and the disks about the places too: a handful of places each, numpy's
+        # calls cost more than the work.)
         remembered = np.array(self._static + self._stood).reshape(-1, 2)
-        gone = self._passed_at(remembered) & ~_near_each(remembered, places)
+        apart = _distances(places, remembered)
+        passed_at = self._passed_at(np.concatenate([remembered, (places[:, None, :] + _DISK).reshape(-1, 2)]))
+        gone = passed_at[:len(remembered)] & ~np.any(apart < SAME_PLACE, axis=0)
         count = len(self._static)
         self._static = [p for p, left in zip(self._static, gone[:count]) if not left]
         self._stood = [p for p, left in zip(self._stood, gone[count:]) if not left]
-        see_through = np.any(self._passed_at(places[:, None, :] + _DISK), axis=1)
-        apart, count = _distances(places, self._static + self._stood), len(self._static)
+        see_through = np.any(passed_at[len(remembered):].reshape(-1, len(_DISK)), axis=1)
+        apart, count = apart[:, ~gone], len(self._static)
         static = np.any(apart[:, :count] < SAME_PLACE, axis=1)
         # Furniture is fitted up to FITTED_SPREAD off where it was made furniture, seen from another side
         # (not a car that moved in beside it).
@@ -148,17 +151,19 @@ class RoomMap:
         stood = np.any(apart[:, count:] < SAME_PLACE, axis=1)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
         surface = self._surface(seen.neighbours, returns) & in_map
-        seen_empty = np.isfinite(self._seen_empty.ravel()[landed_cells])
+        fitted = np.count_nonzero(surface, axis=1)
+        on_empty = np.count_nonzero(surface & np.isfinite(self._seen_empty.ravel()[landed_cells]), axis=1)
+        moved_in = (fitted > 0) & (on_empty / np.maximum(fitted, 1) >= MOVED_IN)
         cars, unconfirmed, kinds = [], [], []
-        for n, place, through, on_static, beside, fitted, there in zip(seen.neighbours, places, see_through, static,
-                                                                      by_static, surface, stood):
+        for n, place, through, on_static, beside, moved, there in zip(seen.neighbours, places, see_through, static,
+                                                                     by_static, moved_in, stood):
             if through:
                 kinds.append((n, "see_through"))
             elif on_static:
                 kinds.append((n, "static"))
             # Seen standing there unmoved before, it has not moved in, whatever ray grazed its far side
             # since: a bin seen from one side, then from the other, where rays passed beside it.
-            elif fitted.any() and seen_empty[fitted].mean() >= MOVED_IN and not there:
+            elif moved and not there:
                 cars.append(n)
                 kinds.append((n, "car"))
             elif beside:
@@ -191,8 +196,9 @@ class RoomMap:
             stood = np.array(self._stood).reshape(-1, 2)
             cars_at = np.array([here + (n.x, n.y) for n in cars]).reshape(-1, 2)
             apart = _distances(stood, cars_at).min(axis=1, initial=np.inf)
-            self._static += [p for p in [*(place for _, place in unconfirmed), *stood[apart >= FITTED_SPREAD]]
-                             if not self._is_static(p)]
+            new = [*(place for _, place in unconfirmed), *stood[apart >= FITTED_SPREAD]]
+            known = _near_each(np.array(new).reshape(-1, 2), self._static)
+            self._static += [p for p, is_static in zip(new, known) if not is_static]
         counted = self._count(unconfirmed)
         room = max(self.others - len(cars), 0)
         # The ones seen in the most scans first; ties by distance, so that the order of the neighbours
@@ -236,21 +242,20 @@ class RoomMap:
         where = self._where.reshape(size, size, 2)[lo[0]:hi[0], lo[1]:hi[1]]
         return where[(evidence >= SOLID_LEVEL) & np.isfinite(where[..., 0])].astype(float) - self._here
 
-    def _is_static(self, place: np.ndarray) -> bool:
-        return bool(_near_each(place[None], self._static)[0])
-
     def _seen_there(self, place: np.ndarray) -> bool:
         return bool(_near_each(place[None], self._stood)[0])
 
     def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
         """How many scans each unconfirmed thing has been seen in, at about its place (this one too);
         where each stands noted (`_seen_there`)."""
-        previous, self._unconfirmed, counts = self._unconfirmed, [], []
-        for _, place in unconfirmed:
-            count = 1 + max((k for p, k in previous if np.hypot(*(p - place)) < SAME_PLACE), default=0)
-            self._unconfirmed.append((place, count))
-            counts.append(count)
-            if not self._seen_there(place):
+        places, previous = [place for _, place in unconfirmed], self._unconfirmed
+        at = np.array(places).reshape(-1, 2)
+        near = _close(at, [p for p, _ in previous])
+        counts = [1 + max((k for (_, k), close in zip(previous, row) if close), default=0) for row in near]
+        self._unconfirmed = list(zip(places, counts))
+        # One noted in this loop counts too (two fits this close in one scan are one thing).
+        for place, there in zip(places, _near_each(at, self._stood)):
+            if not there and not self._seen_there(place):
                 self._stood.append(place)
         return counts
 
