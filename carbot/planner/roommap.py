@@ -31,6 +31,7 @@ neighbours.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass, replace
 
@@ -128,7 +129,7 @@ class RoomMap:
         # surface of a bin or a box seen from one side and then another is never marked empty.
         near_hit = (cells[:, None] + self._next_to).ravel()
         scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
-        span = self._mark_rays(here, direction, distance)
+        window = self._mark_rays(here, direction, distance)
         scratch[near_hit] = False
         places = here + np.array([(n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
         # What stood unmoved at a place a ray now passes through (its very centre: a far fit's disk
@@ -138,21 +139,21 @@ class RoomMap:
         remembered = np.array(self._static + self._stood).reshape(-1, 2)
         apart = _distances(places, remembered)
         passed_at = self._passed_at(np.concatenate([remembered, (places[:, None, :] + _DISK).reshape(-1, 2)]))
-        gone = passed_at[:len(remembered)] & ~np.any(apart < SAME_PLACE, axis=0)
+        gone = passed_at[:len(remembered)] & ~(apart < SAME_PLACE).any(axis=0)
         count = len(self._static)
         self._static = [p for p, left in zip(self._static, gone[:count]) if not left]
         self._stood = [p for p, left in zip(self._stood, gone[count:]) if not left]
-        see_through = np.any(passed_at[len(remembered):].reshape(-1, len(_DISK)), axis=1)
+        see_through = passed_at[len(remembered):].reshape(-1, len(_DISK)).any(axis=1)
         apart, count = apart[:, ~gone], len(self._static)
-        static = np.any(apart[:, :count] < SAME_PLACE, axis=1)
+        static = (apart[:, :count] < SAME_PLACE).any(axis=1)
         # Furniture is fitted up to FITTED_SPREAD off where it was made furniture, seen from another side
         # (not a car that moved in beside it).
-        by_static = np.any(apart[:, :count] < FITTED_SPREAD, axis=1)
-        stood = np.any(apart[:, count:] < SAME_PLACE, axis=1)
+        by_static = (apart[:, :count] < FITTED_SPREAD).any(axis=1)
+        stood = (apart[:, count:] < SAME_PLACE).any(axis=1)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
         surface = self._surface(seen.neighbours, returns) & in_map
-        fitted = np.count_nonzero(surface, axis=1)
-        on_empty = np.count_nonzero(surface & np.isfinite(self._seen_empty.ravel()[landed_cells]), axis=1)
+        fitted = surface.sum(axis=1)
+        on_empty = (surface & np.isfinite(self._seen_empty.ravel()[landed_cells])).sum(axis=1)
         moved_in = (fitted > 0) & (on_empty / np.maximum(fitted, 1) >= MOVED_IN)
         cars, unconfirmed, kinds = [], [], []
         for n, place, through, on_static, beside, moved, there in zip(seen.neighbours, places, see_through, static,
@@ -170,23 +171,26 @@ class RoomMap:
                 kinds.append((n, "static"))
             else:
                 unconfirmed.append((n, place))
-        passed = span.start + np.flatnonzero(scratch[span])  # each cell once
+        # Once a scan however many rays pass through a cell: the rays' window of the grids, cell by cell.
+        size = self._seen_empty.shape[0]
+        passed, evidence = scratch.reshape(size, size)[window], self._evidence.reshape(size, size)[window]
         # Not where something has stood in earlier scans: a ray grazing a box's face (its place 1-3 cm
         # off from scan to scan, a far one's more with the heading's error) would make the face room seen
         # empty, and the box, seen from the front next, a car that moved in (seed 2 of the furnished T).
-        evidence = self._evidence[passed]
-        self._seen_empty.ravel()[passed[evidence < SOLID_LEVEL]] = now
-        # Fancy-indexed, so once a scan however many rays or returns share a cell.
-        self._evidence[passed] = np.maximum(evidence - PASS, 0)
+        self._seen_empty[window][passed & (evidence < SOLID_LEVEL)] = now
+        evidence -= passed * np.minimum(evidence, PASS)  # PASS off, down to 0
+        # Fancy-indexed, so once a scan however many returns share a cell.
         self._evidence[near_hit] = np.minimum(self._evidence[near_hit] + HIT, EVIDENCE_CAP)
         # The nearest return in each cell, whatever the order of the returns: the first of each
         # cell's run, sorted by cell, then distance.
         first = np.lexsort((points[:, 1], points[:, 0], np.hypot(*(points - here).T), cells))
         by_cell = cells[first]
-        at = np.flatnonzero(np.diff(by_cell, prepend=-1))
+        starts = np.ones(len(by_cell), dtype=bool)  # a run starts at the first and wherever the cell changes
+        starts[1:] = by_cell[1:] != by_cell[:-1]
+        at = np.flatnonzero(starts)
         self._where[by_cell[at]] = points[first[at]]
         self._here = here
-        scratch[span] = False
+        scratch.reshape(size, size)[window] = False
         if len(cars) >= self.others:
             # Every other car is confirmed in this scan: what else stands unmoved is furniture, for good
             # (a car hidden later must not leave its slot to a bin that passes for one).
@@ -236,8 +240,9 @@ class RoomMap:
         if self._here is None:
             return np.empty((0, 2))
         size = self._seen_empty.shape[0]
-        lo = np.floor((self._here - radius + EXTENT) / CELL).astype(int).clip(0, size - 1)
-        hi = np.floor((self._here + radius + EXTENT) / CELL).astype(int).clip(0, size - 1) + 1
+        # Plain floats: two coordinates, numpy's calls cost more than the work.
+        lo = [min(max(math.floor((at - radius + EXTENT) / CELL), 0), size - 1) for at in self._here]
+        hi = [min(max(math.floor((at + radius + EXTENT) / CELL), 0), size - 1) + 1 for at in self._here]
         evidence = self._evidence.reshape(size, size)[lo[0]:hi[0], lo[1]:hi[1]]
         where = self._where.reshape(size, size, 2)[lo[0]:hi[0], lo[1]:hi[1]]
         return where[(evidence >= SOLID_LEVEL) & np.isfinite(where[..., 0])].astype(float) - self._here
@@ -259,13 +264,13 @@ class RoomMap:
                 self._stood.append(place)
         return counts
 
-    def _mark_rays(self, here: np.ndarray, direction: np.ndarray, distance: np.ndarray) -> slice:
+    def _mark_rays(self, here: np.ndarray, direction: np.ndarray, distance: np.ndarray) -> tuple[slice, slice]:
         """Mark in the scratch grid the cells of points every RAY_STEP along every ray (`direction`:
         cosines, sines), from the lidar to a margin short of its return (room frame, inside the map);
-        the span of the flat grid that holds them."""
+        the rows and columns that hold them."""
         reach = distance - np.maximum(SURFACE_MARGIN, NOISE_MARGIN * distance)
         if not len(reach) or reach.max() < RAY_STEP:
-            return slice(0, 0)
+            return slice(0, 0), slice(0, 0)
         steps = np.arange(RAY_STEP, float(reach.max()) + RAY_STEP / 2, RAY_STEP)
         # Only the points a ray reaches (~16k a scan; a grid of every ray by the longest one's steps
         # is half again as many), ray after ray: each ray's steps below its reach, in place.
@@ -279,12 +284,18 @@ class RoomMap:
         grid /= CELL
         # Truncating is flooring where it matters: a negative coordinate is outside either way.
         cells, size = grid.astype(int), self._seen_empty.shape[0]
-        inside = (cells >= 1) & (cells < size - 1)
-        flat = (cells[0] * size + cells[1])[inside[0] & inside[1]]
-        if not len(flat):
-            return slice(0, 0)
-        self._scratch[flat] = True
-        return slice(int(flat.min()) // size * size, (int(flat.max()) // size + 1) * size)
+        # No coordinate is further from the lidar's than the longest step along the steepest direction
+        # (rounding is monotonic): with the map's edge beyond that, every point is inside (a room well
+        # inside the map), none to check.
+        farthest = float(np.abs(direction).max()) * float(steps[-1])
+        if ((here - farthest + EXTENT) / CELL).min() < 1 or ((here + farthest + EXTENT) / CELL).max() >= size - 1:
+            inside = (cells >= 1) & (cells < size - 1)
+            cells = np.compress(inside[0] & inside[1], cells, axis=1)
+        if not cells.shape[1]:
+            return slice(0, 0), slice(0, 0)
+        self._scratch[cells[0] * size + cells[1]] = True
+        (row, column), (last_row, last_column) = cells.min(axis=1), cells.max(axis=1)
+        return slice(int(row), int(last_row) + 1), slice(int(column), int(last_column) + 1)
 
     def _surface(self, neighbours: tuple[Neighbour, ...], returns: np.ndarray) -> np.ndarray:
         """Which returns (relative, global frame) lie within a car's outline fitted at each neighbour:
@@ -304,15 +315,15 @@ class RoomMap:
     def _cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Flat grid indices of points (room frame), of the map's edge cells where outside it; and
         which points are inside the map, a cell's neighbours too."""
-        index, size = np.floor((points + EXTENT) / CELL), self._seen_empty.shape[0]
-        inside = np.all((index >= 1) & (index < size - 1), axis=-1)
-        index = index.astype(int).clip(0, size - 1)
-        return index[..., 0] * size + index[..., 1], inside
+        index, size = np.floor((points + EXTENT) / CELL).astype(int), self._seen_empty.shape[0]
+        inside = (index >= 1) & (index < size - 1)
+        index = np.minimum(np.maximum(index, 0), size - 1)  # np.clip's checks cost more, on a handful of points
+        return index[..., 0] * size + index[..., 1], inside[..., 0] & inside[..., 1]
 
 
 def _near_each(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
     """Whether one of `places` is within SAME_PLACE of each of `points`: the same thing."""
-    return np.any(_close(points, places), axis=1)
+    return _close(points, places).any(axis=1)
 
 
 def _close(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
