@@ -245,7 +245,10 @@ class RoomMap:
         hi = [min(max(math.floor((at + radius + EXTENT) / CELL), 0), size - 1) + 1 for at in self._here]
         evidence = self._evidence.reshape(size, size)[lo[0]:hi[0], lo[1]:hi[1]]
         where = self._where.reshape(size, size, 2)[lo[0]:hi[0], lo[1]:hi[1]]
-        return where[(evidence >= SOLID_LEVEL) & np.isfinite(where[..., 0])].astype(float) - self._here
+        solid = ((evidence >= SOLID_LEVEL) & np.isfinite(where[..., 0])).ravel()
+        # Cell by cell (a copy of the window, 6k cells): numpy's boolean indexing of the window itself
+        # is several times slower.
+        return np.compress(solid, where.reshape(-1, 2), axis=0).astype(float) - self._here
 
     def _seen_there(self, place: np.ndarray) -> bool:
         return bool(_near_each(place[None], self._stood)[0])
