@@ -139,17 +139,17 @@ class RoomMap:
         remembered = np.array(self._static + self._stood).reshape(-1, 2)
         apart = _distances(places, remembered)
         passed_at = self._passed_at(np.concatenate([remembered, (places[:, None, :] + _DISK).reshape(-1, 2)]))
-        gone = passed_at[:len(remembered)] & ~(apart < SAME_PLACE).any(axis=0)
+        gone = passed_at[:len(remembered)] & ~np.any(apart < SAME_PLACE, axis=0)
         count = len(self._static)
         self._static = [p for p, left in zip(self._static, gone[:count]) if not left]
         self._stood = [p for p, left in zip(self._stood, gone[count:]) if not left]
-        see_through = passed_at[len(remembered):].reshape(-1, len(_DISK)).any(axis=1)
+        see_through = np.any(passed_at[len(remembered):].reshape(-1, len(_DISK)), axis=1)
         apart, count = apart[:, ~gone], len(self._static)
-        static = (apart[:, :count] < SAME_PLACE).any(axis=1)
+        static = np.any(apart[:, :count] < SAME_PLACE, axis=1)
         # Furniture is fitted up to FITTED_SPREAD off where it was made furniture, seen from another side
         # (not a car that moved in beside it).
-        by_static = (apart[:, :count] < FITTED_SPREAD).any(axis=1)
-        stood = (apart[:, count:] < SAME_PLACE).any(axis=1)
+        by_static = np.any(apart[:, :count] < FITTED_SPREAD, axis=1)
+        stood = np.any(apart[:, count:] < SAME_PLACE, axis=1)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
         surface = self._surface(seen.neighbours, returns) & in_map
         fitted = surface.sum(axis=1)
@@ -170,7 +170,7 @@ class RoomMap:
             elif beside:
                 kinds.append((n, "static"))
             else:
-                unconfirmed.append((n, place))
+                unconfirmed.append((n, place, there))
         # Once a scan however many rays pass through a cell: the rays' window of the grids, cell by cell.
         size = self._seen_empty.shape[0]
         passed, evidence = scratch.reshape(size, size)[window], self._evidence.reshape(size, size)[window]
@@ -200,14 +200,14 @@ class RoomMap:
             stood = np.array(self._stood).reshape(-1, 2)
             cars_at = np.array([here + (n.x, n.y) for n in cars]).reshape(-1, 2)
             apart = _distances(stood, cars_at).min(axis=1, initial=np.inf)
-            new = [*(place for _, place in unconfirmed), *stood[apart >= FITTED_SPREAD]]
+            new = [*(place for _, place, _ in unconfirmed), *stood[apart >= FITTED_SPREAD]]
             known = _near_each(np.array(new).reshape(-1, 2), self._static)
             self._static += [p for p, is_static in zip(new, known) if not is_static]
         counted = self._count(unconfirmed)
         room = max(self.others - len(cars), 0)
         # The ones seen in the most scans first; ties by distance, so that the order of the neighbours
         # does not matter.
-        ranked = [n for (n, _), _ in sorted(zip(unconfirmed, counted),
+        ranked = [n for (n, _, _), _ in sorted(zip(unconfirmed, counted),
                                             key=lambda x: (-x[1], x[0][0].range, x[0][0].bearing))]
         kept = self.unconfirmed = ranked[:room]
         kinds += [(n, "unconfirmed") for n in kept] + [(n, "static") for n in ranked[room:]]
@@ -253,16 +253,15 @@ class RoomMap:
     def _seen_there(self, place: np.ndarray) -> bool:
         return bool(_near_each(place[None], self._stood)[0])
 
-    def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
-        """How many scans each unconfirmed thing has been seen in, at about its place (this one too);
-        where each stands noted (`_seen_there`)."""
-        places, previous = [place for _, place in unconfirmed], self._unconfirmed
-        at = np.array(places).reshape(-1, 2)
-        near = _close(at, [p for p, _ in previous])
+    def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray, bool]]) -> list[int]:
+        """How many scans each unconfirmed thing (neighbour, place, whether it stood there before) has
+        been seen in, at about its place (this one too); where each stands noted (`_seen_there`)."""
+        places, previous = [place for _, place, _ in unconfirmed], self._unconfirmed
+        near = _close(np.array(places).reshape(-1, 2), [p for p, _ in previous]).tolist()
         counts = [1 + max((k for (_, k), close in zip(previous, row) if close), default=0) for row in near]
         self._unconfirmed = list(zip(places, counts))
         # One noted in this loop counts too (two fits this close in one scan are one thing).
-        for place, there in zip(places, _near_each(at, self._stood)):
+        for _, place, there in unconfirmed:
             if not there and not self._seen_there(place):
                 self._stood.append(place)
         return counts
@@ -285,8 +284,9 @@ class RoomMap:
         grid += here[:, None]
         grid += EXTENT
         grid /= CELL
-        # Truncating is flooring where it matters: a negative coordinate is outside either way.
-        cells, size = grid.astype(int), self._seen_empty.shape[0]
+        # Truncating is flooring where it matters: a negative coordinate is outside either way. In 32
+        # bits, which numpy converts to three times faster (so is one that does not fit: outside).
+        cells, size = grid.astype(np.int32), self._seen_empty.shape[0]
         # No coordinate is further from the lidar's than the longest step along the steepest direction
         # (rounding is monotonic): with the map's edge beyond that, every point is inside (a room well
         # inside the map), none to check.
@@ -296,7 +296,7 @@ class RoomMap:
             cells = np.compress(inside[0] & inside[1], cells, axis=1)
         if not cells.shape[1]:
             return slice(0, 0), slice(0, 0)
-        self._scratch[cells[0] * size + cells[1]] = True
+        self._scratch[(cells[0] * size + cells[1]).astype(np.intp)] = True
         (row, column), (last_row, last_column) = cells.min(axis=1), cells.max(axis=1)
         return slice(int(row), int(last_row) + 1), slice(int(column), int(last_column) + 1)
 
@@ -326,7 +326,7 @@ class RoomMap:
 
 def _near_each(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
     """Whether one of `places` is within SAME_PLACE of each of `points`: the same thing."""
-    return _close(points, places).any(axis=1)
+    return np.any(_close(points, places), axis=1)
 
 
 def _close(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
