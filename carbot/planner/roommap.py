@@ -120,7 +120,7 @@ class RoomMap:
         distance = np.asarray(scan_distance, dtype=float)
         valid = np.isfinite(distance) & (distance > 0)
         angle, distance = np.asarray(scan_angle, dtype=float)[valid] + seen.heading, distance[valid]
-        direction = np.stack([np.cos(angle), np.sin(angle)])  # each ray's, global frame
+        direction = np.array([np.cos(angle), np.sin(angle)])  # each ray's, global frame
         returns = (distance * direction).T  # relative
         landed = here + returns  # room frame
         landed_cells, in_map = self._cells(landed)
@@ -278,7 +278,7 @@ class RoomMap:
         # is half again as many), ray after ray: each ray's steps below its reach, in place.
         counts = np.searchsorted(steps, reach)
         ends = np.cumsum(counts)
-        step = steps[np.arange(ends[-1]) - np.repeat(ends - counts, counts)]
+        step = steps.take(np.arange(ends[-1]) - np.repeat(ends - counts, counts))
         grid = np.repeat(direction, counts, axis=1)  # rows, columns
         grid *= step
         grid += here[:, None]
@@ -291,7 +291,7 @@ class RoomMap:
         # (rounding is monotonic): with the map's edge beyond that, every point is inside (a room well
         # inside the map), none to check.
         farthest = float(np.abs(direction).max()) * float(steps[-1])
-        if ((here - farthest + EXTENT) / CELL).min() < 1 or ((here + farthest + EXTENT) / CELL).max() >= size - 1:
+        if (here.min() - farthest + EXTENT) / CELL < 1 or (here.max() + farthest + EXTENT) / CELL >= size - 1:
             inside = (cells >= 1) & (cells < size - 1)
             cells = np.compress(inside[0] & inside[1], cells, axis=1)
         if not cells.shape[1]:
@@ -303,9 +303,8 @@ class RoomMap:
     def _surface(self, neighbours: tuple[Neighbour, ...], returns: np.ndarray) -> np.ndarray:
         """Which returns (relative, global frame) lie within a car's outline fitted at each neighbour:
         what it was fitted to (neighbour x return)."""
-        yaw = np.array([n.yaw for n in neighbours])[:, None]
-        dx = returns[None, :, 0] - np.array([n.x for n in neighbours])[:, None]
-        dy = returns[None, :, 1] - np.array([n.y for n in neighbours])[:, None]
+        x, y, yaw = np.array([(n.x, n.y, n.yaw) for n in neighbours]).reshape(-1, 3).T[:, :, None]
+        dx, dy = returns[:, 0] - x, returns[:, 1] - y
         c, s = np.cos(yaw), np.sin(yaw)
         along, across = np.abs(c * dx + s * dy), np.abs(c * dy - s * dx)
         return (along <= self.length / 2 + SURFACE_REACH) & (across <= self.width / 2 + SURFACE_REACH)
@@ -336,5 +335,5 @@ def _close(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndar
 
 def _distances(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
     """The distance from each of `points` to each of `places` (points x places)."""
-    offset = points[:, None, :] - np.array(places).reshape(1, -1, 2)
+    offset = points[:, None, :] - np.asarray(places).reshape(1, -1, 2)
     return np.hypot(offset[..., 0], offset[..., 1])
