@@ -32,7 +32,6 @@ neighbours.
 from __future__ import annotations
 
 import math
-from collections import Counter
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -212,8 +211,8 @@ class RoomMap:
         kept = self.unconfirmed = ranked[:room]
         kinds += [(n, "unconfirmed") for n in kept] + [(n, "static") for n in ranked[room:]]
         self.kinds = kinds
-        counts = Counter(kind for _, kind in kinds)
-        self.belief = Belief(counts["car"], counts["unconfirmed"], counts["static"], counts["see_through"])
+        believed = [kind for _, kind in kinds]
+        self.belief = Belief(*(believed.count(kind) for kind in ("car", "unconfirmed", "static", "see_through")))
         return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
 
     def _position(self, seen: Perception) -> np.ndarray | None:
