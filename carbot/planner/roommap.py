@@ -284,7 +284,8 @@ class RoomMap:
         grid += EXTENT
         grid /= CELL
         # Truncating is flooring where it matters: a negative coordinate is outside either way. In 32
-        # bits, which numpy converts to three times faster (so is one that does not fit: outside).
+        # bits, which numpy converts to three times faster (one too far for them becomes the most
+        # negative: outside too).
         cells, size = grid.astype(np.int32), self._seen_empty.shape[0]
         # No coordinate is further from the lidar's than the longest step along the steepest direction
         # (rounding is monotonic): with the map's edge beyond that, every point is inside (a room well
