@@ -31,7 +31,7 @@ neighbours.
 
 from __future__ import annotations
 
-from collections import Counter
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -96,6 +96,8 @@ class RoomMap:
         self._evidence = np.zeros(cells * cells, dtype=np.int16)  # that something stands there (HIT, PASS)
         # The nearest return of the last scan with one in each cell (room frame).
         self._where = np.full((cells * cells, 2), np.nan, dtype=np.float32)
+        # A cell and the eight about it, as offsets of flat indices.
+        self._next_to = (np.arange(-1, 2)[:, None] * cells + np.arange(-1, 2)).ravel()
         self._here: np.ndarray | None = None
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
         self._stood: list[np.ndarray] = []  # room-frame places where an unconfirmed thing stood (not gone since)
@@ -114,31 +116,34 @@ class RoomMap:
         if here is None:
             self.unconfirmed = None
             return seen
-        angle = np.asarray(scan_angle, dtype=float) + seen.heading
         distance = np.asarray(scan_distance, dtype=float)
         valid = np.isfinite(distance) & (distance > 0)
-        returns = np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])[valid]  # relative
+        angle, distance = np.asarray(scan_angle, dtype=float)[valid] + seen.heading, distance[valid]
+        direction = np.array([np.cos(angle), np.sin(angle)])  # each ray's, global frame
+        returns = (distance * direction).T  # relative
         landed = here + returns  # room frame
-        in_map = self._inside(landed)
+        landed_cells, in_map = self._cells(landed)
+        points, cells = landed[in_map], landed_cells[in_map]
         # A cell that holds a return, or is next to one, is not empty, whatever ray grazed it: the
         # surface of a bin or a box seen from one side and then another is never marked empty.
-        size = self._seen_empty.shape[0]
-        near_hit = (self._flat(landed[in_map])[:, None] + (np.arange(-1, 2)[:, None] * size
-                                                           + np.arange(-1, 2)).ravel()).ravel()
+        near_hit = (cells[:, None] + self._next_to).ravel()
         scratch = self._scratch  # all False between updates: marked and cleared here, no sorting
-        window = self._mark_rays(here, angle[valid], distance[valid])
+        window = self._mark_rays(here, direction, distance)
         scratch[near_hit] = False
-        places = np.array([here + (n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
+        places = here + np.array([(n.x, n.y) for n in seen.neighbours]).reshape(-1, 2)
         # What stood unmoved at a place a ray now passes through (its very centre: a far fit's disk
         # jitters off it), and nothing is fitted at now, has gone.
-        # (Both lists at once: a handful of places each, numpy's calls cost more than the work.)
+        # (Both lists at once, and the disks about the places too: a handful of places each, numpy's
+        # calls cost more than the work.)
         remembered = np.array(self._static + self._stood).reshape(-1, 2)
-        gone = self._passed_at(remembered) & ~_near_each(remembered, places)
+        apart = _distances(places, remembered)
+        passed_at = self._passed_at(np.concatenate([remembered, (places[:, None, :] + _DISK).reshape(-1, 2)]))
+        gone = passed_at[:len(remembered)] & ~np.any(apart < SAME_PLACE, axis=0)
         count = len(self._static)
         self._static = [p for p, left in zip(self._static, gone[:count]) if not left]
         self._stood = [p for p, left in zip(self._stood, gone[count:]) if not left]
-        see_through = np.any(self._passed_at(places[:, None, :] + _DISK), axis=1)
-        apart, count = _distances(places, self._static + self._stood), len(self._static)
+        see_through = np.any(passed_at[len(remembered):].reshape(-1, len(_DISK)), axis=1)
+        apart, count = apart[:, ~gone], len(self._static)
         static = np.any(apart[:, :count] < SAME_PLACE, axis=1)
         # Furniture is fitted up to FITTED_SPREAD off where it was made furniture, seen from another side
         # (not a car that moved in beside it).
@@ -146,38 +151,43 @@ class RoomMap:
         stood = np.any(apart[:, count:] < SAME_PLACE, axis=1)
         # The share of the returns each was fitted to (those inside the map) on cells once seen empty.
         surface = self._surface(seen.neighbours, returns) & in_map
-        seen_empty = np.isfinite(self._seen_empty.ravel()[self._flat(landed)])
+        fitted = surface.sum(axis=1)
+        on_empty = (surface & np.isfinite(self._seen_empty.ravel()[landed_cells])).sum(axis=1)
+        moved_in = (fitted > 0) & (on_empty / np.maximum(fitted, 1) >= MOVED_IN)
         cars, unconfirmed, kinds = [], [], []
-        for n, place, through, on_static, beside, fitted, there in zip(seen.neighbours, places, see_through, static,
-                                                                      by_static, surface, stood):
+        for n, place, through, on_static, beside, moved, there in zip(seen.neighbours, places, see_through, static,
+                                                                     by_static, moved_in, stood):
             if through:
                 kinds.append((n, "see_through"))
             elif on_static:
                 kinds.append((n, "static"))
             # Seen standing there unmoved before, it has not moved in, whatever ray grazed its far side
             # since: a bin seen from one side, then from the other, where rays passed beside it.
-            elif fitted.any() and seen_empty[fitted].mean() >= MOVED_IN and not there:
+            elif moved and not there:
                 cars.append(n)
                 kinds.append((n, "car"))
             elif beside:
                 kinds.append((n, "static"))
             else:
-                unconfirmed.append((n, place))
-        rows, cols = np.nonzero(scratch.reshape(size, size)[window])
-        passed = (rows + window[0].start) * size + cols + window[1].start  # each cell once
+                unconfirmed.append((n, place, there))
+        # Once a scan however many rays pass through a cell: the rays' window of the grids, cell by cell.
+        size = self._seen_empty.shape[0]
+        passed, evidence = scratch.reshape(size, size)[window], self._evidence.reshape(size, size)[window]
         # Not where something has stood in earlier scans: a ray grazing a box's face (its place 1-3 cm
         # off from scan to scan, a far one's more with the heading's error) would make the face room seen
         # empty, and the box, seen from the front next, a car that moved in (seed 2 of the furnished T).
-        self._seen_empty.ravel()[passed[self._evidence[passed] < SOLID_LEVEL]] = now
-        # Fancy-indexed, so once a scan however many rays or returns share a cell.
-        self._evidence[passed] = np.maximum(self._evidence[passed] - PASS, 0)
+        self._seen_empty[window][passed & (evidence < SOLID_LEVEL)] = now
+        evidence -= passed * np.minimum(evidence, PASS)  # PASS off, down to 0
+        # Fancy-indexed, so once a scan however many returns share a cell.
         self._evidence[near_hit] = np.minimum(self._evidence[near_hit] + HIT, EVIDENCE_CAP)
-        points = landed[in_map]
-        cells = self._flat(points)
-        # The nearest return in each cell, whatever the order of the returns.
+        # The nearest return in each cell, whatever the order of the returns: the first of each
+        # cell's run, sorted by cell, then distance.
         first = np.lexsort((points[:, 1], points[:, 0], np.hypot(*(points - here).T), cells))
-        cells, at = np.unique(cells[first], return_index=True)
-        self._where[cells] = points[first[at]]
+        by_cell = cells[first]
+        starts = np.ones(len(by_cell), dtype=bool)  # a run starts at the first and wherever the cell changes
+        starts[1:] = by_cell[1:] != by_cell[:-1]
+        at = np.flatnonzero(starts)
+        self._where[by_cell[at]] = points[first[at]]
         self._here = here
         scratch.reshape(size, size)[window] = False
         if len(cars) >= self.others:
@@ -189,19 +199,20 @@ class RoomMap:
             stood = np.array(self._stood).reshape(-1, 2)
             cars_at = np.array([here + (n.x, n.y) for n in cars]).reshape(-1, 2)
             apart = _distances(stood, cars_at).min(axis=1, initial=np.inf)
-            self._static += [p for p in [*(place for _, place in unconfirmed), *stood[apart >= FITTED_SPREAD]]
-                             if not self._is_static(p)]
+            new = [*(place for _, place, _ in unconfirmed), *stood[apart >= FITTED_SPREAD]]
+            known = _near_each(np.array(new).reshape(-1, 2), self._static)
+            self._static += [p for p, is_static in zip(new, known) if not is_static]
         counted = self._count(unconfirmed)
         room = max(self.others - len(cars), 0)
         # The ones seen in the most scans first; ties by distance, so that the order of the neighbours
         # does not matter.
-        ranked = [n for (n, _), _ in sorted(zip(unconfirmed, counted),
+        ranked = [n for (n, _, _), _ in sorted(zip(unconfirmed, counted),
                                             key=lambda x: (-x[1], x[0][0].range, x[0][0].bearing))]
         kept = self.unconfirmed = ranked[:room]
         kinds += [(n, "unconfirmed") for n in kept] + [(n, "static") for n in ranked[room:]]
         self.kinds = kinds
-        counts = Counter(kind for _, kind in kinds)
-        self.belief = Belief(counts["car"], counts["unconfirmed"], counts["static"], counts["see_through"])
+        believed = [kind for _, kind in kinds]
+        self.belief = Belief(*(believed.count(kind) for kind in ("car", "unconfirmed", "static", "see_through")))
         return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
 
     def _position(self, seen: Perception) -> np.ndarray | None:
@@ -228,77 +239,88 @@ class RoomMap:
         if self._here is None:
             return np.empty((0, 2))
         size = self._seen_empty.shape[0]
-        lo = np.floor((self._here - radius + EXTENT) / CELL).astype(int).clip(0, size - 1)
-        hi = np.floor((self._here + radius + EXTENT) / CELL).astype(int).clip(0, size - 1) + 1
+        # Plain floats: two coordinates, numpy's calls cost more than the work.
+        lo = [min(max(math.floor((at - radius + EXTENT) / CELL), 0), size - 1) for at in self._here]
+        hi = [min(max(math.floor((at + radius + EXTENT) / CELL), 0), size - 1) + 1 for at in self._here]
         evidence = self._evidence.reshape(size, size)[lo[0]:hi[0], lo[1]:hi[1]]
         where = self._where.reshape(size, size, 2)[lo[0]:hi[0], lo[1]:hi[1]]
-        return where[(evidence >= SOLID_LEVEL) & np.isfinite(where[..., 0])].astype(float) - self._here
-
-    def _is_static(self, place: np.ndarray) -> bool:
-        return bool(_near_each(place[None], self._static)[0])
+        solid = ((evidence >= SOLID_LEVEL) & np.isfinite(where[..., 0])).ravel()
+        # Cell by cell (a copy of the window, 6k cells): numpy's boolean indexing of the window itself
+        # is several times slower.
+        return np.compress(solid, where.reshape(-1, 2), axis=0).astype(float) - self._here
 
     def _seen_there(self, place: np.ndarray) -> bool:
         return bool(_near_each(place[None], self._stood)[0])
 
-    def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray]]) -> list[int]:
-        """How many scans each unconfirmed thing has been seen in, at about its place (this one too);
-        where each stands noted (`_seen_there`)."""
-        previous, self._unconfirmed, counts = self._unconfirmed, [], []
-        for _, place in unconfirmed:
-            count = 1 + max((k for p, k in previous if np.hypot(*(p - place)) < SAME_PLACE), default=0)
-            self._unconfirmed.append((place, count))
-            counts.append(count)
-            if not self._seen_there(place):
+    def _count(self, unconfirmed: list[tuple[Neighbour, np.ndarray, bool]]) -> list[int]:
+        """How many scans each unconfirmed thing (neighbour, place, whether it stood there before) has
+        been seen in, at about its place (this one too); where each stands noted (`_seen_there`)."""
+        places, previous = [place for _, place, _ in unconfirmed], self._unconfirmed
+        near = _close(np.array(places).reshape(-1, 2), [p for p, _ in previous]).tolist()
+        counts = [1 + max((k for (_, k), close in zip(previous, row) if close), default=0) for row in near]
+        self._unconfirmed = list(zip(places, counts))
+        # One noted in this loop counts too (two fits this close in one scan are one thing).
+        for _, place, there in unconfirmed:
+            if not there and not self._seen_there(place):
                 self._stood.append(place)
         return counts
 
-    def _mark_rays(self, here: np.ndarray, angle: np.ndarray, distance: np.ndarray) -> tuple[slice, slice]:
-        """Mark in the scratch grid the cells of points every RAY_STEP along every ray, from the lidar
-        to a margin short of its return (room frame, inside the map); the rows and columns that hold them."""
+    def _mark_rays(self, here: np.ndarray, direction: np.ndarray, distance: np.ndarray) -> tuple[slice, slice]:
+        """Mark in the scratch grid the cells of points every RAY_STEP along every ray (`direction`:
+        cosines, sines), from the lidar to a margin short of its return (room frame, inside the map);
+        the rows and columns that hold them."""
         reach = distance - np.maximum(SURFACE_MARGIN, NOISE_MARGIN * distance)
         if not len(reach) or reach.max() < RAY_STEP:
             return slice(0, 0), slice(0, 0)
         steps = np.arange(RAY_STEP, float(reach.max()) + RAY_STEP / 2, RAY_STEP)
-        # Grid coordinates straight from each ray's direction and the steps (~60k points a scan), in
-        # place; a point is marked if its ray reaches it and its cell is inside the map, neighbours too.
-        size = self._seen_empty.shape[0]
-        rows, cols = np.multiply.outer(np.cos(angle), steps), np.multiply.outer(np.sin(angle), steps)
-        for grid, at in ((rows, here[0]), (cols, here[1])):
-            grid += at
-            grid += EXTENT
-            grid /= CELL
-        keep = steps[None, :] < reach[:, None]
-        keep &= (rows >= 1) & (rows < size - 1) & (cols >= 1) & (cols < size - 1)
-        rows, cols = rows[keep], cols[keep]
-        if not len(rows):
+        # Only the points a ray reaches (~16k a scan; a grid of every ray by the longest one's steps
+        # is half again as many), ray after ray: each ray's steps below its reach, in place.
+        counts = np.searchsorted(steps, reach)
+        ends = np.cumsum(counts)
+        step = steps.take(np.arange(ends[-1]) - np.repeat(ends - counts, counts))
+        grid = np.repeat(direction, counts, axis=1)  # rows, columns
+        grid *= step
+        grid += here[:, None]
+        grid += EXTENT
+        grid /= CELL
+        # Truncating is flooring where it matters: a negative coordinate is outside either way. In 32
+        # bits, which numpy converts to three times faster (one too far for them becomes the most
+        # negative: outside too).
+        cells, size = grid.astype(np.int32), self._seen_empty.shape[0]
+        # No coordinate is further from the lidar's than the longest step along the steepest direction
+        # (rounding is monotonic): with the map's edge beyond that, every point is inside (a room well
+        # inside the map), none to check.
+        farthest = float(np.abs(direction).max()) * float(steps[-1])
+        if (here.min() - farthest + EXTENT) / CELL < 1 or (here.max() + farthest + EXTENT) / CELL >= size - 1:
+            inside = (cells >= 1) & (cells < size - 1)
+            cells = np.compress(inside[0] & inside[1], cells, axis=1)
+        if not cells.shape[1]:
             return slice(0, 0), slice(0, 0)
-        # Positive: truncating is flooring.
-        self._scratch[rows.astype(int) * size + cols.astype(int)] = True
-        return slice(int(rows.min()), int(rows.max()) + 1), slice(int(cols.min()), int(cols.max()) + 1)
+        self._scratch[(cells[0] * size + cells[1]).astype(np.intp)] = True
+        (row, column), (last_row, last_column) = cells.min(axis=1), cells.max(axis=1)
+        return slice(int(row), int(last_row) + 1), slice(int(column), int(last_column) + 1)
 
     def _surface(self, neighbours: tuple[Neighbour, ...], returns: np.ndarray) -> np.ndarray:
         """Which returns (relative, global frame) lie within a car's outline fitted at each neighbour:
         what it was fitted to (neighbour x return)."""
-        yaw = np.array([n.yaw for n in neighbours])[:, None]
-        dx = returns[None, :, 0] - np.array([n.x for n in neighbours])[:, None]
-        dy = returns[None, :, 1] - np.array([n.y for n in neighbours])[:, None]
+        x, y, yaw = np.array([(n.x, n.y, n.yaw) for n in neighbours]).reshape(-1, 3).T[:, :, None]
+        dx, dy = returns[:, 0] - x, returns[:, 1] - y
         c, s = np.cos(yaw), np.sin(yaw)
         along, across = np.abs(c * dx + s * dy), np.abs(c * dy - s * dx)
         return (along <= self.length / 2 + SURFACE_REACH) & (across <= self.width / 2 + SURFACE_REACH)
 
     def _passed_at(self, points: np.ndarray) -> np.ndarray:
         """Whether a ray of this scan passed through each point's cell (room frame; False outside the map)."""
-        return self._scratch[self._flat(points)] & self._inside(points)
+        cells, inside = self._cells(points)
+        return self._scratch[cells] & inside
 
-    def _flat(self, points: np.ndarray) -> np.ndarray:
-        """Flat grid indices of points (room frame), of the map's edge cells where outside it."""
-        index = np.floor((points + EXTENT) / CELL).astype(int).clip(0, self._seen_empty.shape[0] - 1)
-        return index[..., 0] * self._seen_empty.shape[0] + index[..., 1]
-
-    def _inside(self, points: np.ndarray) -> np.ndarray:
-        """Which points (room frame) are inside the map, a cell's neighbours too."""
-        index = np.floor((points + EXTENT) / CELL)
-        return np.all((index >= 1) & (index < self._seen_empty.shape[0] - 1), axis=-1)
+    def _cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Flat grid indices of points (room frame), of the map's edge cells where outside it; and
+        which points are inside the map, a cell's neighbours too."""
+        index, size = np.floor((points + EXTENT) / CELL).astype(int), self._seen_empty.shape[0]
+        inside = (index >= 1) & (index < size - 1)
+        index = np.minimum(np.maximum(index, 0), size - 1)  # np.clip's checks cost more, on a handful of points
+        return index[..., 0] * size + index[..., 1], inside[..., 0] & inside[..., 1]
 
 
 def _near_each(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
@@ -313,5 +335,5 @@ def _close(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndar
 
 def _distances(points: np.ndarray, places: list[np.ndarray] | np.ndarray) -> np.ndarray:
     """The distance from each of `points` to each of `places` (points x places)."""
-    offset = points[:, None, :] - np.array(places).reshape(1, -1, 2)
+    offset = points[:, None, :] - np.asarray(places).reshape(1, -1, 2)
     return np.hypot(offset[..., 0], offset[..., 1])
