@@ -353,3 +353,26 @@ def test_a_car_that_cannot_tell_north_drives_for_a_closer_look_at_the_column():
         assert 0.2 < me[0] < ROOM[0] - 0.2 and 0.2 < me[1] < ROOM[1] - 0.2
     assert decision.reason == "close enough to the column for a look at it"
     assert np.hypot(*(column - me)) < LOOK_NEAR
+
+
+def _legs(centres, radius=0.07, count=12):
+    """A person's legs as the lidar's returns: points round each (relative, global frame)."""
+    angles = np.linspace(0.0, 2 * math.pi, count, endpoint=False)
+    return np.vstack([np.column_stack([x + radius * np.cos(angles), y + radius * np.sin(angles)])
+                      for x, y in centres])
+
+
+def test_blocked_by_a_person_it_gives_way_from_the_person_not_only_from_the_cars():
+    # A person stands between the car and its place, waiting for the car to move (as people do); a
+    # car stands 0.9 m behind it. Giving way, it makes room from the person: from the cars alone, it
+    # stepped 3 cm, and it waited so beside a person for 140 s (furnished square, seed 19).
+    me, heading = np.array([2.4, 3.0]), 0.0  # facing east, its place 0.6 m ahead
+    legs = _legs([(0.4, 0.13), (0.4, -0.13)])
+    planner = _planner(reverse=True)  # forward only, every step would close on the person
+    blocked = planner.plan(_seen(me, heading), legs, PlanState())
+    assert blocked.kind == "blocked" and "lidar" in blocked.reason
+    given = planner.plan(_seen(me, heading), legs, PlanState(give_way=True))
+    assert given.kind == "give_way" and given.step is not None
+    here = np.array([[0.0, 0.0, heading]])
+    there = np.array([[given.step.end.x, given.step.end.y, given.step.end.yaw]])
+    assert CAR.distance(legs, there).min() > CAR.distance(legs, here).min() + 0.05

@@ -21,7 +21,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -56,6 +56,7 @@ FIRST_CHECKED = 8  # steps whose clearance is checked first (best first); then f
 # goal last started from the car, for the next to start at the last goal. The fits of cars standing still
 # scatter so by 2 cm (median) to 5 cm (p99) as seen from a car driving round them (tools/bench_daemon.py).
 STILL = 0.05
+GIVE_WAY_NEAR = 1.0  # m: returns this near are what a car giving way makes room from, as from the cars
 # A closer look at the column, with north not yet known (`look_closer`): one scan tells it from a bin or a
 # box a few centimetres off only within about 1.5 m (perception's exact fit), seeing both its faces.
 LOOK_DISTANCE = 1.2  # m from it, on its diagonal into the room: where a look is taken from
@@ -115,6 +116,7 @@ class _Plan:
     heading: float
     clear: Clear
     chosen: Assignment | None  # the place chosen for `rel`, and every target's D (None: no formation, `look_closer`)
+    returns: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))  # the scan's points (relative, global frame)
     warm: tuple[np.ndarray, np.ndarray] | None = None  # where the search for the goal may start, its goal_cars
 
     def usable(self, steps: Arcs) -> Arcs:
@@ -144,7 +146,7 @@ def decide(seen: Perception, returns: np.ndarray, car: CarModel, state: PlanStat
     except CollisionError:
         return Decision("blocked", None, None, None, 0.0, None, "a car within r_d: no view", rel)
     heading = float(seen.heading or 0.0)  # an ok perception has one
-    plan = _Plan(car, seen, rel, heading, _clear(seen, returns, car, state), chosen, _warm_goal(last, rel))
+    plan = _Plan(car, seen, rel, heading, _clear(seen, returns, car, state), chosen, returns, _warm_goal(last, rel))
     decision = _decide(plan, chosen.target, float(chosen.costs[chosen.target]), state)
     if state.give_way and decision.kind == "blocked":
         decision = _give_way(plan, decision)
@@ -163,7 +165,7 @@ def look_closer(seen: Perception, returns: np.ndarray, car: CarModel, state: Pla
     if np.hypot(*column) < LOOK_NEAR or np.hypot(*goal) < car.controller.min_step:
         return Decision("blocked", None, None, None, 0.0, None, "close enough to the column for a look at it", rel)
     heading = float(seen.heading or 0.0)
-    plan = _Plan(car, seen, rel, heading, _clear(seen, returns, car, state), None)
+    plan = _Plan(car, seen, rel, heading, _clear(seen, returns, car, state), None, returns)
     way = float(reach(np.array([[0.0, 0.0, heading]]), goal, car.bicycle.tightest_circle(), car.reverse)[0])
     wanted = min(car.params.speed, state.speed + car.params.accel_limit)
     found = _step_towards(plan, goal, min(car.controller.max_step, way), way)
@@ -453,11 +455,17 @@ def _give_way(plan: _Plan, blocked: Decision) -> Decision:
     car, seen = plan.car, plan.seen
     candidates = arcs(car.bicycle, plan.heading, car.controller.max_step / 2, car.reverse)
     ends = candidates.ends
+    room = np.full(len(candidates), np.inf)
     if seen.neighbours:
         cars = np.array([(n.x, n.y, n.yaw) for n in seen.neighbours])
         room = car.footprint.gaps(ends, cars).min(axis=1)
-    else:
-        room = np.zeros(len(candidates))
+    # And from what the lidar sees near that is no car: a person waiting for the car to move, who it
+    # waits for (furnished square, seed 19: for 140 s, give-way steps of 3 cm away from the cars).
+    near = plan.returns[np.hypot(plan.returns[:, 0], plan.returns[:, 1]) < GIVE_WAY_NEAR]
+    near = near[car.footprint.distance(near, np.array([[0.0, 0.0, plan.heading]]))[0] > 0]  # not its own body's
+    if len(near):
+        room = np.minimum(room, car.footprint.distance(near, ends).min(axis=1))
+    room = np.where(np.isfinite(room), room, 0.0)
     for step, why in plan.in_order(candidates, np.argsort(-room)):
         if why is None:
             return dataclasses.replace(blocked, kind="give_way", step=step, reason=f"giving way ({blocked.reason})")
