@@ -5,11 +5,11 @@ rejects the rare one whose heading jumps away from where the last ones put
 it, plus what the car turned since (a wrong corner taken for the column
 turns the heading by 90° or 180°). A new heading is believed once
 `confirm` scans in a row agree on it, so one bad scan at the start cannot
-lock the tracker out; one in another corner than the heading held (more
-than an eighth of a turn off) only on scans that fit the column exactly.
-So is a first heading from the corners alone (the
+lock the tracker out; so is a first heading from the corners alone (the
 column not seen) where another corner's object has fitted the column: a wall
-misfitted in one scan can put north a quarter turn off.
+misfitted in one scan can put north a quarter turn off. A heading in another
+corner than the one held (more than an eighth of a turn off) counts only from
+scans that fit the column exactly.
 
 With no heading yet, a scan that cannot tell north (`walls_ambiguous`: a bin
 or a box like the column in another corner, or a corner the scan cannot see
@@ -130,8 +130,8 @@ class HeadingTracker:
             return result
         if (self.heading is not None and abs(wrap(result.heading - self.heading)) > np.pi / 4
                 and not result.column_exact):
-            # Another corner than the heading held: as off the heading dropped, a look-alike but for an
-            # exact fit. Three such scans, with scans that did not tell between them, turned a car
+            # Another corner than the heading held: as after a heading dropped, a look-alike unless the
+            # fit is exact. Three such scans, with scans that told nothing between them, turned a car
             # right to 1 cm by half a turn, and it drove 406 steps on it (furnished square, seed 5).
             self._candidate, self._agreeing = None, 0
             return failed("heading_jump", result.points)
