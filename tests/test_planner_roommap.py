@@ -186,6 +186,29 @@ def test_a_chair_leg_the_lidar_misses_in_some_scans_stays_solid():
     assert (hits[reach] < 30).any()  # the case: some scans miss a leg within reach
 
 
+def test_a_leg_the_scan_before_saw_is_kept_where_the_map_is_too_young_to_hold_it():
+    # A closer look's map starts afresh: a 3 cm leg seen by one scan and missed by the next has not
+    # the evidence to be solid yet, and a car looking closer drove into one 0.67 m off (furnished T,
+    # seed 22). What the scan before saw is kept: with this scan's returns and the solid cells, the
+    # planner has every leg within reach that either of the two scans saw.
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [3.0, 2.5, 0.0]}],
+                             "chairs": [{"centre": [3.55, 2.65], "yaw": 0.3, "leg": "round"}]})
+    legs = np.array([c for key, c, _ in scene.circles if key.startswith("chairs")]) - [3.0, 2.5]
+    reach = np.hypot(legs[:, 0], legs[:, 1]) < 0.6
+    room_map, seen_before, only_before = RoomMap(others=1), None, 0
+    for seed in range(30):
+        seen, angle, distance = look(scene, seed)
+        room_map.update(seen, angle, distance, 0.18 * seed)
+        returns = np.column_stack([distance * np.cos(angle), distance * np.sin(angle)])  # heading 0
+        seen_now, solid = nearest(returns, legs) < 0.03, nearest(room_map.solid(), legs) < 0.04
+        if seen_before is not None:
+            kept = nearest(np.vstack([returns, room_map.solid(), room_map.hit_before()]), legs) < 0.04
+            assert kept[reach & seen_before].all(), f"scan {seed}: seen before {seen_before}, kept {kept}"
+            only_before += int((reach & seen_before & ~seen_now & ~solid).any())
+        seen_before = seen_now
+    assert only_before  # the case: a leg within reach the scan before saw, this one missed, not solid
+
+
 def test_furniture_once_known_does_not_take_a_hidden_cars_slot():
     # a looks round; b moves in and is confirmed: the one other car. Then b is out of sight (behind
     # something, gone): the bin and the box that passed for cars are still furniture, never planned with.

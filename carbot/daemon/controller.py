@@ -412,7 +412,7 @@ class Controller:
                     self._look_map = self.room_map if same_frame else self._new_room_map()
                 self._look_heading = look
                 self._look_map.update(seen, scan.angle, scan.distance, _now())
-                returns = np.vstack([_returns(scan, seen.heading), self._look_map.solid()])
+                returns = np.vstack([_returns(scan, seen.heading), self._look_map.solid(), self._look_map.hit_before()])
                 decision = look_closer(seen, returns, self.car,
                                        PlanState(self.speed, give_way=self._blocked >= self._patience, margin=margin))
                 self._note_blocked(decision.kind == "blocked")

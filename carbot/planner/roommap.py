@@ -99,6 +99,8 @@ class RoomMap:
         # A cell and the eight about it, as offsets of flat indices.
         self._next_to = (np.arange(-1, 2)[:, None] * cells + np.arange(-1, 2)).ravel()
         self._here: np.ndarray | None = None
+        # The cells with a return in the last scan and in the one before (flat indices, each once).
+        self._hit = self._hit_before = np.empty(0, dtype=np.intp)
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
         self._stood: list[np.ndarray] = []  # room-frame places where an unconfirmed thing stood (not gone since)
         self._static: list[np.ndarray] = []  # room-frame places: unmoved once every other car was confirmed
@@ -188,6 +190,7 @@ class RoomMap:
         starts[1:] = by_cell[1:] != by_cell[:-1]
         at = np.flatnonzero(starts)
         self._where[by_cell[at]] = points[first[at]]
+        self._hit_before, self._hit = self._hit, by_cell[at]
         self._here = here
         scratch.reshape(size, size)[window] = False
         if len(cars) >= self.others:
@@ -248,6 +251,16 @@ class RoomMap:
         # Cell by cell (a copy of the window, 6k cells): numpy's boolean indexing of the window itself
         # is several times slower.
         return np.compress(solid, where.reshape(-1, 2), axis=0).astype(float) - self._here
+
+    def hit_before(self, radius: float = SOLID_RADIUS) -> np.ndarray:
+        """Where the scan before the last had a return, within `radius` (m) of the car (relative to it,
+        global frame, as of the last update). A young map (a closer look's) has not yet the evidence
+        that makes a chair's leg solid: seen by one scan and missed by the next, a leg 0.67 m off was
+        driven into (furnished T, seed 22)."""
+        if self._here is None:
+            return np.empty((0, 2))
+        near = self._where[self._hit_before].astype(float) - self._here
+        return near[np.hypot(near[:, 0], near[:, 1]) <= radius]
 
     def _seen_there(self, place: np.ndarray) -> bool:
         return bool(_near_each(place[None], self._stood)[0])
