@@ -21,7 +21,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -116,7 +116,7 @@ class _Plan:
     heading: float
     clear: Clear
     chosen: Assignment | None  # the place chosen for `rel`, and every target's D (None: no formation, `look_closer`)
-    returns: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))  # the scan's points (relative, global frame)
+    returns: np.ndarray  # the scan's points and what stood solid (relative, global frame)
     warm: tuple[np.ndarray, np.ndarray] | None = None  # where the search for the goal may start, its goal_cars
 
     def usable(self, steps: Arcs) -> Arcs:
