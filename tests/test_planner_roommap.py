@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from carbot.perception import Neighbour, perceive
-from carbot.planner.roommap import FITTED_SPREAD, RoomMap
+from carbot.planner.roommap import FITTED_SPREAD, WALL_SCANS, RoomMap
 from carbot.world import A1M8, Scene, ground_truth
 
 SENSOR = A1M8()
@@ -291,3 +291,51 @@ def test_a_car_that_moves_in_beside_furniture_is_a_car():
         room_map.update(seen, angle, distance, 0.2 * seed)
         kinds.append(kind_near(room_map, scene, "a", (4.0, 1.5)))
     assert kinds[1:] == ["car", "car"]
+
+
+def test_a_box_in_a_corner_is_never_planned_with_while_the_cars_confirmed_are_fewer_than_the_others():
+    # The furnished wedge's seed 1: a box of 0.43 x 0.36 m in the north-west corner of the 10 x 8 m room,
+    # fitted as a car from 3-6 m. Of six other cars, a car seldom confirms all six in one scan; the box
+    # had held a car's place in the plans of every car, for the whole run. Car b has not moved either:
+    # it is kept, unconfirmed. (The west wall is known from the WALL_SCANS-th scan.)
+    box = (0.5, 7.38)
+    scene = Scene.from_dict({"room": {"size": [10.0, 8.0]}, "boxes": [{"centre": list(box), "size": [0.43, 0.36]}],
+                             "cars": [{"name": "a", "pose": [3.0, 5.0, 0.3]}, {"name": "b", "pose": [5.5, 6.0, 1.0]}]})
+    rng = np.random.default_rng(7)
+    room_map = RoomMap(others=6)
+    kinds: dict[str, list] = {"box": [], "b": []}
+    laid = 0
+    for step in range(40):
+        scene.set_pose("a", (float(rng.uniform(2.5, 4)), float(rng.uniform(4, 6)), float(rng.uniform(-3, 3))))
+        seen, angle, distance = look(scene, 300 + step)
+        if not seen.ok:
+            continue
+        planned = room_map.update(seen, angle, distance, 0.2 * step)
+        laid += 1
+        if laid < WALL_SCANS:
+            continue
+        me = ground_truth(scene, "a").position
+        assert all(np.hypot(me[0] + n.x - box[0], me[1] + n.y - box[1]) > 0.5 for n in planned.neighbours)
+        kinds["box"].append(kind_near(room_map, scene, "a", box))
+        kinds["b"].append(kind_near(room_map, scene, "a", scene.pose("b")[:2]))
+    assert kinds["box"].count("static") >= 10  # fitted as a car, and left out
+    assert "unconfirmed" in kinds["b"] and "static" not in kinds["b"]
+
+
+def test_a_car_that_starts_in_a_corner_is_a_car_once_it_drives_out():
+    scene = Scene.from_dict({"room": {"size": [6.0, 5.0]}, "cars": [{"name": "a", "pose": [3.0, 2.5, 0.3]},
+                                                                    {"name": "b", "pose": [0.6, 0.55, 0.2]}]})
+    room_map = RoomMap(others=1)
+    before = []
+    for seed in range(5):
+        seen, angle, distance = look(scene, seed)
+        room_map.update(seen, angle, distance, 0.2 * seed)
+        before.append(kind_near(room_map, scene, "a", (0.6, 0.55)))
+    assert before[WALL_SCANS - 1:] == ["static"] * (6 - WALL_SCANS)  # once the south and west walls are known
+    scene.set_pose("b", (1.8, 1.3, 0.2))  # where a has seen the floor empty
+    after = []
+    for seed in range(5, 8):
+        seen, angle, distance = look(scene, seed)
+        planned = room_map.update(seen, angle, distance, 0.2 * seed)
+        after.append(kind_near(room_map, scene, "a", (1.8, 1.3)))
+    assert after[1:] == ["car", "car"] and len(planned.neighbours) == 1

@@ -21,7 +21,14 @@ perception fits a car's outline to apart:
   out, where they stand, for good (a car hidden later does not leave its
   slot to a bin that passes for a car); so is whatever stood unmoved
   elsewhere before, and a thing fitted up to FITTED_SPREAD off furniture
-  that has not moved in is that furniture seen from another side.
+  that has not moved in is that furniture seen from another side;
+- a thing not seen to move in that stands in a corner of the room (its
+  centre within CORNER_REACH of both walls) is furniture: labs keep bins and
+  boxes there, a car's body fills a corner only at its start, and the
+  formation's places are out in the room. With seven cars, N - 1 of them
+  are seldom all confirmed in one scan (cars hide each other), and a box in
+  a corner held a car's place for the whole run (furnished wedge, seeds
+  0-2). A car that starts in a corner is one once it drives out.
 
 Positions are relative to this car in the global frame, as perception gives
 them; the map itself is in the room frame, so the car's own moves do not
@@ -32,6 +39,7 @@ neighbours.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -62,6 +70,10 @@ RAY_STEP = CELL       # m between the points marked along a ray
 MOVED_IN = 0.8        # the least share of a thing's returns on cells once seen empty that makes it a car
 SURFACE_REACH = 0.04  # m beyond the fitted outline a return may lie and still be the thing's (noise, fit)
 WALL_AGREE = 0.35     # m: the column's fit and a wall placing the car further apart than this: one is grossly off
+WALL_BIN = 0.1       # m: a far wall's place is known to this...
+WALL_SCANS = 3       # ...once this many scans have put it there
+CORNER_REACH = 0.8    # m from both walls of a corner: a fitted centre there is a corner's object (the
+#                       column's look-alikes stand 0.3-0.75 m from each wall, their fits a little deeper)
 
 
 _OFFSETS = np.arange(-BODY_RADIUS, BODY_RADIUS + 1e-9, CELL / 2)
@@ -99,6 +111,9 @@ class RoomMap:
         # A cell and the eight about it, as offsets of flat indices.
         self._next_to = (np.arange(-1, 2)[:, None] * cells + np.arange(-1, 2)).ravel()
         self._here: np.ndarray | None = None
+        # How many scans put the west and the south wall at each WALL_BIN of the room frame (the east and
+        # north ones are where the column says).
+        self._far_walls: dict[str, Counter[int]] = {"west": Counter(), "south": Counter()}
         # The cells with a return in the last scan and in the one before (flat indices, each once).
         self._hit = self._hit_before = np.empty(0, dtype=np.intp)
         self._unconfirmed: list[tuple[np.ndarray, int]] = []  # room-frame place, scans it was seen in
@@ -110,14 +125,19 @@ class RoomMap:
         self.kinds: list[tuple[Neighbour, str]] = []
         # The last scan's unconfirmed things kept, likeliest first; None if it was not sorted (no place).
         self.unconfirmed: list[Neighbour] | None = None
+        self.left_out: list[Neighbour] = []  # and the things it fitted as cars that are not (static, see_through)
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
         """`seen` (ok, with the column's place) with its neighbours sorted out; the scan (body frame)
         laid into the map. Without the column's place the car's position is not known: unchanged."""
         here = None if not seen.ok or seen.column is None or seen.heading is None else self._position(seen)
         if here is None:
-            self.unconfirmed = None
+            self.unconfirmed, self.left_out = None, []
             return seen
+        for wall in seen.walls:
+            if wall.side in self._far_walls:
+                axis = 0 if wall.side == "west" else 1
+                self._far_walls[wall.side][round((float(here[axis]) - wall.distance) / WALL_BIN)] += 1
         distance = np.asarray(scan_distance, dtype=float)
         valid = np.isfinite(distance) & (distance > 0)
         angle, distance = np.asarray(scan_angle, dtype=float)[valid] + seen.heading, distance[valid]
@@ -168,7 +188,7 @@ class RoomMap:
             elif moved and not there:
                 cars.append(n)
                 kinds.append((n, "car"))
-            elif beside:
+            elif beside or self._in_corner(place):
                 kinds.append((n, "static"))
             else:
                 unconfirmed.append((n, place, there))
@@ -214,6 +234,7 @@ class RoomMap:
         kept = self.unconfirmed = ranked[:room]
         kinds += [(n, "unconfirmed") for n in kept] + [(n, "static") for n in ranked[room:]]
         self.kinds = kinds
+        self.left_out = [n for n, kind in kinds if kind in ("static", "see_through")]
         believed = [kind for _, kind in kinds]
         self.belief = Belief(*(believed.count(kind) for kind in ("car", "unconfirmed", "static", "see_through")))
         return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
@@ -261,6 +282,18 @@ class RoomMap:
             return np.empty((0, 2))
         near = self._where[self._hit_before].astype(float) - self._here
         return near[np.hypot(near[:, 0], near[:, 1]) <= radius]
+
+    def _in_corner(self, place: np.ndarray) -> bool:
+        """Whether a room-frame place is within CORNER_REACH of a wall on each axis (of the walls placed).
+        A far wall is the innermost place WALL_SCANS scans put it at: perception's is the outermost line,
+        and through a door the corridor's far wall 1.3 m beyond is, in every scan of a car facing the
+        door for minutes (furnished wedge, seed 0); a shelf's face along the wall, with the wall behind
+        it hidden, puts it a shelf's depth in, and the corner reaches as far out."""
+        walls = [(self.column_from[axis], max((b * WALL_BIN for b, n in self._far_walls[side].items()
+                                               if n >= WALL_SCANS), default=None))
+                 for axis, side in enumerate(("west", "south"))]
+        return all(any(wall is not None and abs(at - wall) <= CORNER_REACH for wall in pair)
+                   for at, pair in zip(place.tolist(), walls))
 
     def _seen_there(self, place: np.ndarray) -> bool:
         return bool(_near_each(place[None], self._stood)[0])
