@@ -128,6 +128,20 @@ def test_a_car_once_known_stays_known_and_an_unconfirmed_thing_seen_comes_before
     assert _positions(later) == {(1.0, 0.0), (-3.0, 0.0)} and memory.added == 0
 
 
+def test_a_thing_remembered_unconfirmed_is_not_brought_back_where_the_room_map_now_calls_it_furniture():
+    # A bin 2 m north kept unconfirmed for a free slot (the room map could not yet tell the corner it
+    # stands in); next scan the room map fits it again and leaves it out as furniture: its returns are
+    # still there, and the memory would bring it back for good (furnished wedge, seed 0).
+    memory = NeighbourMemory(others=2)
+    scan = _scan((0.0, 1.0), (math.pi / 2, 2.0))
+    bin_ = _car(0.0, 2.0)
+    memory.update(_seen(_car(1.0, 0.0), bin_), ANGLES, scan, now=0.0, unconfirmed=[bin_])
+    assert _positions(memory.update(_seen(_car(1.0, 0.0)), ANGLES, scan, now=1.0, unconfirmed=[])) == \
+        {(1.0, 0.0), (0.0, 2.0)}  # left out of the scan's without a word: remembered, still there
+    later = memory.update(_seen(_car(1.0, 0.0)), ANGLES, scan, now=2.0, unconfirmed=[], furniture=[_car(0.05, 2.02)])
+    assert _positions(later) == {(1.0, 0.0)} and memory.added == 0
+
+
 def test_what_a_scan_not_sorted_saw_is_not_known_to_be_a_car_for_it():
     # The room map sorts a scan only where it places the car (the column's place): a bin seen in one
     # it could not sort is not a car it knows, and seen again, then hidden, it does not keep a slot.

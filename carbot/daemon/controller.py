@@ -383,7 +383,8 @@ class Controller:
             # Furniture out first (it stands where no ray has passed, cars move in), then the cars
             # the scan shows hidden back in, a car known before a thing unconfirmed.
             seen = self.room_map.update(seen, scan.angle, scan.distance, _now())
-            seen = self.memory.update(seen, scan.angle, scan.distance, _now(), self.room_map.unconfirmed)
+            seen = self.memory.update(seen, scan.angle, scan.distance, _now(), self.room_map.unconfirmed,
+                                      self.room_map.left_out)
             fresh = len(seen.neighbours) - self.memory.added
             # And what stood still in earlier scans: a thin leg this scan missed is still there.
             returns = np.vstack([_returns(scan, seen.heading), self.room_map.solid()])

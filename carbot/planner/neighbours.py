@@ -24,7 +24,10 @@ never seen to move in ("unconfirmed": a car that has not moved yet, or a bin
 that passes for one) while fewer cars are confirmed than there are others.
 A car once confirmed stays so in memory, and a hidden one that the scan shows
 still there takes its slot before any unconfirmed thing does: otherwise the
-bin in a corner stands in for every car hidden behind another.
+bin in a corner stands in for every car hidden behind another. And a thing
+remembered unconfirmed is not brought back where the room map now calls what
+this scan fitted there furniture: its returns would show it "still there"
+for good.
 """
 
 from __future__ import annotations
@@ -83,12 +86,13 @@ class NeighbourMemory:
                       for c in self._cars]
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float,
-               unconfirmed: Sequence[Neighbour] | None = ()) -> Perception:
+               unconfirmed: Sequence[Neighbour] | None = (), furniture: Sequence[Neighbour] = ()) -> Perception:
         """`seen` with the remembered cars that the scan shows hidden added (`seen` must be ok);
         scan_angle/distance: the scan in the body frame; `unconfirmed`: those of seen.neighbours not
         known to be cars, the likeliest first (RoomMap.unconfirmed): a hidden car takes the place of
         the last of them. None: the scan was not sorted (the room map had no place for the car):
-        what it remembers as a car is one, the rest is unconfirmed, and every one seen is kept."""
+        what it remembers as a car is one, the rest is unconfirmed, and every one seen is kept.
+        `furniture`: what this scan fitted as cars and the room map left out (RoomMap.left_out)."""
         if self._moved and self._column is not None and seen.column is not None:
             error = (seen.column[0] - self._column[0], seen.column[1] - self._column[1])
             if np.hypot(*error) < MATCH_RADIUS:
@@ -107,7 +111,8 @@ class NeighbourMemory:
         self.added = 0
         # Most scans see every other car and none is unconfirmed: then none remembered is looked at.
         if len(kept) < self.others or (doubtful and sorted_out):
-            hidden = self._hidden(kept, seen, scan_angle, scan_distance, now)
+            hidden = [c for c in self._hidden(kept, seen, scan_angle, scan_distance, now)
+                      if c.confirmed or not _matches(c.neighbour, furniture)]
             # The cars known, seen or hidden, first; then the unconfirmed things, seen before remembered.
             # A scan not sorted keeps every one it sees (which of them are cars it cannot tell).
             staying = sure if sorted_out else kept
