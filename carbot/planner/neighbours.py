@@ -92,7 +92,7 @@ class NeighbourMemory:
         known to be cars, the likeliest first (RoomMap.unconfirmed): a hidden car takes the place of
         the last of them. None: the scan was not sorted (the room map had no place for the car):
         what it remembers as a car is one, the rest is unconfirmed, and every one seen is kept.
-        `furniture`: what this scan fitted as cars and the room map left out (RoomMap.left_out)."""
+        `furniture`: what this scan fitted as cars and the room map left out as furniture (RoomMap.left_out)."""
         if self._moved and self._column is not None and seen.column is not None:
             error = (seen.column[0] - self._column[0], seen.column[1] - self._column[1])
             if np.hypot(*error) < MATCH_RADIUS:

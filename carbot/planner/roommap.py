@@ -125,7 +125,9 @@ class RoomMap:
         self.kinds: list[tuple[Neighbour, str]] = []
         # The last scan's unconfirmed things kept, likeliest first; None if it was not sorted (no place).
         self.unconfirmed: list[Neighbour] | None = None
-        self.left_out: list[Neighbour] = []  # and the things it fitted as cars that are not (static, see_through)
+        # And the things it fitted as cars and left out as furniture: not a car's misfit this once (a ray
+        # through a fit's centre), after which the memory brings the car back where it stood.
+        self.left_out: list[Neighbour] = []
 
     def update(self, seen: Perception, scan_angle: np.ndarray, scan_distance: np.ndarray, now: float) -> Perception:
         """`seen` (ok, with the column's place) with its neighbours sorted out; the scan (body frame)
@@ -234,7 +236,7 @@ class RoomMap:
         kept = self.unconfirmed = ranked[:room]
         kinds += [(n, "unconfirmed") for n in kept] + [(n, "static") for n in ranked[room:]]
         self.kinds = kinds
-        self.left_out = [n for n, kind in kinds if kind in ("static", "see_through")]
+        self.left_out = [n for n, kind in kinds if kind == "static"]
         believed = [kind for _, kind in kinds]
         self.belief = Belief(*(believed.count(kind) for kind in ("car", "unconfirmed", "static", "see_through")))
         return replace(seen, neighbours=tuple(sorted(cars + kept, key=lambda n: (n.range, n.bearing))))
