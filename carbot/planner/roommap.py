@@ -70,8 +70,8 @@ RAY_STEP = CELL       # m between the points marked along a ray
 MOVED_IN = 0.8        # the least share of a thing's returns on cells once seen empty that makes it a car
 SURFACE_REACH = 0.04  # m beyond the fitted outline a return may lie and still be the thing's (noise, fit)
 WALL_AGREE = 0.35     # m: the column's fit and a wall placing the car further apart than this: one is grossly off
-WALL_BIN = 0.1       # m: a far wall's place is known to this...
-WALL_SCANS = 3       # ...once this many scans have put it there
+WALL_BIN = 0.1        # m: a far wall's place is known to this...
+WALL_SCANS = 3        # ...once this many scans have put it there
 CORNER_REACH = 0.8    # m from both walls of a corner: a fitted centre there is a corner's object (the
 #                       column's look-alikes stand 0.3-0.75 m from each wall, their fits a little deeper)
 
